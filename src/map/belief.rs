@@ -1,0 +1,437 @@
+//! Dempster–Shafer occupancy over the frame of discernment {land, water}.
+//!
+//! Every cell carries a basic belief assignment [`Mass`]: `m({land})`,
+//! `m({water})` and `m({land, water})` (ignorance, called `unknown`). The prior
+//! map from imagery seeds the masses, laser evidence is combined with
+//! Dempster's rule ([`combine`]) and a cell is classified as land when its
+//! pignistic probability of land ([`Mass::p_land`]) exceeds ½.
+
+use crate::grid::Grid;
+
+/// A basic belief assignment on {land, water}; the three masses sum to 1.
+///
+/// The fields are public for reading; build values with [`Mass::new`] (or
+/// [`Mass::VACUOUS`]) so the invariant holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mass {
+    /// `m({land})`.
+    pub land: f32,
+    /// `m({water})`.
+    pub water: f32,
+    /// `m({land, water})`: mass committed to neither hypothesis.
+    pub unknown: f32,
+}
+
+/// Slack allowed on `land + water ≤ 1` in [`Mass::new`], so that masses read
+/// back from an f32 computation (whose sum may be 1 + a few ulp) validate.
+const SUM_SLACK: f32 = 1e-6;
+
+impl Mass {
+    /// Total ignorance: all mass on `{land, water}`. The identity of [`combine`].
+    pub const VACUOUS: Mass = Mass {
+        land: 0.0,
+        water: 0.0,
+        unknown: 1.0,
+    };
+
+    /// A mass with `m({land}) = land`, `m({water}) = water` and the rest on
+    /// ignorance; `None` unless both are finite, in `[0, 1]` and sum to at most 1
+    /// (up to 1e-6 of f32 slack, which is removed by rescaling).
+    ///
+    /// ```
+    /// use rhplan::map::belief::Mass;
+    /// let m = Mass::new(0.6, 0.1).unwrap();
+    /// assert!((m.unknown - 0.3).abs() < 1e-6);
+    /// assert!(Mass::new(0.7, 0.4).is_none());
+    /// assert!(Mass::new(-0.1, 0.4).is_none());
+    /// ```
+    pub fn new(land: f32, water: f32) -> Option<Mass> {
+        let unit = |x: f32| x.is_finite() && (0.0..=1.0).contains(&x);
+        if !unit(land) || !unit(water) || land + water > 1.0 + SUM_SLACK {
+            return None;
+        }
+        let sum = land + water;
+        if sum > 1.0 {
+            return Some(Mass {
+                land: land / sum,
+                water: water / sum,
+                unknown: 0.0,
+            });
+        }
+        Some(Mass {
+            land,
+            water,
+            unknown: 1.0 - sum,
+        })
+    }
+
+    /// Pignistic probability of land: `m({land}) + m({land, water}) / 2`.
+    ///
+    /// ```
+    /// use rhplan::map::belief::Mass;
+    /// assert_eq!(Mass::VACUOUS.p_land(), 0.5);
+    /// assert!((Mass::new(0.6, 0.0).unwrap().p_land() - 0.8).abs() < 1e-6);
+    /// ```
+    pub fn p_land(&self) -> f32 {
+        self.land + 0.5 * self.unknown
+    }
+}
+
+/// The conflict `K = m_a(land)·m_b(water) + m_a(water)·m_b(land)` between two
+/// masses: the product mass that falls on the empty set.
+///
+/// ```
+/// use rhplan::map::belief::{conflict, Mass};
+/// let k = conflict(Mass::new(0.9, 0.0).unwrap(), Mass::new(0.0, 0.9).unwrap());
+/// assert!((k - 0.81).abs() < 1e-6);
+/// ```
+pub fn conflict(a: Mass, b: Mass) -> f64 {
+    a.land as f64 * b.water as f64 + a.water as f64 * b.land as f64
+}
+
+/// Dempster's rule of combination with conflict normalization.
+///
+/// The conjunctive products are computed in f64 and divided by the non-conflicting
+/// mass (their sum, which is `1 − K` for valid inputs), then rounded to f32, so
+/// the result sums to 1 within f32 rounding however many times it is reapplied.
+/// `None` when the two masses are in total conflict (`K = 1`, e.g. certain land
+/// against certain water), where the rule is undefined.
+///
+/// ```
+/// use rhplan::map::belief::{combine, Mass};
+/// // {land .6, unknown .4} ⊕ {land .5, unknown .5}: land = .3 + .3 + .2 = .8, unknown = .2.
+/// let m = combine(Mass::new(0.6, 0.0).unwrap(), Mass::new(0.5, 0.0).unwrap()).unwrap();
+/// assert!((m.land - 0.8).abs() < 1e-6 && (m.unknown - 0.2).abs() < 1e-6);
+/// assert!(combine(Mass::new(1.0, 0.0).unwrap(), Mass::new(0.0, 1.0).unwrap()).is_none());
+/// ```
+pub fn combine(a: Mass, b: Mass) -> Option<Mass> {
+    let (al, aw, au) = (a.land as f64, a.water as f64, a.unknown as f64);
+    let (bl, bw, bu) = (b.land as f64, b.water as f64, b.unknown as f64);
+    let land = al * bl + al * bu + au * bl;
+    let water = aw * bw + aw * bu + au * bw;
+    let unknown = au * bu;
+    let kept = land + water + unknown;
+    // `kept` is 1 − K up to rounding; it is exactly 0 only under total conflict.
+    if !(kept > 0.0 && kept.is_finite()) {
+        return None;
+    }
+    Some(Mass {
+        land: (land / kept) as f32,
+        water: (water / kept) as f32,
+        unknown: (unknown / kept) as f32,
+    })
+}
+
+/// The masses used to seed and update the belief map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FusionParams {
+    /// Prior mass of a cell the prior map calls land.
+    pub prior_land: Mass,
+    /// Prior mass of a cell the prior map calls water.
+    pub prior_water: Mass,
+    /// Evidence from a laser beam ending in the cell (a return).
+    pub hit: Mass,
+    /// Evidence from a laser beam crossing the cell without a return.
+    pub free: Mass,
+}
+
+impl Default for FusionParams {
+    /// `prior_land {land .6, unknown .4}`, `prior_water {water .6, unknown .4}`,
+    /// `hit {land .8, unknown .2}`, `free {water .7, unknown .3}`.
+    ///
+    /// Why: the prior comes from imagery that is known to be wrong in places
+    /// (the paper's shoreline and obstacles missing from the prior map), so it
+    /// is held with moderate belief (.6) and leaves .4 uncommitted. The laser
+    /// looks at the true map, so one observation must overturn the prior within
+    /// a single scan — otherwise a newly seen shoreline would not reach the cost
+    /// map before the vehicle is upon it:
+    /// - prior water ⊕ hit: K = .6·.8 = .48, land = .4·.8/.52 ≈ .615,
+    ///   water = .6·.2/.52 ≈ .231, unknown = .08/.52 ≈ .154 → p_land ≈ .69 (land);
+    /// - prior land ⊕ free: K = .6·.7 = .42, land = .6·.3/.58 ≈ .310,
+    ///   water = .4·.7/.58 ≈ .483, unknown = .12/.58 ≈ .207 → p_land ≈ .41 (water).
+    ///
+    /// A return is stronger evidence than a pass (.8 vs .7): a beam that ends in
+    /// a cell certainly met something there, whereas a pass is only as good as
+    /// the beam's footprint, and a missed thin obstacle is the costlier error.
+    /// Both keep some ignorance so that accumulated evidence can still be
+    /// overturned by repeated contrary observations (no mass ever reaches 1).
+    fn default() -> Self {
+        let m = |land, water| Mass::new(land, water).unwrap_or(Mass::VACUOUS);
+        FusionParams {
+            prior_land: m(0.6, 0.0),
+            prior_water: m(0.0, 0.6),
+            hit: m(0.8, 0.0),
+            free: m(0.0, 0.7),
+        }
+    }
+}
+
+/// The fused occupancy map: a [`Mass`] per cell and its land/water class.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Belief {
+    params: FusionParams,
+    masses: Grid<Mass>,
+    land: Grid<bool>,
+}
+
+/// The class of a mass: land when its pignistic land probability exceeds ½.
+fn classify(m: &Mass) -> bool {
+    m.p_land() > 0.5
+}
+
+impl Belief {
+    /// Seeds every cell with `params.prior_land` or `params.prior_water`
+    /// according to the prior map (`true` = land).
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::belief::{Belief, FusionParams};
+    /// let mut prior = Grid::new(2, 3, 1.0, false);
+    /// prior.set(1, 2, true);
+    /// let b = Belief::from_prior(&prior, FusionParams::default());
+    /// assert!(b.is_land(1, 2) && !b.is_land(0, 0));
+    /// assert_eq!(b.land(), &prior);
+    /// ```
+    pub fn from_prior(prior_land: &Grid<bool>, params: FusionParams) -> Belief {
+        let masses = prior_land.map(|&l| {
+            if l {
+                params.prior_land
+            } else {
+                params.prior_water
+            }
+        });
+        let land = masses.map(classify);
+        Belief {
+            params,
+            masses,
+            land,
+        }
+    }
+
+    /// The masses this map was built with.
+    pub fn params(&self) -> &FusionParams {
+        &self.params
+    }
+
+    /// The per-cell masses.
+    pub fn masses(&self) -> &Grid<Mass> {
+        &self.masses
+    }
+
+    /// The per-cell class (`true` = land, i.e. `p_land > ½`).
+    pub fn land(&self) -> &Grid<bool> {
+        &self.land
+    }
+
+    /// The class of cell `(r, c)` (`true` = land).
+    pub fn is_land(&self, r: usize, c: usize) -> bool {
+        *self.land.get(r, c)
+    }
+
+    /// Combines one piece of evidence per listed cell (in order, so a cell
+    /// listed twice receives both) and returns the cells whose land/water class
+    /// differs from what it was before the call, in order of first appearance,
+    /// without duplicates. A cell that flips and flips back is not returned.
+    ///
+    /// Under total conflict (Dempster's rule undefined: e.g. a certain land mass
+    /// met by certain water evidence) the cell takes the new evidence's mass:
+    /// the sensor observes the world now, the stored mass is history.
+    /// Entries outside the grid are ignored.
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::belief::{Belief, FusionParams};
+    /// let mut b = Belief::from_prior(&Grid::new(2, 2, 1.0, false), FusionParams::default());
+    /// let hit = b.params().hit;
+    /// let free = b.params().free;
+    /// // One return on prior water flips it; a pass on water changes nothing.
+    /// assert_eq!(b.fuse(&[(0, 1, hit), (1, 1, free), (0, 1, hit)]), vec![(0, 1)]);
+    /// assert!(b.is_land(0, 1));
+    /// ```
+    pub fn fuse(&mut self, evidence: &[(usize, usize, Mass)]) -> Vec<(usize, usize)> {
+        let (rows, cols) = (self.masses.rows(), self.masses.cols());
+        // (linear index, class before this call), in order of first appearance.
+        let mut touched: Vec<(usize, bool)> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        for &(r, c, m) in evidence {
+            if r >= rows || c >= cols {
+                continue;
+            }
+            let i = self.masses.idx(r, c);
+            if seen.insert(i) {
+                touched.push((i, self.land.data()[i]));
+            }
+            let cell = &mut self.masses.data_mut()[i];
+            *cell = combine(*cell, m).unwrap_or(m);
+            let class = classify(cell);
+            self.land.data_mut()[i] = class;
+        }
+        touched
+            .into_iter()
+            .filter(|&(i, before)| self.land.data()[i] != before)
+            .map(|(i, _)| self.masses.rc(i))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// f32 rounding of a result whose f64 value is exact to ~1e-16: half an f32
+    /// ulp near 1 is 6e-8, so 1e-6 leaves a wide margin while still catching any
+    /// arithmetic slip (which would be ≥ 1e-3 for the hand-computed values).
+    const TOL: f32 = 1e-6;
+
+    fn total(a: Mass) -> f64 {
+        a.land as f64 + a.water as f64 + a.unknown as f64
+    }
+
+    fn m(land: f32, water: f32) -> Mass {
+        Mass::new(land, water).unwrap()
+    }
+
+    fn close(a: Mass, land: f64, water: f64, unknown: f64) {
+        let ok = (a.land as f64 - land).abs() < TOL as f64
+            && (a.water as f64 - water).abs() < TOL as f64
+            && (a.unknown as f64 - unknown).abs() < TOL as f64;
+        assert!(ok, "{a:?} vs ({land}, {water}, {unknown})");
+    }
+
+    /// A small deterministic PRNG (xorshift64*) so tests need no dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next_f32(&mut self) -> f32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
+            (x >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    #[test]
+    fn new_validates() {
+        assert!(Mass::new(f32::NAN, 0.0).is_none());
+        assert!(Mass::new(0.0, 1.5).is_none());
+        assert!(Mass::new(0.5, 0.500_01).is_none());
+        close(m(0.25, 0.5), 0.25, 0.5, 0.25);
+        // Within the f32 slack: rescaled to sum exactly to 1 with no ignorance.
+        let s = Mass::new(0.5, 0.500_000_5).unwrap();
+        assert_eq!(s.unknown, 0.0);
+        assert!((s.land + s.water - 1.0).abs() <= f32::EPSILON);
+    }
+
+    #[test]
+    fn combine_hand_computed() {
+        // a = {l .5, w .2, u .3}, b = {l .3, w .4, u .3}
+        // K = .5·.4 + .2·.3 = .26, 1 − K = .74
+        // land    = .5·.3 + .5·.3 + .3·.3 = .15 + .15 + .09 = .39 → .39/.74
+        // water   = .2·.4 + .2·.3 + .3·.4 = .08 + .06 + .12 = .26 → .26/.74
+        // unknown = .3·.3 = .09 → .09/.74
+        let (a, b) = (m(0.5, 0.2), m(0.3, 0.4));
+        assert!((conflict(a, b) - 0.26).abs() < 1e-6);
+        close(
+            combine(a, b).unwrap(),
+            0.39 / 0.74,
+            0.26 / 0.74,
+            0.09 / 0.74,
+        );
+    }
+
+    #[test]
+    fn combine_high_conflict() {
+        // a = {l .9, u .1}, b = {w .9, u .1}: K = .9·.9 = .81, 1 − K = .19
+        // land = .9·.1 = .09 → .09/.19 ≈ .4737; water the same; unknown = .01/.19 ≈ .0526.
+        let (a, b) = (m(0.9, 0.0), m(0.0, 0.9));
+        assert!((conflict(a, b) - 0.81).abs() < 1e-6);
+        close(
+            combine(a, b).unwrap(),
+            0.09 / 0.19,
+            0.09 / 0.19,
+            0.01 / 0.19,
+        );
+        // Total conflict is undefined.
+        assert!(combine(m(1.0, 0.0), m(0.0, 1.0)).is_none());
+        // A certain mass against partial contrary evidence stays certain.
+        close(combine(m(1.0, 0.0), m(0.2, 0.7)).unwrap(), 1.0, 0.0, 0.0);
+    }
+
+    #[test]
+    fn vacuous_is_identity_and_combine_commutes() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        for _ in 0..1000 {
+            let l = rng.next_f32();
+            let a = m(l, (1.0 - l) * rng.next_f32());
+            let l = rng.next_f32();
+            let b = m(l, (1.0 - l) * rng.next_f32());
+            let id = combine(a, Mass::VACUOUS).unwrap();
+            // Identity up to the renormalization by a's f32 sum (≤ 2 ulp off 1).
+            close(id, a.land as f64, a.water as f64, a.unknown as f64);
+            // Dempster's rule is symmetric in its f64 products, so bit-exact.
+            assert_eq!(combine(a, b), combine(b, a));
+        }
+    }
+
+    #[test]
+    fn long_random_sequence_stays_normalized() {
+        let mut rng = Rng(12345);
+        let mut cell = FusionParams::default().prior_water;
+        for step in 0..100_000 {
+            let l = rng.next_f32();
+            let e = m(l, (1.0 - l) * rng.next_f32());
+            cell = combine(cell, e).unwrap_or(e);
+            let parts = [cell.land, cell.water, cell.unknown];
+            assert!(
+                parts.iter().all(|x| (0.0..=1.0).contains(x)),
+                "{step}: {cell:?}"
+            );
+            // Each step renormalizes in f64 and rounds three values to f32: the
+            // sum is within 3 half-ulps (≈ 1.8e-7) of 1 and errors never accumulate.
+            assert!((total(cell) - 1.0).abs() < 1e-6, "{step}: {cell:?}");
+        }
+    }
+
+    #[test]
+    fn default_params_flip_after_one_observation() {
+        let p = FusionParams::default();
+        // Hand values in FusionParams::default's doc.
+        let w_hit = combine(p.prior_water, p.hit).unwrap();
+        close(w_hit, 0.32 / 0.52, 0.12 / 0.52, 0.08 / 0.52);
+        assert!(w_hit.p_land() > 0.5);
+        let l_free = combine(p.prior_land, p.free).unwrap();
+        close(l_free, 0.18 / 0.58, 0.28 / 0.58, 0.12 / 0.58);
+        assert!(l_free.p_land() < 0.5);
+
+        let mut prior = Grid::new(3, 3, 1.0, false);
+        prior.set(2, 2, true);
+        let mut b = Belief::from_prior(&prior, p);
+        let flipped = b.fuse(&[(0, 0, p.hit), (2, 2, p.free), (1, 1, p.free)]);
+        assert_eq!(flipped, vec![(0, 0), (2, 2)]);
+        assert!(b.is_land(0, 0) && !b.is_land(2, 2) && !b.is_land(1, 1));
+        // Consistent evidence on an unchanged class does not flip anything.
+        assert!(b.fuse(&[(0, 0, p.hit), (2, 2, p.free)]).is_empty());
+    }
+
+    #[test]
+    fn fuse_reports_net_flips_once_and_handles_total_conflict() {
+        let p = FusionParams::default();
+        let mut b = Belief::from_prior(&Grid::new(1, 3, 1.0, false), p);
+        // Cell 0 flips to land then back to water: net no flip, not reported.
+        // Cell 1 gets two hits: reported once. (5, 5) is outside: ignored.
+        let ev = [
+            (0, 0, p.hit),
+            (0, 1, p.hit),
+            (0, 0, m(0.0, 0.95)),
+            (0, 1, p.hit),
+            (5, 5, p.hit),
+        ];
+        assert_eq!(b.fuse(&ev), vec![(0, 1)]);
+        assert!(!b.is_land(0, 0));
+        // Total conflict keeps the new evidence.
+        let mut c = Belief::from_prior(&Grid::new(1, 1, 1.0, true), p);
+        c.fuse(&[(0, 0, m(1.0, 0.0))]);
+        assert_eq!(c.fuse(&[(0, 0, m(0.0, 1.0))]), vec![(0, 0)]);
+        assert_eq!(*c.masses().get(0, 0), m(0.0, 1.0));
+    }
+}

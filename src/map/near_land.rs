@@ -1,0 +1,378 @@
+//! Distance from every cell to the nearest land cell, capped, with local updates.
+//!
+//! The distance is the exact Euclidean distance between cell centers, in
+//! meters. Only distances up to a cap matter to the planner (the running cost
+//! q is raised within 10 m of land), so the transform is computed separably in
+//! integer cell units with a window of `R = ⌊cap / h⌋ + 1` cells:
+//!
+//! 1. per column, the vertical distance `v` (cells) to the nearest land cell of
+//!    that column, saturated above `R` (two sweeps);
+//! 2. per row, `d² = min_{|k| ≤ R} v(j + k)² + k²`.
+//!
+//! Every land cell within the cap lies within `R` cells on both axes, so the
+//! result is exact wherever it is below the cap, and anything found beyond the
+//! cap is stored as the cap. The cost is `O(N·R)` integer operations (≈ 40 M
+//! for a 1.2 M-cell map with a 15-cell cap). A land edit can only change values
+//! within the cap of it, which is what [`NearLand::update`] exploits.
+
+use crate::grid::Grid;
+
+/// Meters from each cell center to the nearest land cell center (0 on land),
+/// capped at [`NearLand::cap`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct NearLand {
+    cap: f64,
+    dist: Grid<f32>,
+}
+
+/// Saturation value of the vertical distance: beyond any useful window.
+const FAR: u32 = u32::MAX / 4;
+
+/// A rectangular window `[r0, r1) × [c0, c1)` of a grid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Window {
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+}
+
+impl Window {
+    /// The whole of a `rows × cols` grid.
+    fn full(rows: usize, cols: usize) -> Window {
+        Window {
+            r0: 0,
+            r1: rows,
+            c0: 0,
+            c1: cols,
+        }
+    }
+
+    /// This window grown by `by` cells on every side, clipped to `rows × cols`.
+    fn dilate(self, by: usize, rows: usize, cols: usize) -> Window {
+        Window {
+            r0: self.r0.saturating_sub(by),
+            r1: self.r1.saturating_add(by).min(rows),
+            c0: self.c0.saturating_sub(by),
+            c1: self.c1.saturating_add(by).min(cols),
+        }
+    }
+
+    fn height(&self) -> usize {
+        self.r1 - self.r0
+    }
+
+    fn width(&self) -> usize {
+        self.c1 - self.c0
+    }
+}
+
+/// The search radius in cells for `cap` on cells of side `h`: every cell
+/// whose center is within `cap` meters is within this many rows and columns.
+/// One extra cell guards against the rounding of `cap / h`; it never matters for
+/// correctness because anything beyond the cap is clamped to it.
+fn radius_cells(cap: f64, h: f64, rows: usize, cols: usize) -> usize {
+    let limit = rows.max(cols);
+    let r = cap / h;
+    if r.is_finite() && r >= 0.0 {
+        (r.floor() as usize).saturating_add(1).min(limit)
+    } else if r > 0.0 {
+        limit
+    } else {
+        0
+    }
+}
+
+/// Capped distances for the cells of `win`, computed from the land inside
+/// `win` only; row-major over the window.
+fn capped_distances(land: &Grid<bool>, win: Window, radius: usize, cap: f64) -> Vec<f32> {
+    let (h, w) = (win.height(), win.width());
+    let saturate = (radius as u32).saturating_add(1).min(FAR);
+    // 1. Vertical distance to the nearest land cell in the same column.
+    let mut vert = vec![saturate; h * w];
+    for c in 0..w {
+        let mut run = saturate;
+        for r in 0..h {
+            run = if *land.get(win.r0 + r, win.c0 + c) {
+                0
+            } else {
+                run.saturating_add(1).min(saturate)
+            };
+            vert[r * w + c] = run;
+        }
+        let mut run = saturate;
+        for r in (0..h).rev() {
+            let v = &mut vert[r * w + c];
+            run = if *v == 0 {
+                0
+            } else {
+                run.saturating_add(1).min(saturate)
+            };
+            *v = (*v).min(run);
+        }
+    }
+    // 2. Horizontal envelope within the radius, then meters and the cap.
+    let cell = land.cell();
+    let cap32 = cap as f32;
+    let mut out = vec![cap32; h * w];
+    for r in 0..h {
+        let row = &vert[r * w..(r + 1) * w];
+        for c in 0..w {
+            let lo = c.saturating_sub(radius);
+            let hi = (c + radius + 1).min(w);
+            let best = (lo..hi)
+                .filter(|&k| row[k] < saturate)
+                .map(|k| {
+                    let (v, dk) = (row[k] as u64, k.abs_diff(c) as u64);
+                    v * v + dk * dk
+                })
+                .min();
+            if let Some(d2) = best {
+                let d = (d2 as f64).sqrt() * cell;
+                if d <= cap {
+                    out[r * w + c] = d as f32;
+                }
+            }
+        }
+    }
+    out
+}
+
+impl NearLand {
+    /// The capped distance field of `land` (`true` = land). A negative or NaN
+    /// `cap` is taken as 0 (only land cells are near land).
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::near_land::NearLand;
+    /// let mut land = Grid::new(5, 5, 2.0, false);
+    /// land.set(0, 0, true);
+    /// let d = NearLand::new(&land, 7.0);
+    /// assert_eq!(d.distance(0, 0), 0.0);
+    /// assert!((d.distance(2, 1) - (5.0f32).sqrt() * 2.0).abs() < 1e-6);
+    /// assert_eq!(d.distance(4, 4), 7.0); // 11.3 m, beyond the cap
+    /// ```
+    pub fn new(land: &Grid<bool>, cap: f64) -> NearLand {
+        let cap = cap.max(0.0);
+        let (rows, cols) = (land.rows(), land.cols());
+        let radius = radius_cells(cap, land.cell(), rows, cols);
+        let data = capped_distances(land, Window::full(rows, cols), radius, cap);
+        let dist = Grid::from_vec(rows, cols, land.cell(), data)
+            .unwrap_or_else(|| Grid::new(rows, cols, land.cell(), cap as f32));
+        NearLand { cap, dist }
+    }
+
+    /// The cap in meters.
+    pub fn cap(&self) -> f64 {
+        self.cap
+    }
+
+    /// Meters from the center of `(r, c)` to the nearest land cell center, at most the cap.
+    pub fn distance(&self, r: usize, c: usize) -> f32 {
+        *self.dist.get(r, c)
+    }
+
+    /// The whole field.
+    pub fn grid(&self) -> &Grid<f32> {
+        &self.dist
+    }
+
+    /// Brings the field up to date after the cells in `changed` switched class
+    /// in `land`, recomputing only the window they can affect: their bounding
+    /// box dilated by the cap (values there depend on land up to one more cap
+    /// away, which is read but not written). The result equals
+    /// `NearLand::new(land, cap)` exactly, provided `land` differs from the map
+    /// this field was last computed on only at `changed` cells. Cells outside
+    /// the grid are ignored; a `land` of a different shape triggers a full recompute.
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::near_land::NearLand;
+    /// let mut land = Grid::new(40, 40, 1.0, false);
+    /// let mut d = NearLand::new(&land, 5.0);
+    /// land.set(20, 20, true);
+    /// d.update(&land, &[(20, 20)]);
+    /// assert_eq!(d, NearLand::new(&land, 5.0));
+    /// assert_eq!(d.distance(20, 23), 3.0);
+    /// ```
+    pub fn update(&mut self, land: &Grid<bool>, changed: &[(usize, usize)]) {
+        let (rows, cols) = (land.rows(), land.cols());
+        if rows != self.dist.rows() || cols != self.dist.cols() || land.cell() != self.dist.cell() {
+            *self = NearLand::new(land, self.cap);
+            return;
+        }
+        let inside = changed.iter().filter(|&&(r, c)| r < rows && c < cols);
+        let Some(bbox) = inside.fold(None, |acc: Option<Window>, &(r, c)| {
+            let w = acc.unwrap_or(Window {
+                r0: r,
+                r1: r + 1,
+                c0: c,
+                c1: c + 1,
+            });
+            Some(Window {
+                r0: w.r0.min(r),
+                r1: w.r1.max(r + 1),
+                c0: w.c0.min(c),
+                c1: w.c1.max(c + 1),
+            })
+        }) else {
+            return;
+        };
+        let radius = radius_cells(self.cap, land.cell(), rows, cols);
+        let affected = bbox.dilate(radius, rows, cols);
+        let support = affected.dilate(radius, rows, cols);
+        let local = capped_distances(land, support, radius, self.cap);
+        let (dr, dc, sw) = (
+            affected.r0 - support.r0,
+            affected.c0 - support.c0,
+            support.width(),
+        );
+        for r in 0..affected.height() {
+            let src = &local[(r + dr) * sw + dc..(r + dr) * sw + dc + affected.width()];
+            let start = self.dist.idx(affected.r0 + r, affected.c0);
+            self.dist.data_mut()[start..start + affected.width()].copy_from_slice(src);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// xorshift64* — deterministic test randomness without a dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() >> 11) as usize % n
+        }
+    }
+
+    fn random_land(
+        rows: usize,
+        cols: usize,
+        cell: f64,
+        per_mille: usize,
+        rng: &mut Rng,
+    ) -> Grid<bool> {
+        let data = (0..rows * cols)
+            .map(|_| rng.below(1000) < per_mille)
+            .collect();
+        Grid::from_vec(rows, cols, cell, data).unwrap()
+    }
+
+    /// The definition, evaluated over every land cell in f64.
+    fn brute_force(land: &Grid<bool>, cap: f64) -> Grid<f32> {
+        let mut out = Grid::new(land.rows(), land.cols(), land.cell(), cap as f32);
+        for r in 0..land.rows() {
+            for c in 0..land.cols() {
+                let p = land.center(r, c);
+                let mut best = f64::INFINITY;
+                for lr in 0..land.rows() {
+                    for lc in 0..land.cols() {
+                        if *land.get(lr, lc) {
+                            best = best.min((land.center(lr, lc) - p).norm());
+                        }
+                    }
+                }
+                out.set(r, c, best.min(cap) as f32);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn matches_brute_force_on_random_maps() {
+        let mut rng = Rng(7);
+        for &(cell, cap, per_mille) in &[
+            (1.0, 6.0, 20),
+            (0.5, 3.3, 5),
+            (2.0, 12.5, 50),
+            (1.0, 0.0, 100),
+        ] {
+            let land = random_land(37, 29, cell, per_mille, &mut rng);
+            let got = NearLand::new(&land, cap);
+            let want = brute_force(&land, cap);
+            // Both take sqrt of the same integer-valued f64 (the brute force's
+            // center differences are exact multiples of h), so the only gap is
+            // the order of the multiply by h: ≤ 1 f32 ulp of ≤ 12.5 m ≈ 1e-6 m.
+            let worst = got
+                .grid()
+                .data()
+                .iter()
+                .zip(want.data())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst <= 2e-6, "cell {cell} cap {cap}: {worst}");
+            assert!(got
+                .grid()
+                .data()
+                .iter()
+                .all(|&d| (0.0..=cap as f32).contains(&d)));
+        }
+    }
+
+    #[test]
+    fn single_land_cell_gives_exact_distances() {
+        let (n, h, cap) = (41usize, 0.75, 12.0);
+        let mut land = Grid::new(n, n, h, false);
+        land.set(20, 20, true);
+        let d = NearLand::new(&land, cap);
+        for r in 0..n {
+            for c in 0..n {
+                let (di, dj) = (r as f64 - 20.0, c as f64 - 20.0);
+                let exact = ((di * di + dj * dj).sqrt() * h).min(cap);
+                // Same integer d², so this is the f32 rounding of the exact value.
+                assert_eq!(d.distance(r, c), exact as f32, "({r}, {c})");
+            }
+        }
+        // Exactly at the cap (16 cells · .75 = 12 m) and just beyond.
+        assert_eq!(d.distance(20, 36), 12.0);
+        assert_eq!(d.distance(21, 36), 12.0);
+        assert_eq!(d.cap(), cap);
+    }
+
+    #[test]
+    fn no_land_is_all_cap_and_empty_grid_is_fine() {
+        let d = NearLand::new(&Grid::new(10, 7, 1.0, false), 4.5);
+        assert!(d.grid().data().iter().all(|&x| x == 4.5));
+        let e = NearLand::new(&Grid::new(0, 5, 1.0, false), 4.5);
+        assert!(e.grid().is_empty());
+        assert_eq!(NearLand::new(&Grid::new(3, 3, 1.0, true), -1.0).cap(), 0.0);
+    }
+
+    #[test]
+    fn update_after_random_edits_equals_recompute() {
+        let mut rng = Rng(99);
+        for &(cell, cap) in &[(1.0, 10.0), (0.5, 4.2), (1.5, 15.0)] {
+            let mut land = random_land(120, 90, cell, 15, &mut rng);
+            let mut field = NearLand::new(&land, cap);
+            for round in 0..60 {
+                // A small cluster of edits (as one scan produces), sometimes two far apart.
+                let mut changed = Vec::new();
+                let clusters = 1 + rng.below(2);
+                for _ in 0..clusters {
+                    let (r0, c0) = (rng.below(120), rng.below(90));
+                    for _ in 0..rng.below(12) {
+                        let r = (r0 + rng.below(8)).min(119);
+                        let c = (c0 + rng.below(8)).min(89);
+                        let v = !*land.get(r, c);
+                        land.set(r, c, v);
+                        changed.push((r, c));
+                    }
+                }
+                field.update(&land, &changed);
+                assert_eq!(
+                    field,
+                    NearLand::new(&land, cap),
+                    "cell {cell} round {round}"
+                );
+            }
+        }
+    }
+}
