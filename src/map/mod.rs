@@ -1,0 +1,283 @@
+//! Maps: the prior map classified from imagery, the Dempster–Shafer belief,
+//! the distance-to-land band and the two cost layers derived from them.
+//!
+//! Two layers are derived from the fused map, and both are kept in step with it:
+//! - the **running cost** q of the local planner (paper, Section V): 0 on water,
+//!   `near_land` within `near_land_distance` of land, `land` on land;
+//! - the **slowness** F = 1 + g of the level set: 1 on water and 1 + `land_risk`
+//!   on land *inflated* by `inflate` meters. The inflation closes the one-cell
+//!   gaps that a laser line scanner leaves in a newly found, thin shoreline,
+//!   which the fast-marching front would otherwise leak through.
+
+pub mod belief;
+pub mod near_land;
+
+use image::{GrayImage, RgbImage};
+
+use crate::grid::Grid;
+use near_land::NearLand;
+
+/// Parameters of the water classifier that turns imagery into a prior map.
+///
+/// The classifier is a *blue-minus-green* index: river water (open or
+/// murky) reflects more blue than green, canopy and sand reflect more green.
+/// Each channel is box-blurred over `(2·blur_radius + 1)²` pixels to suppress
+/// texture, and a pixel is water when `B − G > threshold`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Classifier {
+    /// Water when blurred `B − G` exceeds this (0–255 scale).
+    pub threshold: f64,
+    /// Box blur radius in pixels (0 = none).
+    pub blur_radius: usize,
+}
+
+impl Default for Classifier {
+    fn default() -> Self {
+        Self {
+            threshold: 0.0,
+            blur_radius: 1,
+        }
+    }
+}
+
+/// Classifies a north-up picture into a land mask on the grid convention
+/// (row 0 = south). `true` = land.
+pub fn classify(img: &RgbImage, cell: f64, params: &Classifier) -> Grid<bool> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let diff: Vec<f64> = img.pixels().map(|p| p[2] as f64 - p[1] as f64).collect();
+    let blurred = box_blur(&diff, h, w, params.blur_radius);
+    let mut land = Grid::new(h, w, cell, false);
+    for py in 0..h {
+        for x in 0..w {
+            land.set(h - 1 - py, x, blurred[py * w + x] <= params.threshold);
+        }
+    }
+    land
+}
+
+/// A north-up grayscale mask (non-zero = land) on the grid convention.
+pub fn mask_from_image(img: &GrayImage, cell: f64) -> Grid<bool> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut land = Grid::new(h, w, cell, false);
+    for py in 0..h {
+        for x in 0..w {
+            land.set(h - 1 - py, x, img.get_pixel(x as u32, py as u32)[0] >= 128);
+        }
+    }
+    land
+}
+
+/// Separable box blur with clamped borders.
+fn box_blur(v: &[f64], rows: usize, cols: usize, r: usize) -> Vec<f64> {
+    if r == 0 {
+        return v.to_vec();
+    }
+    let n = (2 * r + 1) as f64;
+    let mut tmp = vec![0.0; v.len()];
+    for i in 0..rows {
+        for j in 0..cols {
+            let mut s = 0.0;
+            for k in 0..=2 * r {
+                let jj = (j + k).saturating_sub(r).min(cols - 1);
+                s += v[i * cols + jj];
+            }
+            tmp[i * cols + j] = s / n;
+        }
+    }
+    let mut out = vec![0.0; v.len()];
+    for i in 0..rows {
+        for j in 0..cols {
+            let mut s = 0.0;
+            for k in 0..=2 * r {
+                let ii = (i + k).saturating_sub(r).min(rows - 1);
+                s += tmp[ii * cols + j];
+            }
+            out[i * cols + j] = s / n;
+        }
+    }
+    out
+}
+
+/// The costs of the paper's Section V and the level-set risk.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CostParams {
+    /// Running cost per second on land (paper: 1e6).
+    pub land: f64,
+    /// Running cost per second within `near_land_distance` of land (paper: 1e3).
+    pub near_land: f64,
+    /// Width of the near-land band, meters (paper: 10).
+    pub near_land_distance: f64,
+    /// Level-set risk g on (inflated) land; slowness there is 1 + this.
+    pub land_risk: f64,
+    /// Inflation of land for the level set, meters.
+    pub inflate: f64,
+}
+
+impl Default for CostParams {
+    fn default() -> Self {
+        Self {
+            land: 1e6,
+            near_land: 1e3,
+            near_land_distance: 10.0,
+            land_risk: 1e6,
+            inflate: 3.0,
+        }
+    }
+}
+
+/// The cost layers derived from a land mask and its distance band.
+#[derive(Clone, Debug)]
+pub struct Layers {
+    /// Distance to the nearest land cell, capped a little beyond the band.
+    pub near: NearLand,
+    /// Running cost q per cell (per second).
+    pub q: Grid<f32>,
+    params: CostParams,
+}
+
+impl Layers {
+    /// Builds every layer from `land`.
+    pub fn new(land: &Grid<bool>, params: CostParams) -> Self {
+        let cap = params.near_land_distance.max(params.inflate) + 2.0 * land.cell();
+        let near = NearLand::new(land, cap);
+        let mut q = Grid::new(land.rows(), land.cols(), land.cell(), 0.0f32);
+        let mut layers = Self {
+            near,
+            q: q.clone(),
+            params,
+        };
+        for (k, v) in q.data_mut().iter_mut().enumerate() {
+            let (r, c) = land.rc(k);
+            *v = layers.q_of(land, r, c);
+        }
+        layers.q = q;
+        layers
+    }
+
+    /// The parameters the layers were built with.
+    pub fn params(&self) -> &CostParams {
+        &self.params
+    }
+
+    fn q_of(&self, land: &Grid<bool>, r: usize, c: usize) -> f32 {
+        if *land.get(r, c) {
+            self.params.land as f32
+        } else if (self.near.distance(r, c) as f64) <= self.params.near_land_distance {
+            self.params.near_land as f32
+        } else {
+            0.0
+        }
+    }
+
+    /// Brings the layers up to date after `changed` cells flipped class in
+    /// `land`; only the window those cells can influence is recomputed.
+    pub fn update(&mut self, land: &Grid<bool>, changed: &[(usize, usize)]) {
+        if changed.is_empty() {
+            return;
+        }
+        self.near.update(land, changed);
+        let reach = (self.near.cap() / land.cell()).ceil() as usize + 1;
+        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
+        for &(r, c) in changed {
+            r0 = r0.min(r.saturating_sub(reach));
+            r1 = r1.max((r + reach).min(land.rows() - 1));
+            c0 = c0.min(c.saturating_sub(reach));
+            c1 = c1.max((c + reach).min(land.cols() - 1));
+        }
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let v = self.q_of(land, r, c);
+                self.q.set(r, c, v);
+            }
+        }
+    }
+
+    /// True when the level set treats `(r, c)` as water (not inflated land).
+    pub fn is_level_set_water(&self, r: usize, c: usize) -> bool {
+        self.near.distance(r, c) > self.params.inflate as f32
+    }
+
+    /// The level-set slowness F = 1 + g on the current map.
+    pub fn slowness(&self) -> Grid<f64> {
+        let (inflate, high) = (self.params.inflate as f32, 1.0 + self.params.land_risk);
+        self.near
+            .grid()
+            .map(|&d| if d <= inflate { high } else { 1.0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classifier_separates_blue_water_from_green_land() {
+        // Left half canopy green, right half river blue; north-up picture.
+        let img = RgbImage::from_fn(10, 4, |x, _| {
+            if x < 5 {
+                image::Rgb([40, 90, 35])
+            } else {
+                image::Rgb([35, 60, 85])
+            }
+        });
+        let exact = Classifier {
+            threshold: 0.0,
+            blur_radius: 0,
+        };
+        let land = classify(&img, 1.0, &exact);
+        for r in 0..4 {
+            for c in 0..10 {
+                assert_eq!(*land.get(r, c), c < 5, "cell {r},{c}");
+            }
+        }
+        // With the default 3×3 blur the boundary column mixes
+        // (−55 + 25 + 25)/3 < 0 → land; one column further is water.
+        let land = classify(&img, 1.0, &Classifier::default());
+        assert!(*land.get(0, 5) && !*land.get(0, 6));
+    }
+
+    #[test]
+    fn blur_removes_a_one_pixel_speck() {
+        // A single blue pixel in canopy: B−G = +25 alone, but the 3×3 mean
+        // is (25 − 8·55)/9 < 0, so it stays land.
+        let img = RgbImage::from_fn(9, 9, |x, y| {
+            if (x, y) == (4, 4) {
+                image::Rgb([35, 60, 85])
+            } else {
+                image::Rgb([40, 90, 35])
+            }
+        });
+        let land = classify(&img, 1.0, &Classifier::default());
+        assert!(land.data().iter().all(|&l| l));
+    }
+
+    #[test]
+    fn mask_rows_are_flipped_to_north_up() {
+        // Top picture row is land: that is the northernmost grid row.
+        let img = GrayImage::from_fn(3, 2, |_, y| image::Luma([if y == 0 { 255 } else { 0 }]));
+        let land = mask_from_image(&img, 1.0);
+        assert!(*land.get(1, 0) && !*land.get(0, 0));
+    }
+
+    #[test]
+    fn layers_update_equals_rebuild() {
+        let mut land = Grid::new(60, 80, 1.0, false);
+        for c in 0..80 {
+            land.set(0, c, true);
+        }
+        let mut layers = Layers::new(&land, CostParams::default());
+        let changed = [(30usize, 40usize), (31, 40), (45, 10)];
+        for &(r, c) in &changed {
+            land.set(r, c, true);
+        }
+        layers.update(&land, &changed);
+        let fresh = Layers::new(&land, CostParams::default());
+        assert_eq!(layers.q, fresh.q);
+        assert_eq!(*layers.q.get(30, 40), 1e6);
+        assert_eq!(*layers.q.get(30, 49), 1e3);
+        assert_eq!(*layers.q.get(30, 52), 0.0);
+        assert_eq!(layers.slowness(), fresh.slowness());
+    }
+}
