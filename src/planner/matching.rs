@@ -1,0 +1,192 @@
+//! The matching condition (6) of the paper:
+//!
+//! q(t, x(t), u(t)) ≤ −∇Q_i(Lx(t)) · ẋ_a(t)   for all t ∈ [T − δ, T].
+//!
+//! With q = 0 on water it says the end of the trajectory moves downhill on
+//! Q_i: the angle between −∇Q_i and the direction of travel is under 90°.
+//! Within 10 m of land (q = 1e3) it cannot hold at 1.5 m/s on water where
+//! |∇Q| = 1, so a trajectory that ends hugging newly found shore fails.
+
+use crate::grid::Pos;
+use crate::planner::{CostInputs, Plan};
+use crate::vehicle::VehicleParams;
+
+/// The outcome of one check.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatchingCheck {
+    /// True when (6) holds at every sample of the window (or the trajectory
+    /// reaches the goal, after which q = 0 and Q = 0).
+    pub pass: bool,
+    /// min over the window of −∇Q·ẋ_a − q (≥ 0 ⇔ pass); NaN when the goal
+    /// is reached inside the horizon.
+    pub margin: f64,
+    /// Angle between −∇Q and ẋ_a at the end of the trajectory, degrees.
+    pub angle_deg: f64,
+    /// The largest such angle over the window, degrees.
+    pub max_angle_deg: f64,
+    /// The largest q over the window.
+    pub q_max: f64,
+    /// The trajectory reaches the goal within the horizon.
+    pub goal_in_horizon: bool,
+    /// Where the trajectory ends.
+    pub end: Pos,
+    /// −∇Q at the end (the direction of the global path there).
+    pub descent_at_end: Pos,
+}
+
+/// Evaluates (6) on the samples of `plan` with t ∈ [T − δ, T].
+pub fn check(plan: &Plan, inputs: &CostInputs, vehicle: &VehicleParams) -> MatchingCheck {
+    let last = plan.samples.last().expect("a plan has samples");
+    let end = last.x.position();
+    let descent_at_end = -inputs.level_set.gradient(end);
+    if plan.cost.reaches_goal {
+        return MatchingCheck {
+            pass: true,
+            margin: f64::NAN,
+            angle_deg: 0.0,
+            max_angle_deg: 0.0,
+            q_max: 0.0,
+            goal_in_horizon: true,
+            end,
+            descent_at_end,
+        };
+    }
+    let t_end = plan.segments.horizon();
+    let t_start = t_end - plan.segments.delta - 1e-9;
+    let mut margin = f64::INFINITY;
+    let mut max_angle: f64 = 0.0;
+    let mut q_max: f64 = 0.0;
+    for s in plan.samples.iter().filter(|s| s.t >= t_start) {
+        let p = s.x.position();
+        let v = s.x.velocity(vehicle);
+        let d = -inputs.level_set.gradient(p);
+        let q = inputs.q_at(p);
+        margin = margin.min(d.dot(&v) - q);
+        max_angle = max_angle.max(angle_deg(d, v));
+        q_max = q_max.max(q);
+    }
+    MatchingCheck {
+        pass: margin >= 0.0,
+        margin,
+        angle_deg: angle_deg(descent_at_end, last.x.velocity(vehicle)),
+        max_angle_deg: max_angle,
+        q_max,
+        goal_in_horizon: false,
+        end,
+        descent_at_end,
+    }
+}
+
+/// The angle between two vectors in degrees; 0 if either is (near) zero.
+pub fn angle_deg(a: Pos, b: Pos) -> f64 {
+    let n = a.norm() * b.norm();
+    if n < 1e-12 {
+        return 0.0;
+    }
+    (a.dot(&b) / n).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+    use crate::levelset::LevelSet;
+    use crate::planner::{CostTerms, Sample, Segments};
+    use crate::vehicle::State;
+
+    /// A 400 m × 400 m open-water map, goal at the far east, so −∇Q ≈ east.
+    fn setup() -> (Grid<f32>, LevelSet) {
+        let q = Grid::new(400, 400, 1.0, 0.0f32);
+        let slow = Grid::new(400, 400, 1.0, 1.0);
+        (q, LevelSet::compute(&slow, Pos::new(200.0, 395.0)))
+    }
+
+    /// A straight 60 s trajectory at course `course` (rad from north) from (200, 100).
+    fn straight_plan(course: f64) -> Plan {
+        let seg = Segments {
+            count: 10,
+            delta: 6.0,
+            substeps: 6,
+        };
+        let v = VehicleParams::default();
+        let samples = (1..=60)
+            .map(|k| {
+                let t = k as f64;
+                Sample {
+                    t,
+                    x: State {
+                        s: 200.0 + v.speed * t * course.cos(),
+                        e: 100.0 + v.speed * t * course.sin(),
+                        beta: 0.0,
+                        psi: course,
+                        r: 0.0,
+                    },
+                    u: 0.0,
+                }
+            })
+            .collect();
+        Plan {
+            controls: vec![0.0; 10],
+            samples,
+            cost: CostTerms::default(),
+            segments: seg,
+            evals: 0,
+            start_index: 0,
+        }
+    }
+
+    fn run(q: &Grid<f32>, ls: &LevelSet, course_deg: f64) -> MatchingCheck {
+        let inputs = CostInputs {
+            q,
+            level_set: ls,
+            goal: Pos::new(200.0, 395.0),
+            goal_radius: 10.0,
+            q_outside: 1e6,
+        };
+        check(
+            &straight_plan(course_deg.to_radians()),
+            &inputs,
+            &VehicleParams::default(),
+        )
+    }
+
+    #[test]
+    fn aligned_passes_with_margin_near_speed() {
+        let (q, ls) = setup();
+        let c = run(&q, &ls, 90.0);
+        assert!(c.pass);
+        // |∇Q| = 1 on water, so the margin is ν·cos(angle) ≈ 1.5 m/s.
+        assert!((c.margin - 1.5).abs() < 0.05, "{c:?}");
+        assert!(c.angle_deg < 3.0);
+    }
+
+    #[test]
+    fn perpendicular_is_the_boundary_and_reversed_fails() {
+        let (q, ls) = setup();
+        // Heading north from (200, 100) to (290, 100) while the goal is at
+        // (200, 395): at the end −∇Q points to the goal, acos(−90/308) ≈ 107°
+        // from north, so the margin is 1.5·cos 107° ≈ −0.44 and (6) fails.
+        let c = run(&q, &ls, 0.0);
+        assert!(!c.pass, "{c:?}");
+        assert!((c.angle_deg - 107.0).abs() < 3.0, "{c:?}");
+        assert!((c.margin + 0.44).abs() < 0.1, "{c:?}");
+        let c = run(&q, &ls, 270.0);
+        assert!(!c.pass && c.angle_deg > 170.0, "{c:?}");
+        assert!((c.margin + 1.5).abs() < 0.05, "{c:?}");
+    }
+
+    #[test]
+    fn near_land_fails_even_when_aligned() {
+        let (mut q, ls) = setup();
+        // A band of q = 1e3 (within 10 m of land) across the end of the trajectory.
+        for r in 0..400 {
+            for c in 180..192 {
+                q.set(r, c, 1e3);
+            }
+        }
+        let c = run(&q, &ls, 90.0);
+        assert!(!c.pass && c.q_max == 1e3, "{c:?}");
+        assert!(c.angle_deg < 3.0);
+        assert!(c.margin < -990.0);
+    }
+}
