@@ -1,0 +1,738 @@
+//! The receding-horizon loop of the paper, one step at a time:
+//!
+//! ```text
+//! sense (true map) → fuse (belief) → risk/q layers → optimize (Q_i terminal) → matching?
+//!    ↑                                                        │ fail: update Q_i, retry, lengthen T
+//!    └──────────── apply u over δ, integrate dynamics ←───────┘ pass
+//! ```
+//!
+//! The core is pure: it reports through [`Observer`], and never touches the
+//! file system or the viewer.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::config::{Assets, Scenario};
+use crate::grid::{Grid, Pos};
+use crate::levelset::LevelSet;
+use crate::map::belief::{Belief, FusionParams};
+use crate::map::Layers;
+use crate::planner::matching::{self, MatchingCheck};
+use crate::planner::{shift_controls, CostInputs, LocalPlanner, Plan, Sample, Segments};
+use crate::sensor::{LaserScanner, Scan};
+use crate::vehicle::{State, VehicleParams};
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// The vehicle entered the goal radius.
+    Reached,
+    /// The current map has no water route to the goal.
+    Unreachable,
+    /// The maximum simulated time passed.
+    Timeout,
+    /// Stopped from outside (a signal).
+    Interrupted,
+}
+
+/// Why the level set was computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UpdateReason {
+    /// At the start, on the prior map.
+    Initial,
+    /// The matching condition failed on a stale level set (step (i)).
+    MatchingFailed,
+}
+
+/// What the planner did after a check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    /// Passed: apply the plan, keep Q_i.
+    Apply,
+    /// Failed: recompute Q on the current map and re-optimize.
+    UpdateLevelSet,
+    /// Failed on an up-to-date Q: lengthen T by δ and re-optimize.
+    LengthenHorizon,
+    /// Failed at T_max on an up-to-date Q: apply the best plan anyway.
+    ProceedWithWarning,
+}
+
+impl Action {
+    /// Text for the event log.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Action::Apply => "apply plan, keep level set",
+            Action::UpdateLevelSet => "update level set on current map, re-optimize",
+            Action::LengthenHorizon => "level set is current: lengthen T by δ, re-optimize",
+            Action::ProceedWithWarning => "WARNING: still failing at T_max, applying best plan",
+        }
+    }
+}
+
+/// One matching-condition check and what followed.
+#[derive(Clone, Debug)]
+pub struct MatchingEvent {
+    /// Step index.
+    pub step: u64,
+    /// Simulated time at the start of the step, s.
+    pub t: f64,
+    /// Which check within the step (0 = first).
+    pub attempt: u32,
+    /// The check.
+    pub check: MatchingCheck,
+    /// The optimization horizon used, s.
+    pub horizon: f64,
+    /// Level-set updates so far (including this step's).
+    pub level_set_updates: u32,
+    /// What the planner does next.
+    pub action: Action,
+    /// The plan that was checked.
+    pub plan: Plan,
+}
+
+impl MatchingEvent {
+    /// The log line: `PASS`/`FAIL`, margin, angle, action.
+    pub fn text(&self) -> String {
+        let c = &self.check;
+        let verdict = if c.pass { "PASS" } else { "FAIL" };
+        if c.goal_in_horizon {
+            return format!(
+                "{verdict} margin=n/a angle=n/a (goal within the horizon) T={:.0}s action: {}",
+                self.horizon,
+                self.action.describe()
+            );
+        }
+        format!(
+            "{verdict} margin={:.3} angle={:.1}° (max {:.1}°, q_max={:.0}) T={:.0}s step={} attempt={} action: {}",
+            c.margin,
+            c.angle_deg,
+            c.max_angle_deg,
+            c.q_max,
+            self.horizon,
+            self.step,
+            self.attempt,
+            self.action.describe()
+        )
+    }
+}
+
+/// Wall-clock time of each stage of one step, milliseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Laser scan.
+    pub sense_ms: f64,
+    /// Fusion and cost-layer update.
+    pub fuse_ms: f64,
+    /// All optimizations of the step.
+    pub replan_ms: f64,
+    /// Level-set recomputation (0 when none).
+    pub level_set_ms: f64,
+    /// The whole step.
+    pub step_ms: f64,
+}
+
+/// What one step did, for observers.
+#[derive(Clone, Debug)]
+pub struct StepReport {
+    /// Step index.
+    pub step: u64,
+    /// Simulated time at the start of the step, s.
+    pub t: f64,
+    /// The state at the start of the step.
+    pub start: State,
+    /// The applied plan.
+    pub plan: Plan,
+    /// The final matching check of the applied plan.
+    pub check: MatchingCheck,
+    /// The executed part (δ seconds, or less at the goal).
+    pub executed: Vec<Sample>,
+    /// Stage timings.
+    pub times: StageTimes,
+    /// True when this step entered true land.
+    pub collided: bool,
+}
+
+/// Counters and per-step timings of a run.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    /// Level-set computations after the initial one.
+    pub level_set_updates: u32,
+    /// Matching checks that failed.
+    pub matching_failures: u32,
+    /// Steps that entered true land.
+    pub collisions: u32,
+    /// Executed path length, m.
+    pub path_length: f64,
+    /// Smallest distance from the executed path to true land, m.
+    pub min_clearance: f64,
+    /// Replanning time of each step, ms.
+    pub replan_ms: Vec<f64>,
+    /// Time of each level-set computation, ms (the initial one included).
+    pub level_set_ms: Vec<f64>,
+}
+
+/// The run's summary (the `--summary-json` document).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// How the run ended.
+    pub result: Outcome,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Receding-horizon steps.
+    pub steps: u64,
+    /// Level-set recomputations after the initial one.
+    pub level_set_updates: u32,
+    /// Failed matching checks.
+    pub matching_failures: u32,
+    /// Executed path length, m.
+    pub path_length_m: f64,
+    /// Smallest distance to true land, m (capped at the clearance search radius).
+    pub min_clearance_m: f64,
+    /// Steps that entered true land.
+    pub collisions: u32,
+    /// Wall time of the run, s.
+    pub wall_time_s: f64,
+    /// Median replanning time per step, ms.
+    pub replan_ms_median: f64,
+    /// 99th-percentile replanning time, ms.
+    pub replan_ms_p99: f64,
+    /// Median level-set computation time, ms.
+    pub level_set_ms_median: f64,
+    /// Where the recording went (empty when none).
+    pub recording: String,
+    /// Distance from the final position to the goal, m.
+    pub final_distance_to_goal_m: f64,
+}
+
+/// Receives everything the simulation computes. Every method has a no-op
+/// default; [`NoopObserver`] implements none of them.
+pub trait Observer {
+    /// Once, before the first step (the initial level set is ready).
+    fn start(&mut self, _sim: &Simulation) {}
+    /// After each level-set computation (the initial one included).
+    fn level_set(&mut self, _sim: &Simulation, _reason: UpdateReason, _ms: f64) {}
+    /// After a scan is fused; `changed` lists the cells whose class flipped.
+    fn sensed(&mut self, _sim: &Simulation, _scan: &Scan, _changed: &[(usize, usize)]) {}
+    /// After every matching check.
+    fn matching(&mut self, _sim: &Simulation, _event: &MatchingEvent) {}
+    /// After a step has been applied.
+    fn step(&mut self, _sim: &Simulation, _report: &StepReport) {}
+    /// Once, at the end.
+    fn finish(&mut self, _sim: &Simulation, _summary: &Summary) {}
+}
+
+/// An observer that ignores everything (tests, benches).
+pub struct NoopObserver;
+impl Observer for NoopObserver {}
+
+/// Two observers, called in order.
+pub struct Both<'a, A: Observer + ?Sized, B: Observer + ?Sized>(pub &'a mut A, pub &'a mut B);
+
+impl<A: Observer + ?Sized, B: Observer + ?Sized> Observer for Both<'_, A, B> {
+    fn start(&mut self, sim: &Simulation) {
+        self.0.start(sim);
+        self.1.start(sim);
+    }
+    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
+        self.0.level_set(sim, reason, ms);
+        self.1.level_set(sim, reason, ms);
+    }
+    fn sensed(&mut self, sim: &Simulation, scan: &Scan, changed: &[(usize, usize)]) {
+        self.0.sensed(sim, scan, changed);
+        self.1.sensed(sim, scan, changed);
+    }
+    fn matching(&mut self, sim: &Simulation, event: &MatchingEvent) {
+        self.0.matching(sim, event);
+        self.1.matching(sim, event);
+    }
+    fn step(&mut self, sim: &Simulation, report: &StepReport) {
+        self.0.step(sim, report);
+        self.1.step(sim, report);
+    }
+    fn finish(&mut self, sim: &Simulation, summary: &Summary) {
+        self.0.finish(sim, summary);
+        self.1.finish(sim, summary);
+    }
+}
+
+/// Search radius for the clearance figure, m.
+const CLEARANCE_CAP: f64 = 100.0;
+
+/// The whole simulated world and planner state.
+pub struct Simulation {
+    scenario: Scenario,
+    assets: Assets,
+    vehicle: VehicleParams,
+    scanner: LaserScanner,
+    fusion: FusionParams,
+    planner: LocalPlanner,
+    belief: Belief,
+    layers: Layers,
+    level_set: LevelSet,
+    /// Bumped each time the belief's land/water classes change.
+    map_version: u64,
+    /// The map version the level set was computed on.
+    level_set_version: u64,
+    state: State,
+    t: f64,
+    step: u64,
+    controls: Vec<f64>,
+    track: Vec<Sample>,
+    stats: Stats,
+    outcome: Option<Outcome>,
+}
+
+impl Simulation {
+    /// Builds the world from a scenario and its loaded maps, and computes the
+    /// initial level set on the prior map.
+    pub fn new(scenario: Scenario, assets: Assets) -> anyhow::Result<Self> {
+        let fusion = scenario.fusion.params()?;
+        let belief = Belief::from_prior(&assets.prior, fusion);
+        let layers = Layers::new(belief.land(), scenario.cost);
+        let vehicle = scenario.vehicle.params();
+        let heading = scenario.mission.start_heading_deg.to_radians();
+        let start = scenario.start();
+        let state = State {
+            s: start.x,
+            e: start.y,
+            beta: 0.0,
+            psi: heading,
+            r: 0.0,
+        };
+        let planner = LocalPlanner {
+            vehicle,
+            search: scenario.optimizer.hooke_jeeves(),
+            starts: scenario.optimizer.starts,
+            seed: scenario.seed,
+        };
+        let count = (scenario.horizon.t / scenario.horizon.delta).round() as usize;
+        let t0 = Instant::now();
+        let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
+        let ls_ms = ms(t0.elapsed());
+        let stats = Stats {
+            min_clearance: CLEARANCE_CAP,
+            level_set_ms: vec![ls_ms],
+            ..Stats::default()
+        };
+        Ok(Self {
+            scanner: scenario.sensor.scanner(),
+            vehicle,
+            fusion,
+            planner,
+            belief,
+            layers,
+            level_set,
+            map_version: 0,
+            level_set_version: 0,
+            state,
+            t: 0.0,
+            step: 0,
+            controls: vec![0.0; count],
+            track: vec![Sample {
+                t: 0.0,
+                x: state,
+                u: 0.0,
+            }],
+            stats,
+            outcome: None,
+            scenario,
+            assets,
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+    /// Imagery, prior and truth.
+    pub fn assets(&self) -> &Assets {
+        &self.assets
+    }
+    /// The fused map.
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+    /// The cost layers of the fused map.
+    pub fn layers(&self) -> &Layers {
+        &self.layers
+    }
+    /// The current level set Q_i.
+    pub fn level_set(&self) -> &LevelSet {
+        &self.level_set
+    }
+    /// The vehicle state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// The vehicle model.
+    pub fn vehicle(&self) -> &VehicleParams {
+        &self.vehicle
+    }
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    /// The executed track (absolute times).
+    pub fn track(&self) -> &[Sample] {
+        &self.track
+    }
+    /// Counters so far.
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    /// How the run ended, once it has.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+    /// True when the level set predates the latest map change.
+    pub fn level_set_is_stale(&self) -> bool {
+        self.level_set_version < self.map_version
+    }
+
+    fn segments(&self, count: usize) -> Segments {
+        Segments {
+            count,
+            delta: self.scenario.horizon.delta,
+            substeps: self.scenario.horizon.substeps,
+        }
+    }
+
+    fn inputs(&self) -> CostInputs<'_> {
+        CostInputs {
+            q: &self.layers.q,
+            level_set: &self.level_set,
+            goal: self.scenario.goal(),
+            goal_radius: self.scenario.mission.goal_radius,
+            q_outside: self.scenario.cost.land,
+        }
+    }
+
+    /// Recomputes Q on the current map.
+    fn update_level_set(&mut self, obs: &mut dyn Observer, reason: UpdateReason) -> f64 {
+        let t0 = Instant::now();
+        self.level_set = LevelSet::compute(&self.layers.slowness(), self.scenario.goal());
+        let took = ms(t0.elapsed());
+        self.level_set_version = self.map_version;
+        self.stats.level_set_ms.push(took);
+        if reason != UpdateReason::Initial {
+            self.stats.level_set_updates += 1;
+        }
+        obs.level_set(self, reason, took);
+        took
+    }
+
+    /// True when every route from the vehicle to the goal on the current
+    /// map crosses (inflated) land. Crossing one land cell costs at least
+    /// F_land·h/√2 (a diagonal front), so a water route has Q below half of
+    /// F_land·h. Q is read at the nearest water cells, since the vehicle
+    /// itself may sit inside the inflation band.
+    pub fn goal_unreachable(&self) -> bool {
+        let c = &self.scenario.cost;
+        let h = self.layers.q.cell();
+        let limit = 0.5 * (1.0 + c.land_risk) * h;
+        let q = self.level_set.q();
+        let Some((r0, c0)) = q.cell_of(self.state.position()) else {
+            return true;
+        };
+        let reach = ((c.inflate + 2.0 * h) / h).ceil() as isize;
+        let mut best = f64::INFINITY;
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let (r, cc) = (r0 as isize + dr, c0 as isize + dc);
+                if q.contains(r, cc) && self.layers.is_level_set_water(r as usize, cc as usize) {
+                    best = best.min(*q.get(r as usize, cc as usize));
+                }
+            }
+        }
+        best >= limit
+    }
+
+    /// Runs one receding-horizon step; returns the outcome once the run ends.
+    pub fn step(&mut self, obs: &mut dyn Observer) -> Option<Outcome> {
+        if let Some(o) = self.outcome {
+            return Some(o);
+        }
+        let step_t0 = Instant::now();
+        let t_start = self.t;
+        let x_start = self.state;
+        let mut times = StageTimes::default();
+
+        // Sense the true map and fuse the scan into the belief.
+        let t0 = Instant::now();
+        let scan = self
+            .scanner
+            .scan(&self.assets.truth, self.state.position(), self.state.psi);
+        times.sense_ms = ms(t0.elapsed());
+        let t0 = Instant::now();
+        let evidence = scan.evidence(self.belief.land(), self.fusion.free, self.fusion.hit);
+        let changed = self.belief.fuse(&evidence);
+        if !changed.is_empty() {
+            self.layers.update(self.belief.land(), &changed);
+            self.map_version += 1;
+        }
+        times.fuse_ms = ms(t0.elapsed());
+        obs.sensed(self, &scan, &changed);
+
+        // Optimize with Q_i as terminal cost; check matching; remedy.
+        let base = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
+        let max = (self.scenario.horizon.t_max / self.scenario.horizon.delta).floor() as usize;
+        let mut count = base;
+        let salt = self.step;
+        let mut warm = shift_controls(&self.controls, count);
+        let mut attempt = 0u32;
+        let (plan, check) = loop {
+            let t0 = Instant::now();
+            let plan = self.planner.solve(
+                &self.state,
+                &warm,
+                self.segments(count),
+                &self.inputs(),
+                salt,
+            );
+            times.replan_ms += ms(t0.elapsed());
+            let check = matching::check(&plan, &self.inputs(), &self.vehicle);
+            let action = if check.pass {
+                Action::Apply
+            } else if self.level_set_is_stale() {
+                Action::UpdateLevelSet
+            } else if count < max {
+                Action::LengthenHorizon
+            } else {
+                Action::ProceedWithWarning
+            };
+            if !check.pass {
+                self.stats.matching_failures += 1;
+            }
+            let updates_after =
+                self.stats.level_set_updates + u32::from(action == Action::UpdateLevelSet);
+            let event = MatchingEvent {
+                step: self.step,
+                t: self.t,
+                attempt,
+                check,
+                horizon: self.segments(count).horizon(),
+                level_set_updates: updates_after,
+                action,
+                plan: plan.clone(),
+            };
+            obs.matching(self, &event);
+            attempt += 1;
+            match action {
+                Action::Apply | Action::ProceedWithWarning => break (plan, check),
+                Action::UpdateLevelSet => {
+                    times.level_set_ms += self.update_level_set(obs, UpdateReason::MatchingFailed);
+                    if self.goal_unreachable() {
+                        self.outcome = Some(Outcome::Unreachable);
+                        return self.outcome;
+                    }
+                    warm = plan.controls.clone();
+                }
+                Action::LengthenHorizon => {
+                    count += 1;
+                    warm = plan.controls.clone();
+                    warm.resize(count, *plan.controls.last().unwrap_or(&0.0));
+                }
+            }
+        };
+        self.stats.replan_ms.push(times.replan_ms);
+
+        // Apply the first δ seconds of the plan.
+        let per_seg = self.scenario.horizon.substeps;
+        let goal = self.scenario.goal();
+        let r = self.scenario.mission.goal_radius;
+        let mut executed = Vec::with_capacity(per_seg);
+        let mut reached = false;
+        for s in plan.samples.iter().take(per_seg) {
+            executed.push(Sample {
+                t: self.t + s.t,
+                ..*s
+            });
+            if (s.x.position() - goal).norm() <= r {
+                reached = true;
+                break;
+            }
+        }
+        let mut collided = false;
+        let mut prev = self.state.position();
+        for s in &executed {
+            let p = s.x.position();
+            self.stats.path_length += (p - prev).norm();
+            prev = p;
+            self.stats.min_clearance =
+                self.stats
+                    .min_clearance
+                    .min(clearance(&self.assets.truth, p, CLEARANCE_CAP));
+            if is_land(&self.assets.truth, p) {
+                collided = true;
+            }
+        }
+        if collided {
+            self.stats.collisions += 1;
+        }
+        let last = *executed
+            .last()
+            .expect("a step executes at least one sample");
+        self.state = last.x;
+        self.t = last.t;
+        self.controls = plan.controls.clone();
+        self.track.extend_from_slice(&executed);
+        times.step_ms = ms(step_t0.elapsed());
+        let report = StepReport {
+            step: self.step,
+            t: t_start,
+            start: x_start,
+            plan,
+            check,
+            executed,
+            times,
+            collided,
+        };
+        self.step += 1;
+        obs.step(self, &report);
+        if reached {
+            self.outcome = Some(Outcome::Reached);
+        } else if self.t >= self.scenario.mission.max_sim_time {
+            self.outcome = Some(Outcome::Timeout);
+        }
+        self.outcome
+    }
+
+    /// The summary as of now.
+    pub fn summary(&self, wall: Duration, recording: &str) -> Summary {
+        let s = &self.stats;
+        Summary {
+            scenario: self.scenario.name.clone(),
+            seed: self.scenario.seed,
+            result: self.outcome.unwrap_or(Outcome::Interrupted),
+            sim_time_s: self.t,
+            steps: self.step,
+            level_set_updates: s.level_set_updates,
+            matching_failures: s.matching_failures,
+            path_length_m: s.path_length,
+            min_clearance_m: s.min_clearance,
+            collisions: s.collisions,
+            wall_time_s: wall.as_secs_f64(),
+            replan_ms_median: percentile(&s.replan_ms, 0.5),
+            replan_ms_p99: percentile(&s.replan_ms, 0.99),
+            level_set_ms_median: percentile(&s.level_set_ms, 0.5),
+            recording: recording.to_owned(),
+            final_distance_to_goal_m: (self.state.position() - self.scenario.goal()).norm(),
+        }
+    }
+}
+
+/// Options of [`run`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions<'a> {
+    /// Run at this many times real time (None = as fast as possible).
+    pub pace: Option<f64>,
+    /// Checked between steps; when set the run ends as `interrupted`.
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// Runs the loop to its end and returns the summary.
+pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Summary {
+    let wall0 = Instant::now();
+    obs.start(sim);
+    obs.level_set(sim, UpdateReason::Initial, sim.stats.level_set_ms[0]);
+    if sim.goal_unreachable() {
+        sim.outcome = Some(Outcome::Unreachable);
+    }
+    while sim.outcome.is_none() {
+        if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            sim.outcome = Some(Outcome::Interrupted);
+            break;
+        }
+        sim.step(obs);
+        if let Some(pace) = opts.pace {
+            let due = Duration::from_secs_f64(sim.t / pace);
+            if let Some(wait) = due.checked_sub(wall0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+    let summary = sim.summary(wall0.elapsed(), "");
+    obs.finish(sim, &summary);
+    summary
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn is_land(truth: &Grid<bool>, p: Pos) -> bool {
+    truth.cell_of(p).is_none_or(|(r, c)| *truth.get(r, c))
+}
+
+/// Distance from `p` to the nearest true land cell (its square), capped.
+fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
+    let h = truth.cell();
+    let reach = (cap / h).ceil() as isize;
+    let Some((r, c)) = truth.cell_of(p) else {
+        return 0.0;
+    };
+    let mut best = cap;
+    for dr in -reach..=reach {
+        let rr = r as isize + dr;
+        // Distance from p to the row band of cells rr.
+        let lo = rr as f64 * h;
+        let dy = (lo - p.x).max(p.x - (lo + h)).max(0.0);
+        if dy >= best {
+            continue;
+        }
+        for dc in -reach..=reach {
+            let cc = c as isize + dc;
+            let lo = cc as f64 * h;
+            let dx = (lo - p.y).max(p.y - (lo + h)).max(0.0);
+            let d = (dx * dx + dy * dy).sqrt();
+            if d < best && (!truth.contains(rr, cc) || *truth.get(rr as usize, cc as usize)) {
+                best = d;
+            }
+        }
+    }
+    best
+}
+
+/// The q-th quantile (nearest rank) of `v`; 0 for an empty slice.
+pub fn percentile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let k = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1;
+    s[k]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clearance_is_the_distance_to_the_nearest_land_square() {
+        let mut g = Grid::new(50, 50, 1.0, false);
+        g.set(20, 30, true);
+        // From (20.5, 20.5) to the square [20,21]×[30,31]: 9.5 m east.
+        assert!((clearance(&g, Pos::new(20.5, 20.5), 100.0) - 9.5).abs() < 1e-12);
+        // Inside land: 0. Capped far away (grid edge counts as land: 20.5 m).
+        assert_eq!(clearance(&g, Pos::new(20.5, 30.5), 100.0), 0.0);
+        assert!((clearance(&g, Pos::new(25.0, 10.0), 5.0) - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn percentile_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.5), 50.0);
+        assert_eq!(percentile(&v, 0.99), 99.0);
+        assert_eq!(percentile(&[], 0.5), 0.0);
+    }
+}
