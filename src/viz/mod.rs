@@ -1,0 +1,608 @@
+//! The Rerun observer: the only module that imports `rerun`.
+//!
+//! The map view shows north up and east right, in meters: a world position
+//! (north s, east e) is drawn at view coordinates (x, y) = (e, N − s), N the
+//! map's north extent (2-D views have y pointing down), so north-up pictures
+//! of the grid need no placement transform. (A transform would do, but the
+//! viewer sizes its default bounds from the untransformed PNG.)
+//!
+//! Entity paths and timelines follow the recording contract in
+//! `ARCHITECTURE.md`; see [`paths`].
+
+pub mod blueprint;
+pub mod paths;
+
+use std::io::Cursor;
+
+use image::{ImageFormat, RgbImage, Rgba, RgbaImage};
+use rerun::RecordingStream;
+
+use crate::grid::{Grid, Pos};
+use crate::planner::Sample;
+use crate::sensor::Scan;
+use crate::sim::{MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
+
+/// Paper colors.
+mod color {
+    pub const LOCAL: [u8; 3] = [220, 25, 25];
+    pub const REJECTED: [u8; 3] = [255, 150, 20];
+    pub const GLOBAL: [u8; 3] = [30, 90, 235];
+    pub const GRADIENT: [u8; 3] = [40, 80, 200];
+    pub const TERMINAL: [u8; 3] = [0, 60, 255];
+    pub const UPDATE: [u8; 3] = [230, 0, 0];
+    pub const TRACK: [u8; 3] = [20, 20, 20];
+    pub const VEHICLE: [u8; 3] = [255, 220, 0];
+    pub const SCAN: [u8; 3] = [250, 235, 120];
+    pub const GOAL: [u8; 3] = [0, 170, 60];
+    pub const START: [u8; 3] = [220, 0, 0];
+}
+
+/// Draw orders of the layers (higher is on top).
+mod order {
+    pub const IMAGERY: f32 = 0.0;
+    pub const LEVEL_SET: f32 = 1.0;
+    pub const PRIOR: f32 = 2.0;
+    pub const BELIEF: f32 = 3.0;
+    pub const TRUTH: f32 = 4.0;
+    pub const GRADIENT: f32 = 10.0;
+    pub const SCAN: f32 = 11.0;
+    pub const TRACK: f32 = 12.0;
+    pub const GLOBAL: f32 = 13.0;
+    pub const REJECTED: f32 = 14.0;
+    pub const LOCAL: f32 = 15.0;
+    pub const TERMINAL: f32 = 16.0;
+    pub const MARKERS: f32 = 17.0;
+    pub const VEHICLE: f32 = 18.0;
+}
+
+/// The map view's frame: x = east, y = meters south of the map's north
+/// edge, so north is up (2-D views have y pointing down) and a north-up
+/// picture of the grid lies at (0, 0) with one pixel per cell.
+#[derive(Clone, Copy, Debug)]
+struct Frame {
+    /// The map's north extent, m.
+    north: f64,
+}
+
+impl Frame {
+    /// A world position in view coordinates.
+    #[inline]
+    fn p(&self, p: Pos) -> [f32; 2] {
+        [p.y as f32, (self.north - p.x) as f32]
+    }
+
+    /// A world displacement in view coordinates.
+    #[inline]
+    fn d(&self, d: Pos) -> [f32; 2] {
+        [d.y as f32, -d.x as f32]
+    }
+}
+
+/// Streams a simulation to a recording.
+pub struct RerunObserver {
+    rec: RecordingStream,
+    f: Frame,
+    /// Where Q was recomputed (red squares).
+    updates: Vec<Pos>,
+    rejected_shown: bool,
+    rejected_this_step: bool,
+    /// Logging failures are reported once, not per call.
+    error: Option<String>,
+}
+
+impl RerunObserver {
+    /// Wraps a recording stream; disables the wall-clock timelines so the
+    /// recording only depends on the scenario and seed.
+    pub fn new(rec: RecordingStream) -> Self {
+        rec.disable_timeline("log_time");
+        rec.disable_timeline("log_tick");
+        Self {
+            rec,
+            f: Frame { north: 0.0 },
+            updates: Vec::new(),
+            rejected_shown: false,
+            rejected_this_step: false,
+            error: None,
+        }
+    }
+
+    /// The first logging error, if any.
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
+    }
+
+    /// The stream.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    fn ok(&mut self, r: rerun::RecordingStreamResult<()>) {
+        if let Err(e) = r {
+            self.error.get_or_insert(e.to_string());
+        }
+    }
+
+    fn set_time(&self, step: u64, t: f64) {
+        self.rec.set_time_sequence(paths::STEP, step as i64);
+        self.rec.set_duration_secs(paths::SIM_TIME, t);
+    }
+
+    fn log<A: rerun::AsComponents + ?Sized>(&mut self, path: &str, a: &A) {
+        let r = self.rec.log(path, a);
+        self.ok(r);
+    }
+
+    fn log_static<A: rerun::AsComponents + ?Sized>(&mut self, path: &str, a: &A) {
+        let r = self.rec.log_static(path, a);
+        self.ok(r);
+    }
+
+    /// A north-up picture of the grid, placed in meters.
+    fn log_grid_image(&mut self, path: &str, png: Vec<u8>, draw: f32, cell: f64, static_: bool) {
+        let img = rerun::EncodedImage::from_file_contents(png)
+            .with_media_type(rerun::MediaType::PNG)
+            .with_draw_order(draw);
+        if static_ {
+            self.log_static(path, &img);
+        } else {
+            self.log(path, &img);
+        }
+        if cell != 1.0 {
+            // One pixel per cell: scale to meters. (The viewer sizes its
+            // default 2-D bounds from the untransformed PNG, so with cells
+            // other than 1 m the view opens slightly off; reset it with a
+            // double-click.)
+            self.log_static(path, &rerun::Transform3D::from_scale(cell as f32));
+        }
+    }
+
+    fn log_scenery(&mut self, sim: &Simulation) {
+        let a = sim.assets();
+        let h = a.truth.cell();
+        self.f = Frame {
+            north: a.truth.extent().x,
+        };
+        let f = self.f;
+        self.log_grid_image(paths::IMAGERY, png_rgb(&a.imagery), order::IMAGERY, h, true);
+        self.log_grid_image(
+            paths::MAP_PRIOR,
+            png_rgba(&mask_picture(&a.prior, [70, 50, 30, 150])),
+            order::PRIOR,
+            h,
+            true,
+        );
+        self.log_grid_image(
+            paths::MAP_TRUTH,
+            png_rgba(&mask_picture(&a.truth, [120, 120, 120, 255])),
+            order::TRUTH,
+            h,
+            true,
+        );
+        let sc = sim.scenario();
+        let start = sc.start();
+        let s = 14.0;
+        let tri = [
+            start + Pos::new(s, 0.0),
+            start + Pos::new(-0.6 * s, 0.8 * s),
+            start + Pos::new(-0.6 * s, -0.8 * s),
+            start + Pos::new(s, 0.0),
+        ];
+        self.log_static(
+            paths::START,
+            &rerun::LineStrips2D::new([tri.map(|p| f.p(p))])
+                .with_colors([color::START])
+                .with_radii([1.5])
+                .with_labels(["start"])
+                .with_draw_order(order::MARKERS),
+        );
+        let g = sc.goal();
+        let r = sc.mission.goal_radius;
+        let circle: Vec<[f32; 2]> = (0..=48)
+            .map(|k| {
+                let a = k as f64 / 48.0 * std::f64::consts::TAU;
+                f.p(g + Pos::new(r * a.cos(), r * a.sin()))
+            })
+            .collect();
+        self.log_static(
+            paths::GOAL,
+            &rerun::LineStrips2D::new([circle])
+                .with_colors([color::GOAL])
+                .with_radii([1.5])
+                .with_labels(["goal"])
+                .with_draw_order(order::MARKERS),
+        );
+        self.log_static(
+            paths::MATCHING_MARGIN,
+            &rerun::SeriesLines::new()
+                .with_names(["margin −∇Q·ẋ − q (min over [T−δ, T])"])
+                .with_colors([[200, 30, 30]]),
+        );
+        self.log_static(
+            paths::MATCHING_ANGLE,
+            &rerun::SeriesLines::new()
+                .with_names(["angle(−∇Q, ẋ) at T, deg"])
+                .with_colors([[30, 90, 235]]),
+        );
+        let text = format!(
+            "# {}\n\n{}\n\nseed {} · rhplan {}\n\n```toml\n{}```\n",
+            sc.name,
+            sc.description,
+            sc.seed,
+            env!("CARGO_PKG_VERSION"),
+            sc.to_toml()
+        );
+        self.log_static(
+            paths::META_SCENARIO,
+            &rerun::TextDocument::from_markdown(text),
+        );
+    }
+
+    fn log_belief(&mut self, sim: &Simulation) {
+        let a = sim.assets();
+        let b = sim.belief().land();
+        let q = &sim.layers().q;
+        let near = sim.scenario().cost.near_land as f32;
+        let (rows, cols) = (b.rows(), b.cols());
+        let img = RgbaImage::from_fn(cols as u32, rows as u32, |x, y| {
+            let i = rows - 1 - y as usize;
+            let j = x as usize;
+            let land = *b.get(i, j);
+            if land && !*a.prior.get(i, j) {
+                Rgba([110, 110, 110, 255]) // newly found shore (gray, as in the paper)
+            } else if land {
+                Rgba([60, 45, 30, 90])
+            } else if *q.get(i, j) >= near {
+                Rgba([255, 140, 0, 70]) // within 10 m of land: q = 1e3
+            } else if *a.prior.get(i, j) {
+                Rgba([120, 220, 255, 160]) // prior land found to be water
+            } else {
+                Rgba([0, 0, 0, 0])
+            }
+        });
+        self.log_grid_image(
+            paths::MAP_BELIEF,
+            png_rgba(&img),
+            order::BELIEF,
+            b.cell(),
+            false,
+        );
+    }
+
+    fn log_level_set(&mut self, sim: &Simulation) {
+        let ls = sim.level_set();
+        let q = ls.q();
+        let layers = sim.layers();
+        let water = |r: usize, c: usize| layers.is_level_set_water(r, c);
+        self.log_grid_image(
+            paths::LEVEL_SET,
+            png_rgba(&level_set_picture(q, &water)),
+            order::LEVEL_SET,
+            q.cell(),
+            false,
+        );
+        if q.cell() != 1.0 {
+            // Arrows are in meters: undo the picture's scale.
+            let inv = rerun::Transform3D::from_scale((1.0 / q.cell()) as f32);
+            self.log_static(paths::LEVEL_SET_GRADIENT, &inv);
+        }
+        let spacing = 40.0;
+        let step = (spacing / q.cell()).round().max(1.0) as usize;
+        let mut origins = Vec::new();
+        let mut vectors = Vec::new();
+        for i in (step / 2..q.rows()).step_by(step) {
+            for j in (step / 2..q.cols()).step_by(step) {
+                if !water(i, j) {
+                    continue;
+                }
+                let p = q.center(i, j);
+                let g = ls.gradient(p);
+                if g.norm() < 1e-9 {
+                    continue;
+                }
+                let d = -g / g.norm() * 0.45 * spacing;
+                origins.push(self.f.p(p));
+                vectors.push(self.f.d(d));
+            }
+        }
+        self.log(
+            paths::LEVEL_SET_GRADIENT,
+            &rerun::Arrows2D::from_vectors(vectors)
+                .with_origins(origins)
+                .with_colors([color::GRADIENT])
+                .with_radii([0.9])
+                .with_draw_order(order::GRADIENT),
+        );
+    }
+
+    fn log_plan(
+        &mut self,
+        path: &str,
+        from: Pos,
+        samples: &[Sample],
+        rgb: [u8; 3],
+        radius: f32,
+        draw: f32,
+    ) {
+        let f = self.f;
+        let pts: Vec<[f32; 2]> = std::iter::once(f.p(from))
+            .chain(samples.iter().map(|s| f.p(s.x.position())))
+            .collect();
+        self.log(
+            path,
+            &rerun::LineStrips2D::new([pts])
+                .with_colors([rgb])
+                .with_radii([radius])
+                .with_draw_order(draw),
+        );
+    }
+}
+
+impl Observer for RerunObserver {
+    fn start(&mut self, sim: &Simulation) {
+        self.set_time(0, 0.0);
+        self.log_scenery(sim);
+        self.log_belief(sim);
+    }
+
+    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
+        self.set_time(sim.steps(), sim.time());
+        self.log_level_set(sim);
+        if reason != UpdateReason::Initial {
+            self.updates.push(sim.state().position());
+            let f = self.f;
+            let centers: Vec<[f32; 2]> = self.updates.iter().map(|&p| f.p(p)).collect();
+            let n = centers.len();
+            self.log(
+                paths::LEVEL_SET_UPDATES,
+                &rerun::Boxes2D::from_centers_and_half_sizes(centers, vec![[9.0f32, 9.0]; n])
+                    .with_colors([color::UPDATE])
+                    .with_radii([2.0])
+                    .with_draw_order(order::MARKERS),
+            );
+        }
+        self.log(paths::TIMING_LEVEL_SET, &rerun::Scalars::single(ms));
+    }
+
+    fn sensed(&mut self, sim: &Simulation, scan: &Scan, changed: &[(usize, usize)]) {
+        self.set_time(sim.steps(), sim.time());
+        let f = self.f;
+        let mut outline: Vec<[f32; 2]> = vec![f.p(scan.origin)];
+        outline.extend(scan.endpoints.iter().map(|&p| f.p(p)));
+        outline.push(f.p(scan.origin));
+        self.log(
+            paths::SENSOR_SCAN,
+            &rerun::LineStrips2D::new([outline])
+                .with_colors([color::SCAN])
+                .with_radii([0.4])
+                .with_draw_order(order::SCAN),
+        );
+        let hits: Vec<[f32; 2]> = scan
+            .endpoints
+            .iter()
+            .zip(&scan.hit)
+            .filter(|(_, &h)| h)
+            .map(|(&p, _)| f.p(p))
+            .collect();
+        self.log(
+            paths::SENSOR_HITS,
+            &rerun::Points2D::new(hits)
+                .with_colors([[255, 60, 200]])
+                .with_radii([0.8])
+                .with_draw_order(order::SCAN),
+        );
+        if !changed.is_empty() {
+            self.log_belief(sim);
+        }
+    }
+
+    fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
+        self.set_time(ev.step, ev.t);
+        let level = if ev.check.pass {
+            rerun::TextLogLevel::INFO
+        } else {
+            rerun::TextLogLevel::WARN
+        };
+        self.log(
+            paths::EVENTS_MATCHING,
+            &rerun::TextLog::new(ev.text()).with_level(level),
+        );
+        if !ev.check.pass {
+            let from = sim.state().position();
+            self.log_plan(
+                paths::PLAN_REJECTED,
+                from,
+                &ev.plan.samples,
+                color::REJECTED,
+                1.6,
+                order::REJECTED,
+            );
+            self.rejected_shown = true;
+            self.rejected_this_step = true;
+        }
+    }
+
+    fn step(&mut self, sim: &Simulation, rep: &StepReport) {
+        self.set_time(rep.step, rep.t);
+        let start = rep.start.position();
+        self.log_plan(
+            paths::PLAN_LOCAL,
+            start,
+            &rep.plan.samples,
+            color::LOCAL,
+            2.2,
+            order::LOCAL,
+        );
+        let end = rep.check.end;
+        let d = rep.check.descent_at_end;
+        if d.norm() > 1e-12 {
+            let a = d / d.norm() * 30.0;
+            self.log(
+                paths::PLAN_TERMINAL_GRADIENT,
+                &rerun::Arrows2D::from_vectors([self.f.d(a)])
+                    .with_origins([self.f.p(end)])
+                    .with_colors([color::TERMINAL])
+                    .with_radii([1.4])
+                    .with_draw_order(order::TERMINAL),
+            );
+        }
+        let global = sim.level_set().descent_path(start, 2.0, 4000.0);
+        self.log(
+            paths::PLAN_GLOBAL,
+            &rerun::LineStrips2D::new([global.iter().map(|&p| self.f.p(p)).collect::<Vec<_>>()])
+                .with_colors([color::GLOBAL])
+                .with_radii([0.8])
+                .with_draw_order(order::GLOBAL),
+        );
+        // The rejected trajectory is shown at the step that rejected it only.
+        if self.rejected_shown && !self.rejected_this_step {
+            self.log(paths::PLAN_REJECTED, &rerun::Clear::flat());
+            self.rejected_shown = false;
+        }
+        self.rejected_this_step = false;
+
+        // Vehicle pose and the executed track (shown at the step's end time).
+        self.set_time(rep.step, sim.time());
+        let x = sim.state();
+        let course = x.psi;
+        let fwd = Pos::new(course.cos(), course.sin());
+        let left = Pos::new(-fwd.y, fwd.x);
+        let p = x.position();
+        let hull = [
+            p + fwd * 9.0,
+            p - fwd * 6.0 + left * 4.0,
+            p - fwd * 6.0 - left * 4.0,
+            p + fwd * 9.0,
+        ];
+        self.log(
+            paths::VEHICLE,
+            &rerun::LineStrips2D::new([hull.map(|q| self.f.p(q))])
+                .with_colors([color::VEHICLE])
+                .with_radii([1.2])
+                .with_draw_order(order::VEHICLE),
+        );
+        let f = self.f;
+        let track: Vec<[f32; 2]> = sim.track().iter().map(|s| f.p(s.x.position())).collect();
+        self.log(
+            paths::VEHICLE_TRACK,
+            &rerun::LineStrips2D::new([track])
+                .with_colors([color::TRACK])
+                .with_radii([1.0])
+                .with_draw_order(order::TRACK),
+        );
+
+        // Time series at the step's start time.
+        self.set_time(rep.step, rep.t);
+        if rep.check.margin.is_finite() {
+            self.log(
+                paths::MATCHING_MARGIN,
+                &rerun::Scalars::single(rep.check.margin),
+            );
+            self.log(
+                paths::MATCHING_ANGLE,
+                &rerun::Scalars::single(rep.check.angle_deg),
+            );
+        }
+        let t = &rep.times;
+        for (path, val) in [
+            (paths::TIMING_REPLAN, t.replan_ms),
+            (paths::TIMING_SENSE, t.sense_ms),
+            (paths::TIMING_FUSE, t.fuse_ms),
+            (paths::TIMING_STEP, t.step_ms),
+            (paths::COST_RUNNING, rep.plan.cost.running),
+            (paths::COST_TERMINAL, rep.plan.cost.terminal),
+            (paths::COST_TOTAL, rep.plan.cost.total()),
+        ] {
+            self.log(path, &rerun::Scalars::single(val));
+        }
+        self.log(
+            paths::PLAN_EVALS,
+            &rerun::Scalars::single(rep.plan.evals as f64),
+        );
+    }
+
+    fn finish(&mut self, sim: &Simulation, summary: &Summary) {
+        self.set_time(sim.steps(), sim.time());
+        let text = format!(
+            "END {:?}: {} steps, {:.0} s simulated, {} level-set updates, {} matching failures, {} collisions",
+            summary.result,
+            summary.steps,
+            summary.sim_time_s,
+            summary.level_set_updates,
+            summary.matching_failures,
+            summary.collisions
+        );
+        self.log(
+            paths::EVENTS_MATCHING,
+            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO),
+        );
+        let r = self.rec.flush_blocking();
+        if let Err(e) = r {
+            self.error.get_or_insert(e.to_string());
+        }
+    }
+}
+
+/// Land cells in `rgba`, the rest transparent; north-up picture.
+fn mask_picture(land: &Grid<bool>, rgba: [u8; 4]) -> RgbaImage {
+    let rows = land.rows();
+    RgbaImage::from_fn(land.cols() as u32, rows as u32, |x, y| {
+        if *land.get(rows - 1 - y as usize, x as usize) {
+            Rgba(rgba)
+        } else {
+            Rgba([0, 0, 0, 0])
+        }
+    })
+}
+
+/// Q shaded as in the paper (lighter = smaller cost-to-go), iso-lines every
+/// 100 m; land is left transparent so the imagery shows; north-up picture.
+fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> RgbaImage {
+    // Shade by the largest cost-to-go over water that a route reaches
+    // without crossing land (pockets behind new shore are left out).
+    let cap = 1e5;
+    let qmax = (0..q.len())
+        .filter(|&k| {
+            let (r, c) = q.rc(k);
+            water(r, c) && q.data()[k] < cap
+        })
+        .map(|k| q.data()[k])
+        .fold(1.0f64, f64::max);
+    let rows = q.rows();
+    RgbaImage::from_fn(q.cols() as u32, rows as u32, |x, y| {
+        let (r, c) = (rows - 1 - y as usize, x as usize);
+        let val = *q.get(r, c);
+        if !water(r, c) {
+            return Rgba([0, 0, 0, 0]);
+        }
+        if val >= cap {
+            return Rgba([150, 60, 60, 200]); // water cut off from the goal
+        }
+        let t = (val / qmax).clamp(0.0, 1.0);
+        let light = [255.0, 252.0, 235.0];
+        let dark = [45.0, 55.0, 100.0];
+        let mut c = [0u8, 0, 0, 255];
+        for k in 0..3 {
+            c[k] = (light[k] + (dark[k] - light[k]) * t) as u8;
+        }
+        if (val / 100.0).fract() < 0.015 {
+            for ch in c.iter_mut().take(3) {
+                *ch = (*ch as f64 * 0.75) as u8;
+            }
+        }
+        Rgba(c)
+    })
+}
+
+fn png_rgb(img: &RgbImage) -> Vec<u8> {
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, ImageFormat::Png)
+        .expect("PNG encoding into memory cannot fail");
+    out.into_inner()
+}
+
+fn png_rgba(img: &RgbaImage) -> Vec<u8> {
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, ImageFormat::Png)
+        .expect("PNG encoding into memory cannot fail");
+    out.into_inner()
+}

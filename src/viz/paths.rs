@@ -1,0 +1,95 @@
+//! Entity paths and timelines of the recording contract (ARCHITECTURE.md).
+//! Tools and tests read these; keep them stable.
+
+/// Sequence timeline: one tick per receding-horizon step.
+pub const STEP: &str = "step";
+/// Duration timeline: simulated seconds.
+pub const SIM_TIME: &str = "sim_time";
+
+/// The satellite-like picture (static).
+pub const IMAGERY: &str = "world/imagery";
+/// Prior map classified from the picture (static).
+pub const MAP_PRIOR: &str = "world/map/prior";
+/// The fused (belief) map and its risk band, when it changes.
+pub const MAP_BELIEF: &str = "world/map/belief";
+/// Ground truth (static; only in the "Truth" tab).
+pub const MAP_TRUTH: &str = "world/map/truth";
+/// Q, at the start and at each update.
+pub const LEVEL_SET: &str = "world/level_set";
+/// Sub-sampled −∇Q arrows, at each update.
+pub const LEVEL_SET_GRADIENT: &str = "world/level_set/gradient";
+/// Gradient-descent path on Q from the vehicle (thin blue).
+pub const PLAN_GLOBAL: &str = "world/plan/global";
+/// The applied local trajectory (thick red).
+pub const PLAN_LOCAL: &str = "world/plan/local";
+/// A trajectory that failed the matching condition.
+pub const PLAN_REJECTED: &str = "world/plan/rejected";
+/// −∇Q at the applied trajectory's end.
+pub const PLAN_TERMINAL_GRADIENT: &str = "world/plan/terminal_gradient";
+/// Vehicle pose.
+pub const VEHICLE: &str = "world/vehicle";
+/// Executed path.
+pub const VEHICLE_TRACK: &str = "world/vehicle/track";
+/// Footprint of the current scan.
+pub const SENSOR_SCAN: &str = "world/sensor/scan";
+/// Laser returns of the current scan.
+pub const SENSOR_HITS: &str = "world/sensor/hits";
+/// Red squares where Q was recomputed.
+pub const LEVEL_SET_UPDATES: &str = "world/events/level_set_updates";
+/// Start triangle.
+pub const START: &str = "world/start";
+/// Goal circle.
+pub const GOAL: &str = "world/goal";
+/// One TextLog per matching check.
+pub const EVENTS_MATCHING: &str = "events/matching";
+/// Matching margin per step.
+pub const MATCHING_MARGIN: &str = "plots/matching/margin";
+/// Matching angle per step, degrees.
+pub const MATCHING_ANGLE: &str = "plots/matching/angle_deg";
+/// Replanning time per step, ms.
+pub const TIMING_REPLAN: &str = "plots/timing/replan_ms";
+/// Level-set computation time, ms.
+pub const TIMING_LEVEL_SET: &str = "plots/timing/level_set_ms";
+/// Scan time, ms.
+pub const TIMING_SENSE: &str = "plots/timing/sense_ms";
+/// Fusion time, ms.
+pub const TIMING_FUSE: &str = "plots/timing/fuse_ms";
+/// Whole step, ms.
+pub const TIMING_STEP: &str = "plots/timing/step_ms";
+/// ∫q dt of the applied plan.
+pub const COST_RUNNING: &str = "plots/cost/running";
+/// Q(Lx(T)) of the applied plan.
+pub const COST_TERMINAL: &str = "plots/cost/terminal";
+/// Total cost of the applied plan.
+pub const COST_TOTAL: &str = "plots/cost/total";
+/// Cost evaluations per step.
+pub const PLAN_EVALS: &str = "plots/optimizer/evals";
+/// The scenario as TOML, seed, version.
+pub const META_SCENARIO: &str = "meta/scenario";
+
+/// The paths every `rhplan run` recording must hold (CI checks these).
+pub const REQUIRED: &[&str] = &[
+    IMAGERY,
+    MAP_PRIOR,
+    MAP_BELIEF,
+    MAP_TRUTH,
+    LEVEL_SET,
+    LEVEL_SET_GRADIENT,
+    PLAN_GLOBAL,
+    PLAN_LOCAL,
+    PLAN_REJECTED,
+    PLAN_TERMINAL_GRADIENT,
+    VEHICLE,
+    VEHICLE_TRACK,
+    SENSOR_SCAN,
+    LEVEL_SET_UPDATES,
+    START,
+    GOAL,
+    EVENTS_MATCHING,
+    MATCHING_MARGIN,
+    MATCHING_ANGLE,
+    TIMING_REPLAN,
+    TIMING_LEVEL_SET,
+    COST_TOTAL,
+    META_SCENARIO,
+];
