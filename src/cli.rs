@@ -41,6 +41,9 @@ pub struct RunArgs {
     /// Run at this many times real time (default: as fast as possible).
     #[arg(long, value_name = "X")]
     pub pace: Option<f64>,
+    /// Stop after N steps (result `interrupted`), to look at one moment.
+    #[arg(long, value_name = "N")]
+    pub max_steps: Option<u64>,
     /// Write the run summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,

@@ -63,6 +63,7 @@ fn chain(e: &anyhow::Error) -> String {
 struct RunConfig {
     scenario: Scenario,
     pace: Option<f64>,
+    max_steps: Option<u64>,
     summary_json: Option<PathBuf>,
     sinks: Sinks,
 }
@@ -97,6 +98,7 @@ impl RunConfig {
         Ok(Self {
             scenario,
             pace: args.pace,
+            max_steps: args.max_steps,
             summary_json: args.summary_json,
             sinks,
         })
@@ -192,13 +194,17 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     let mut sim = Simulation::new(cfg.scenario.clone(), assets).map_err(Failure::Input)?;
     let (rec, names) = open_stream(&cfg.sinks).map_err(Failure::Runtime)?;
     let mut obs = RerunObserver::new(rec);
-    let mut console = Console;
+    // With --stdout the recording owns standard output: talk on stderr.
+    let mut console = Console {
+        to_stderr: cfg.sinks.stdout,
+    };
     let mut summary = sim::run(
         &mut sim,
         &mut Both(&mut obs, &mut console),
         RunOptions {
             pace: cfg.pace,
             stop: None,
+            max_steps: cfg.max_steps,
         },
     );
     let log_error = obs.error().map(|e| e.to_string());
@@ -217,7 +223,7 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     }
     summary.wall_time_s = wall0.elapsed().as_secs_f64();
     summary.recording = names.join(", ");
-    print_summary(&summary);
+    console.say(&summary_text(&summary));
     if let Some(path) = &cfg.summary_json {
         let json = serde_json::to_string_pretty(&summary).expect("the summary serializes");
         std::fs::write(path, json + "\n")
@@ -225,14 +231,11 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
             .map_err(Failure::Runtime)?;
     }
     if let Some(path) = &cfg.sinks.save {
-        println!(
-            "recording: {}  (open it with: rerun {})",
-            path.display(),
-            path.display()
-        );
+        let mut text = format!("recording: {0}  (open it with: rerun {0})", path.display());
         if !cfg.sinks.spawn && cfg.sinks.connect.is_none() {
-            println!("  no viewer? pip install rerun-sdk==0.36.3");
+            text.push_str("\n  no viewer here? `pip install rerun-sdk==0.36.3` gives you `rerun`");
         }
+        console.say(&text);
     }
     Ok(match summary.result {
         Outcome::Reached => ExitCode::SUCCESS,
@@ -243,41 +246,63 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
 
 /// Prints what a user watching the run wants to know as it happens: every
 /// failed matching check and every level-set update.
-struct Console;
+struct Console {
+    to_stderr: bool,
+}
+
+impl Console {
+    /// One message; a closed pipe is not worth a panic.
+    fn say(&self, text: &str) {
+        use std::io::Write;
+        let _ = if self.to_stderr {
+            writeln!(std::io::stderr(), "{text}")
+        } else {
+            writeln!(std::io::stdout(), "{text}")
+        };
+    }
+}
 
 impl Observer for Console {
     fn matching(&mut self, _sim: &Simulation, ev: &MatchingEvent) {
         if !ev.check.pass || ev.attempt > 0 {
-            println!("  t={:6.0}s {}", ev.t, ev.text());
+            self.say(&format!("  t={:6.0}s {}", ev.t, ev.text()));
         }
     }
     fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
         let p = sim.state().position();
-        println!(
-            "  t={:6.0}s level set {} at north {:.0} m, east {:.0} m ({ms:.0} ms)",
+        let what = if reason == UpdateReason::Initial {
+            "computed"
+        } else {
+            "recomputed"
+        };
+        self.say(&format!(
+            "  t={:6.0}s level set {what} at north {:.0} m, east {:.0} m ({ms:.0} ms)",
             sim.time(),
-            if reason == UpdateReason::Initial {
-                "computed"
-            } else {
-                "recomputed"
-            },
             p.x,
             p.y
-        );
+        ));
     }
 }
 
-fn print_summary(s: &sim::Summary) {
-    println!(
-        "{}: {:?} after {} steps ({:.0} s simulated, {:.1} s wall)",
-        s.scenario, s.result, s.steps, s.sim_time_s, s.wall_time_s
-    );
-    println!(
-        "  path {:.0} m, min clearance {:.1} m, collisions {}, {:.1} m from the goal",
-        s.path_length_m, s.min_clearance_m, s.collisions, s.final_distance_to_goal_m
-    );
-    println!(
-        "  level-set updates {} (median {:.0} ms), matching failures {}, replan median {:.1} ms / p99 {:.1} ms",
-        s.level_set_updates, s.level_set_ms_median, s.matching_failures, s.replan_ms_median, s.replan_ms_p99
-    );
+fn summary_text(s: &sim::Summary) -> String {
+    format!(
+        "{}: {:?} after {} steps ({:.0} s simulated, {:.1} s wall)\n  \
+         path {:.0} m, min clearance {:.1} m, collisions {}, {:.1} m from the goal\n  \
+         level-set updates {} (median {:.0} ms), matching failures {}, \
+         replan median {:.1} ms / p99 {:.1} ms",
+        s.scenario,
+        s.result,
+        s.steps,
+        s.sim_time_s,
+        s.wall_time_s,
+        s.path_length_m,
+        s.min_clearance_m,
+        s.collisions,
+        s.final_distance_to_goal_m,
+        s.level_set_updates,
+        s.level_set_ms_median,
+        s.matching_failures,
+        s.replan_ms_median,
+        s.replan_ms_p99
+    )
 }

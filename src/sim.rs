@@ -637,6 +637,8 @@ pub struct RunOptions<'a> {
     pub pace: Option<f64>,
     /// Checked between steps; when set the run ends as `interrupted`.
     pub stop: Option<&'a AtomicBool>,
+    /// Stop (as `interrupted`) after this many steps, to look at one moment.
+    pub max_steps: Option<u64>,
 }
 
 /// Runs the loop to its end and returns the summary.
@@ -648,7 +650,9 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
         sim.outcome = Some(Outcome::Unreachable);
     }
     while sim.outcome.is_none() {
-        if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+        if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed))
+            || opts.max_steps.is_some_and(|n| sim.step >= n)
+        {
             sim.outcome = Some(Outcome::Interrupted);
             break;
         }

@@ -32,23 +32,28 @@ pub fn blueprint() -> Blueprint {
         ]);
     let scenario =
         TextDocumentView::new("Scenario").with_origin(format!("/{}", paths::META_SCENARIO));
-    let matching = TimeSeriesView::new("Matching condition").with_origin("/plots/matching");
+    let margin = TimeSeriesView::new("Matching margin (≥ 0 passes)")
+        .with_origin(format!("/{}", paths::MATCHING_MARGIN));
+    let angle = TimeSeriesView::new("Angle between -grad Q and travel at T (deg)")
+        .with_origin(format!("/{}", paths::MATCHING_ANGLE));
     let timing = TimeSeriesView::new("Stage timings (ms)").with_origin("/plots/timing");
     let cost = TimeSeriesView::new("Cost of the applied plan").with_origin("/plots/cost");
-    let log =
-        TextLogView::new("Matching events").with_origin(format!("/{}", paths::EVENTS_MATCHING));
-    let left = Tabs::new([map.into(), truth.into(), scenario.into()]);
-    let right = Vertical::new([
-        matching.into(),
+    let log = TextLogView::new("Events").with_origin("/events");
+    // The map is about 2.8:1 (east × north), so it gets the full width on
+    // top, with the plots and the event log in a row below it.
+    let top = Tabs::new([map.into(), truth.into(), scenario.into()]);
+    let bottom = Horizontal::new([
+        Tabs::new([margin.into(), angle.into()]).into(),
         Tabs::new([timing.into(), cost.into()]).into(),
         log.into(),
     ])
-    .with_row_shares([1.0, 1.0, 1.2]);
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.6, 1.0]))
+    .with_column_shares([1.0, 1.0, 1.4]);
+    Blueprint::new(Vertical::new([top.into(), bottom.into()]).with_row_shares([2.2, 1.0]))
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
         .with_time_panel(
             TimePanel::new()
+                .with_state(PanelState::Collapsed)
                 .with_timeline(paths::STEP)
                 .with_play_state(rerun::blueprint::components::PlayState::Following),
         )

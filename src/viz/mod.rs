@@ -214,13 +214,13 @@ impl RerunObserver {
         self.log_static(
             paths::MATCHING_MARGIN,
             &rerun::SeriesLines::new()
-                .with_names(["margin −∇Q·ẋ − q (min over [T−δ, T])"])
+                .with_names(["margin: min over [T-δ, T] of -grad Q · velocity - q"])
                 .with_colors([[200, 30, 30]]),
         );
         self.log_static(
             paths::MATCHING_ANGLE,
             &rerun::SeriesLines::new()
-                .with_names(["angle(−∇Q, ẋ) at T, deg"])
+                .with_names(["angle(-grad Q, velocity) at T, deg"])
                 .with_colors([[30, 90, 235]]),
         );
         let text = format!(
@@ -532,7 +532,7 @@ impl Observer for RerunObserver {
             summary.collisions
         );
         self.log(
-            paths::EVENTS_MATCHING,
+            paths::EVENTS_RUN,
             &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO),
         );
         let r = self.rec.flush_blocking();

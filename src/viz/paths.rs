@@ -42,6 +42,8 @@ pub const START: &str = "world/start";
 pub const GOAL: &str = "world/goal";
 /// One TextLog per matching check.
 pub const EVENTS_MATCHING: &str = "events/matching";
+/// The end of the run (outcome and counts).
+pub const EVENTS_RUN: &str = "events/run";
 /// Matching margin per step.
 pub const MATCHING_MARGIN: &str = "plots/matching/margin";
 /// Matching angle per step, degrees.

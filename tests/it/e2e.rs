@@ -1,0 +1,128 @@
+//! The riverine run end to end, recorded into memory and decoded again.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use rerun::log::{Chunk, LogMsg};
+use rhplan::config::Scenario;
+use rhplan::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
+use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
+
+fn riverine() -> Simulation {
+    let scenario = Scenario::builtin("riverine").unwrap();
+    let assets = scenario.load_assets().unwrap();
+    Simulation::new(scenario, assets).unwrap()
+}
+
+/// What a decoded recording holds: rows per entity path (static included),
+/// and every `events/matching` text.
+struct Decoded {
+    rows: BTreeMap<String, usize>,
+    matching_texts: Vec<String>,
+}
+
+fn record_riverine() -> (Summary, Decoded) {
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("rhplan")
+        .with_blueprint(blueprint())
+        .memory()
+        .unwrap();
+    let mut sim = riverine();
+    let mut obs = RerunObserver::new(rec);
+    let summary = sim::run(&mut sim, &mut obs, RunOptions::default());
+    assert!(obs.error().is_none(), "{:?}", obs.error());
+    drop(obs);
+    let mut rows = BTreeMap::new();
+    let mut matching_texts = Vec::new();
+    let text = rerun::TextLog::descriptor_text().component;
+    for msg in storage.take() {
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() != rerun::StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        let path = chunk.entity_path().to_string();
+        let path = path.trim_start_matches('/').to_owned();
+        *rows.entry(path.clone()).or_default() += chunk.num_rows();
+        if path == paths::EVENTS_MATCHING {
+            for batch in chunk.iter_slices::<String>(text) {
+                matching_texts.extend(batch.iter().map(|s| s.to_string()));
+            }
+        }
+    }
+    (
+        summary,
+        Decoded {
+            rows,
+            matching_texts,
+        },
+    )
+}
+
+#[test]
+fn riverine_reaches_the_goal_and_the_recording_holds_the_contract() {
+    let (s, rec) = record_riverine();
+
+    // The run: goal reached, no collision, the paper's situations happened.
+    assert_eq!(s.result, Outcome::Reached, "{s:?}");
+    assert_eq!(s.collisions, 0, "{s:?}");
+    assert!(s.level_set_updates >= 1, "{s:?}");
+    assert!(s.matching_failures >= 1, "{s:?}");
+    assert!(s.min_clearance_m > 0.0, "{s:?}");
+    assert!(s.final_distance_to_goal_m <= 10.0, "{s:?}");
+    // 1.6 km of river at 1.5 m/s, with a detour around the loop.
+    assert!((1500.0..3000.0).contains(&s.path_length_m), "{s:?}");
+
+    // Every path of the contract is present.
+    let present: BTreeSet<&str> = rec.rows.keys().map(String::as_str).collect();
+    for p in paths::REQUIRED {
+        assert!(present.contains(p), "missing {p}; have {present:?}");
+    }
+    // One local trajectory per step, one scan per step.
+    assert_eq!(rec.rows[paths::PLAN_LOCAL], s.steps as usize);
+    assert_eq!(rec.rows[paths::SENSOR_SCAN], s.steps as usize);
+    // Q logged at the start and at each update, one marker set per update.
+    assert_eq!(rec.rows[paths::LEVEL_SET], 1 + s.level_set_updates as usize);
+    assert_eq!(
+        rec.rows[paths::LEVEL_SET_UPDATES],
+        s.level_set_updates as usize
+    );
+
+    // Each matching TextLog starts with PASS or FAIL, then margin, angle, action.
+    let fails = rec
+        .matching_texts
+        .iter()
+        .filter(|t| t.starts_with("FAIL"))
+        .count();
+    assert_eq!(fails, s.matching_failures as usize);
+    assert!(rec.matching_texts.len() >= s.steps as usize);
+    for t in &rec.matching_texts {
+        assert!(t.starts_with("PASS ") || t.starts_with("FAIL "), "{t}");
+        assert!(
+            t.contains("margin=") && t.contains("angle=") && t.contains("action: "),
+            "{t}"
+        );
+    }
+}
+
+#[test]
+fn same_scenario_and_seed_give_the_same_trajectory() {
+    let run = || {
+        let mut sim = riverine();
+        sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
+        sim.track()
+            .iter()
+            .map(|s| {
+                (
+                    s.t.to_bits(),
+                    s.x.s.to_bits(),
+                    s.x.e.to_bits(),
+                    s.u.to_bits(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let a = run();
+    assert!(a.len() > 100);
+    assert_eq!(a, run());
+}

@@ -1,0 +1,5 @@
+//! Integration tests: whole runs of the built-in scenario, the recording they
+//! produce, and the command line.
+
+mod cli;
+mod e2e;
