@@ -19,6 +19,15 @@ pub struct Cli {
 pub enum Command {
     /// Run the planner on a scenario and record (or stream) everything.
     Run(RunArgs),
+    /// Write the paper's Figures 2–6 as recordings fig2.rrd … fig6.rrd.
+    Figures {
+        /// Output directory.
+        #[arg(long, default_value = "recordings/figures")]
+        out: PathBuf,
+        /// Built-in scenario name.
+        #[arg(long, default_value = "riverine")]
+        scenario: String,
+    },
     /// List the built-in scenarios.
     Scenarios,
     /// Regenerate the built-in scenario pictures (assets/riverine/*.png).

@@ -24,6 +24,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let res = match cli.command {
         Command::Run(args) => run(args),
+        Command::Figures { out, scenario } => figures(&out, &scenario),
         Command::Scenarios => {
             for name in config::builtin_names() {
                 let s = Scenario::builtin(name).expect("built-in scenarios are valid");
@@ -185,6 +186,50 @@ fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<Str
         names.push(url);
     }
     Ok((builder.set_sinks(out)?, names))
+}
+
+fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
+    use rhplan::viz::figures::{record_figures, Figure};
+    let scenario = Scenario::builtin(name).map_err(Failure::Input)?;
+    scenario.load_assets().map_err(Failure::Input)?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating {}", out.display()))
+        .map_err(Failure::Runtime)?;
+    let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
+    let report = record_figures(
+        &scenario,
+        || scenario.load_assets(),
+        |f| {
+            let tmp = partial_path(&path(f));
+            let sink = rerun::sink::FileSink::new(&tmp)
+                .with_context(|| format!("opening {}", tmp.display()))?;
+            Ok(rerun::RecordingStreamBuilder::new("rhplan").set_sinks((sink,))?)
+        },
+    )
+    .map_err(Failure::Runtime)?;
+    if let Some((f, e)) = report.errors.first() {
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "recording {} failed: {e}",
+            f.name()
+        )));
+    }
+    let m = &report.moments;
+    for f in Figure::ALL {
+        let final_path = path(f);
+        std::fs::rename(partial_path(&final_path), &final_path)
+            .with_context(|| format!("writing {}", final_path.display()))
+            .map_err(Failure::Runtime)?;
+        let when = match f {
+            Figure::Fig2 => "at the start".to_owned(),
+            Figure::Fig3 => format!("step {}, first check", m.fail_step),
+            Figure::Fig4 => format!("step {}, after the update", m.fail_step),
+            Figure::Fig5 => format!("step {}", m.circumvent_step),
+            Figure::Fig6 => format!("{} steps, {:?}", m.summary.steps, m.summary.result),
+        };
+        println!("{}  ({when}): {}", final_path.display(), f.caption());
+    }
+    println!("open one with: rerun {}", path(Figure::Fig3).display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn run(args: RunArgs) -> Result<ExitCode, Failure> {

@@ -68,6 +68,20 @@ pub fn mask_from_image(img: &GrayImage, cell: f64) -> Grid<bool> {
     land
 }
 
+/// Land in `truth` that the prior map lacks: true land cells farther than
+/// `margin` meters from any prior land, so that one- or two-cell differences
+/// along banks (classifier noise) do not count. These are the "obstacles
+/// absent from the original map" of the paper's Fig. 6.
+pub fn unseen_land(prior: &Grid<bool>, truth: &Grid<bool>, margin: f64) -> Grid<bool> {
+    let near_prior = NearLand::new(prior, margin + prior.cell());
+    let mut out = truth.clone();
+    for (k, v) in out.data_mut().iter_mut().enumerate() {
+        let (r, c) = prior.rc(k);
+        *v = *v && near_prior.distance(r, c) as f64 > margin;
+    }
+    out
+}
+
 /// Separable box blur with clamped borders.
 fn box_blur(v: &[f64], rows: usize, cols: usize, r: usize) -> Vec<f64> {
     if r == 0 {
@@ -259,6 +273,22 @@ mod tests {
         let img = GrayImage::from_fn(3, 2, |_, y| image::Luma([if y == 0 { 255 } else { 0 }]));
         let land = mask_from_image(&img, 1.0);
         assert!(*land.get(1, 0) && !*land.get(0, 0));
+    }
+
+    #[test]
+    fn unseen_land_ignores_bank_noise_but_keeps_islands() {
+        let mut prior = Grid::new(40, 40, 1.0, false);
+        for c in 0..40 {
+            prior.set(0, c, true);
+        }
+        let mut truth = prior.clone();
+        for c in 0..40 {
+            truth.set(1, c, true); // the bank one cell wider: noise
+        }
+        truth.set(20, 20, true); // an island
+        let u = unseen_land(&prior, &truth, 3.0);
+        assert_eq!(u.data().iter().filter(|&&x| x).count(), 1);
+        assert!(*u.get(20, 20));
     }
 
     #[test]

@@ -18,6 +18,7 @@ pub fn blueprint() -> Blueprint {
         .with_contents([
             "+ /world/**",
             &format!("- /{}", paths::MAP_TRUTH),
+            &format!("- /{}", paths::MAP_UNSEEN),
             &format!("- /{}", paths::MAP_PRIOR),
         ]);
     let truth = Spatial2DView::new("Truth vs prior")
@@ -26,6 +27,7 @@ pub fn blueprint() -> Blueprint {
             format!("+ /{}", paths::IMAGERY),
             format!("+ /{}", paths::MAP_PRIOR),
             format!("+ /{}", paths::MAP_TRUTH),
+            format!("+ /{}", paths::MAP_UNSEEN),
             format!("+ /{}", paths::VEHICLE_TRACK),
             format!("+ /{}", paths::START),
             format!("+ /{}", paths::GOAL),

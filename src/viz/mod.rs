@@ -10,6 +10,8 @@
 //! `ARCHITECTURE.md`; see [`paths`].
 
 pub mod blueprint;
+pub mod figures;
+pub mod layout;
 pub mod paths;
 
 use std::io::Cursor;
@@ -78,8 +80,41 @@ impl Frame {
     }
 }
 
+/// Line widths and the rejected trajectory's color. The main recording
+/// draws a rejected trajectory in orange beside the applied one; the paper's
+/// Fig. 3 draws the failing trajectory itself thick red.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Style {
+    /// Color of `world/plan/rejected`.
+    pub rejected_color: [u8; 3],
+    /// Radius of `world/plan/rejected`, m.
+    pub rejected_radius: f32,
+    /// Radius of the thick red local trajectory, m.
+    pub local_radius: f32,
+    /// Radius of the thin blue global path, m.
+    pub global_radius: f32,
+    /// Radius of the terminal −∇Q arrow, m.
+    pub terminal_radius: f32,
+    /// Radius of the executed track, m.
+    pub track_radius: f32,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Self {
+            rejected_color: color::REJECTED,
+            rejected_radius: 1.6,
+            local_radius: 2.2,
+            global_radius: 0.8,
+            terminal_radius: 1.4,
+            track_radius: 1.0,
+        }
+    }
+}
+
 /// Streams a simulation to a recording.
 pub struct RerunObserver {
+    style: Style,
     rec: RecordingStream,
     f: Frame,
     /// Where Q was recomputed (red squares).
@@ -98,12 +133,19 @@ impl RerunObserver {
         rec.disable_timeline("log_tick");
         Self {
             rec,
+            style: Style::default(),
             f: Frame { north: 0.0 },
             updates: Vec::new(),
             rejected_shown: false,
             rejected_this_step: false,
             error: None,
         }
+    }
+
+    /// The same, drawn with `style`.
+    pub fn with_style(mut self, style: Style) -> Self {
+        self.style = style;
+        self
     }
 
     /// The first logging error, if any.
@@ -174,6 +216,14 @@ impl RerunObserver {
         self.log_grid_image(
             paths::MAP_TRUTH,
             png_rgba(&mask_picture(&a.truth, [120, 120, 120, 255])),
+            order::TRUTH,
+            h,
+            true,
+        );
+        let unseen = crate::map::unseen_land(&a.prior, &a.truth, 3.0);
+        self.log_grid_image(
+            paths::MAP_UNSEEN,
+            png_rgba(&mask_picture(&unseen, [125, 125, 125, 255])),
             order::TRUTH,
             h,
             true,
@@ -337,6 +387,50 @@ impl RerunObserver {
     }
 }
 
+impl RerunObserver {
+    fn log_vehicle(&mut self, sim: &Simulation) {
+        let x = sim.state();
+        let fwd = Pos::new(x.psi.cos(), x.psi.sin());
+        let left = Pos::new(-fwd.y, fwd.x);
+        let p = x.position();
+        let hull = [
+            p + fwd * 9.0,
+            p - fwd * 6.0 + left * 4.0,
+            p - fwd * 6.0 - left * 4.0,
+            p + fwd * 9.0,
+        ];
+        let f = self.f;
+        self.log(
+            paths::VEHICLE,
+            &rerun::LineStrips2D::new([hull.map(|q| f.p(q))])
+                .with_colors([color::VEHICLE])
+                .with_radii([1.2])
+                .with_draw_order(order::VEHICLE),
+        );
+        let track: Vec<[f32; 2]> = sim.track().iter().map(|s| f.p(s.x.position())).collect();
+        self.log(
+            paths::VEHICLE_TRACK,
+            &rerun::LineStrips2D::new([track])
+                .with_colors([color::TRACK])
+                .with_radii([self.style.track_radius])
+                .with_draw_order(order::TRACK),
+        );
+    }
+
+    /// The global path: gradient descent on the current Q from `from`.
+    fn log_global_path(&mut self, sim: &Simulation, from: Pos) {
+        let f = self.f;
+        let global = sim.level_set().descent_path(from, 2.0, 4000.0);
+        self.log(
+            paths::PLAN_GLOBAL,
+            &rerun::LineStrips2D::new([global.iter().map(|&p| f.p(p)).collect::<Vec<_>>()])
+                .with_colors([color::GLOBAL])
+                .with_radii([self.style.global_radius])
+                .with_draw_order(order::GLOBAL),
+        );
+    }
+}
+
 impl Observer for RerunObserver {
     fn start(&mut self, sim: &Simulation) {
         self.set_time(0, 0.0);
@@ -347,7 +441,10 @@ impl Observer for RerunObserver {
     fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
         self.set_time(sim.steps(), sim.time());
         self.log_level_set(sim);
-        if reason != UpdateReason::Initial {
+        if reason == UpdateReason::Initial {
+            self.log_vehicle(sim);
+            self.log_global_path(sim, sim.state().position());
+        } else {
             self.updates.push(sim.state().position());
             let f = self.f;
             let centers: Vec<[f32; 2]> = self.updates.iter().map(|&p| f.p(p)).collect();
@@ -363,8 +460,11 @@ impl Observer for RerunObserver {
         self.log(paths::TIMING_LEVEL_SET, &rerun::Scalars::single(ms));
     }
 
+    /// The first event of a step: the vehicle where the step starts, the
+    /// track so far, the scan.
     fn sensed(&mut self, sim: &Simulation, scan: &Scan, changed: &[(usize, usize)]) {
         self.set_time(sim.steps(), sim.time());
+        self.log_vehicle(sim);
         let f = self.f;
         let mut outline: Vec<[f32; 2]> = vec![f.p(scan.origin)];
         outline.extend(scan.endpoints.iter().map(|&p| f.p(p)));
@@ -395,6 +495,9 @@ impl Observer for RerunObserver {
         }
     }
 
+    /// Every check: its event line, −∇Q at the checked trajectory's end and
+    /// the global path on the Q it was checked against; a failed trajectory
+    /// as `world/plan/rejected`.
     fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
         self.set_time(ev.step, ev.t);
         let level = if ev.check.pass {
@@ -406,14 +509,29 @@ impl Observer for RerunObserver {
             paths::EVENTS_MATCHING,
             &rerun::TextLog::new(ev.text()).with_level(level),
         );
+        let f = self.f;
+        let d = ev.check.descent_at_end;
+        if d.norm() > 1e-12 {
+            let a = d / d.norm() * 30.0;
+            self.log(
+                paths::PLAN_TERMINAL_GRADIENT,
+                &rerun::Arrows2D::from_vectors([f.d(a)])
+                    .with_origins([f.p(ev.check.end)])
+                    .with_colors([color::TERMINAL])
+                    .with_radii([self.style.terminal_radius])
+                    .with_draw_order(order::TERMINAL),
+            );
+        }
+        let from = sim.state().position();
+        self.log_global_path(sim, from);
         if !ev.check.pass {
-            let from = sim.state().position();
+            let (rgb, radius) = (self.style.rejected_color, self.style.rejected_radius);
             self.log_plan(
                 paths::PLAN_REJECTED,
                 from,
                 &ev.plan.samples,
-                color::REJECTED,
-                1.6,
+                rgb,
+                radius,
                 order::REJECTED,
             );
             self.rejected_shown = true;
@@ -421,37 +539,16 @@ impl Observer for RerunObserver {
         }
     }
 
-    fn step(&mut self, sim: &Simulation, rep: &StepReport) {
+    fn step(&mut self, _sim: &Simulation, rep: &StepReport) {
         self.set_time(rep.step, rep.t);
-        let start = rep.start.position();
+        let radius = self.style.local_radius;
         self.log_plan(
             paths::PLAN_LOCAL,
-            start,
+            rep.start.position(),
             &rep.plan.samples,
             color::LOCAL,
-            2.2,
+            radius,
             order::LOCAL,
-        );
-        let end = rep.check.end;
-        let d = rep.check.descent_at_end;
-        if d.norm() > 1e-12 {
-            let a = d / d.norm() * 30.0;
-            self.log(
-                paths::PLAN_TERMINAL_GRADIENT,
-                &rerun::Arrows2D::from_vectors([self.f.d(a)])
-                    .with_origins([self.f.p(end)])
-                    .with_colors([color::TERMINAL])
-                    .with_radii([1.4])
-                    .with_draw_order(order::TERMINAL),
-            );
-        }
-        let global = sim.level_set().descent_path(start, 2.0, 4000.0);
-        self.log(
-            paths::PLAN_GLOBAL,
-            &rerun::LineStrips2D::new([global.iter().map(|&p| self.f.p(p)).collect::<Vec<_>>()])
-                .with_colors([color::GLOBAL])
-                .with_radii([0.8])
-                .with_draw_order(order::GLOBAL),
         );
         // The rejected trajectory is shown at the step that rejected it only.
         if self.rejected_shown && !self.rejected_this_step {
@@ -459,39 +556,6 @@ impl Observer for RerunObserver {
             self.rejected_shown = false;
         }
         self.rejected_this_step = false;
-
-        // Vehicle pose and the executed track (shown at the step's end time).
-        self.set_time(rep.step, sim.time());
-        let x = sim.state();
-        let course = x.psi;
-        let fwd = Pos::new(course.cos(), course.sin());
-        let left = Pos::new(-fwd.y, fwd.x);
-        let p = x.position();
-        let hull = [
-            p + fwd * 9.0,
-            p - fwd * 6.0 + left * 4.0,
-            p - fwd * 6.0 - left * 4.0,
-            p + fwd * 9.0,
-        ];
-        self.log(
-            paths::VEHICLE,
-            &rerun::LineStrips2D::new([hull.map(|q| self.f.p(q))])
-                .with_colors([color::VEHICLE])
-                .with_radii([1.2])
-                .with_draw_order(order::VEHICLE),
-        );
-        let f = self.f;
-        let track: Vec<[f32; 2]> = sim.track().iter().map(|s| f.p(s.x.position())).collect();
-        self.log(
-            paths::VEHICLE_TRACK,
-            &rerun::LineStrips2D::new([track])
-                .with_colors([color::TRACK])
-                .with_radii([1.0])
-                .with_draw_order(order::TRACK),
-        );
-
-        // Time series at the step's start time.
-        self.set_time(rep.step, rep.t);
         if rep.check.margin.is_finite() {
             self.log(
                 paths::MATCHING_MARGIN,
@@ -521,7 +585,6 @@ impl Observer for RerunObserver {
     }
 
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {
-        self.set_time(sim.steps(), sim.time());
         let text = format!(
             "END {:?}: {} steps, {:.0} s simulated, {} level-set updates, {} matching failures, {} collisions",
             summary.result,
@@ -531,12 +594,28 @@ impl Observer for RerunObserver {
             summary.matching_failures,
             summary.collisions
         );
+        self.close(sim, &text);
+    }
+}
+
+impl RerunObserver {
+    /// Ends the recording at the simulation's current moment: the vehicle
+    /// where it is, `note` in `events/run`, and a flush.
+    pub fn close(&mut self, sim: &Simulation, note: &str) {
+        self.set_time(sim.steps(), sim.time());
+        self.log_vehicle(sim);
+        self.close_at(sim.steps(), sim.time(), note);
+    }
+
+    /// Ends the recording at step `step`, time `t` (an earlier moment than
+    /// the simulation's own, for figures): `note` in `events/run`, a flush.
+    pub fn close_at(&mut self, step: u64, t: f64, note: &str) {
+        self.set_time(step, t);
         self.log(
             paths::EVENTS_RUN,
-            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO),
+            &rerun::TextLog::new(note).with_level(rerun::TextLogLevel::INFO),
         );
-        let r = self.rec.flush_blocking();
-        if let Err(e) = r {
+        if let Err(e) = self.rec.flush_blocking() {
             self.error.get_or_insert(e.to_string());
         }
     }

@@ -14,6 +14,8 @@ pub const MAP_PRIOR: &str = "world/map/prior";
 pub const MAP_BELIEF: &str = "world/map/belief";
 /// Ground truth (static; only in the "Truth" tab).
 pub const MAP_TRUTH: &str = "world/map/truth";
+/// True land absent from the prior map (static, gray; the Fig. 6 obstacles).
+pub const MAP_UNSEEN: &str = "world/map/unseen";
 /// Q, at the start and at each update.
 pub const LEVEL_SET: &str = "world/level_set";
 /// Sub-sampled −∇Q arrows, at each update.
