@@ -1,8 +1,8 @@
 //! The riverine run end to end, recorded into memory and decoded again.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 
-use rerun::log::{Chunk, LogMsg};
+use crate::decode::{decode, Decoded};
 use rhplan::config::Scenario;
 use rhplan::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
 use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
@@ -11,13 +11,6 @@ fn riverine() -> Simulation {
     let scenario = Scenario::builtin("riverine").unwrap();
     let assets = scenario.load_assets().unwrap();
     Simulation::new(scenario, assets).unwrap()
-}
-
-/// What a decoded recording holds: rows per entity path (static included),
-/// and every `events/matching` text.
-struct Decoded {
-    rows: BTreeMap<String, usize>,
-    matching_texts: Vec<String>,
 }
 
 fn record_riverine() -> (Summary, Decoded) {
@@ -30,33 +23,7 @@ fn record_riverine() -> (Summary, Decoded) {
     let summary = sim::run(&mut sim, &mut obs, RunOptions::default());
     assert!(obs.error().is_none(), "{:?}", obs.error());
     drop(obs);
-    let mut rows = BTreeMap::new();
-    let mut matching_texts = Vec::new();
-    let text = rerun::TextLog::descriptor_text().component;
-    for msg in storage.take() {
-        let LogMsg::ArrowMsg(store, arrow) = msg else {
-            continue;
-        };
-        if store.kind() != rerun::StoreKind::Recording {
-            continue;
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
-        let path = chunk.entity_path().to_string();
-        let path = path.trim_start_matches('/').to_owned();
-        *rows.entry(path.clone()).or_default() += chunk.num_rows();
-        if path == paths::EVENTS_MATCHING {
-            for batch in chunk.iter_slices::<String>(text) {
-                matching_texts.extend(batch.iter().map(|s| s.to_string()));
-            }
-        }
-    }
-    (
-        summary,
-        Decoded {
-            rows,
-            matching_texts,
-        },
-    )
+    (summary, decode(storage.take()))
 }
 
 #[test]
@@ -79,24 +46,24 @@ fn riverine_reaches_the_goal_and_the_recording_holds_the_contract() {
         assert!(present.contains(p), "missing {p}; have {present:?}");
     }
     // One local trajectory per step, one scan per step.
-    assert_eq!(rec.rows[paths::PLAN_LOCAL], s.steps as usize);
-    assert_eq!(rec.rows[paths::SENSOR_SCAN], s.steps as usize);
+    assert_eq!(rec.rows(paths::PLAN_LOCAL), s.steps as usize);
+    assert_eq!(rec.rows(paths::SENSOR_SCAN), s.steps as usize);
     // Q logged at the start and at each update, one marker set per update.
-    assert_eq!(rec.rows[paths::LEVEL_SET], 1 + s.level_set_updates as usize);
+    assert_eq!(rec.rows(paths::LEVEL_SET), 1 + s.level_set_updates as usize);
     assert_eq!(
-        rec.rows[paths::LEVEL_SET_UPDATES],
+        rec.rows(paths::LEVEL_SET_UPDATES),
         s.level_set_updates as usize
     );
 
     // Each matching TextLog starts with PASS or FAIL, then margin, angle, action.
     let fails = rec
-        .matching_texts
+        .texts(paths::EVENTS_MATCHING)
         .iter()
         .filter(|t| t.starts_with("FAIL"))
         .count();
     assert_eq!(fails, s.matching_failures as usize);
-    assert!(rec.matching_texts.len() >= s.steps as usize);
-    for t in &rec.matching_texts {
+    assert!(rec.texts(paths::EVENTS_MATCHING).len() >= s.steps as usize);
+    for t in rec.texts(paths::EVENTS_MATCHING) {
         assert!(t.starts_with("PASS ") || t.starts_with("FAIL "), "{t}");
         assert!(
             t.contains("margin=") && t.contains("angle=") && t.contains("action: "),

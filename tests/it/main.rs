@@ -2,5 +2,7 @@
 //! produce, and the command line.
 
 mod cli;
+mod decode;
 mod e2e;
+mod figures;
 mod sim;
