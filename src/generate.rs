@@ -63,7 +63,7 @@ const FLOODED: &[Vertex] = &[
 /// Land in the truth that the picture shows as water: (north, east, radius
 /// north, radius east). Islands and one long bar.
 const HIDDEN_LAND: &[(f64, f64, f64, f64)] = &[
-    (300.0, 250.0, 16.0, 18.0),
+    (303.0, 250.0, 22.0, 26.0),
     (228.0, 1150.0, 14.0, 16.0),
     (150.0, 1345.0, 10.0, 28.0),
 ];
