@@ -382,11 +382,24 @@ impl Scenario {
         if h.t_max < h.t {
             bail!("horizon.t_max = {} must be ≥ horizon.t = {}", h.t_max, h.t);
         }
-        if h.substeps == 0 {
-            bail!("horizon.substeps must be ≥ 1");
+        if h.substeps == 0 || h.substeps > 1000 {
+            bail!("horizon.substeps = {} must be in 1..=1000", h.substeps);
         }
-        if self.sensor.beams < 2 || self.sensor.fov_deg > 360.0 {
-            bail!("sensor: need beams ≥ 2 and fov_deg ≤ 360");
+        if h.t_max / h.delta > 1000.0 {
+            bail!("horizon.t_max / horizon.delta must be at most 1000 segments");
+        }
+        if !(2..=100_000).contains(&self.sensor.beams) || self.sensor.fov_deg > 360.0 {
+            bail!("sensor: need 2 ≤ beams ≤ 100000 and fov_deg ≤ 360");
+        }
+        if !self.mission.start_heading_deg.is_finite() {
+            bail!(
+                "mission.start_heading_deg = {} must be finite",
+                self.mission.start_heading_deg
+            );
+        }
+        let cl = &self.map.classifier;
+        if !cl.threshold.is_finite() || cl.blur_radius > 64 {
+            bail!("map.classifier: threshold must be finite and blur_radius at most 64");
         }
         let o = &self.optimizer;
         if !(o.shrink > 0.0 && o.shrink < 1.0) {

@@ -336,4 +336,23 @@ mod tests {
         let py = (RIVERINE_ROWS - 1 - 292) as u32;
         assert_eq!(a.truth.get_pixel(760, py)[0], 255);
     }
+
+    #[test]
+    fn committed_pictures_are_what_the_generator_makes() {
+        let pics = riverine();
+        let imagery = image::load_from_memory(include_bytes!("../assets/riverine/imagery.png"))
+            .unwrap()
+            .to_rgb8();
+        let truth = image::load_from_memory(include_bytes!("../assets/riverine/truth.png"))
+            .unwrap()
+            .to_luma8();
+        assert!(
+            imagery.as_raw() == pics.imagery.as_raw(),
+            "run `rhplan generate`"
+        );
+        assert!(
+            truth.as_raw() == pics.truth.as_raw(),
+            "run `rhplan generate`"
+        );
+    }
 }

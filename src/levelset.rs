@@ -473,6 +473,10 @@ pub struct LevelSet {
     grad_e: Grid<f64>,
     /// Center of the source (goal) cell.
     source: Pos,
+    /// Slowness per cell (when known): the gradient at a point blends only
+    /// the corners of its own cell's slowness, so a land neighbour's huge
+    /// gradient does not bend −∇Q next to a shore.
+    slowness: Option<Vec<f32>>,
 }
 
 impl LevelSet {
@@ -503,7 +507,9 @@ impl LevelSet {
         }
         let (i, j) = clamped_cell(slowness, goal);
         let q = fast_marching(slowness, (i, j), Order::Second);
-        Self::from_parts(q, slowness.center(i, j))
+        let mut ls = Self::from_parts(q, slowness.center(i, j));
+        ls.slowness = Some(slowness.data().iter().map(|&f| f as f32).collect());
+        ls
     }
 
     /// Wraps an already computed Q and builds its gradient grids; the source
@@ -546,6 +552,7 @@ impl LevelSet {
             grad_s,
             grad_e,
             source,
+            slowness: None,
         }
     }
 
@@ -609,12 +616,24 @@ impl LevelSet {
             return Vector2::zeros();
         }
         let (gs, ge) = (self.grad_s.data(), self.grad_e.data());
-        bilinear_corners(&self.q, p)
-            .iter()
-            .filter(|(_, w)| *w != 0.0)
-            .fold(Vector2::zeros(), |acc, &(k, w)| {
-                acc + Vector2::new(gs[k], ge[k]) * w
-            })
+        let corners = bilinear_corners(&self.q, p);
+        let blend = |keep: &dyn Fn(usize) -> bool| {
+            let (mut g, mut wsum) = (Vector2::zeros(), 0.0);
+            for &(k, w) in corners.iter().filter(|(k, w)| *w != 0.0 && keep(*k)) {
+                g += Vector2::new(gs[k], ge[k]) * w;
+                wsum += w;
+            }
+            (g, wsum)
+        };
+        if let Some(f) = &self.slowness {
+            let (r, c) = clamped_cell(&self.q, p);
+            let own = f[self.q.idx(r, c)];
+            let (g, wsum) = blend(&|k| f[k] == own);
+            if wsum > 0.0 {
+                return g / wsum;
+            }
+        }
+        blend(&|_| true).0
     }
 
     /// The global path: gradient descent on Q from `from`.
@@ -1036,5 +1055,23 @@ mod tests {
         // Interface position ambiguity (±0.5 h × ΔF = ±0.5) plus the
         // second-order error at this range (~0.3): 1.0.
         assert!((got - exact).abs() < 1.0, "{got} vs {exact}");
+    }
+
+    #[test]
+    fn gradient_next_to_land_ignores_the_land_cells() {
+        // Water below row 20, land (slowness 1e6) from row 20 up; goal due
+        // east. Half a cell from the shore the bilinear stencil straddles
+        // land cells whose upwind gradient is ~1e6, yet |∇Q| stays ≈ 1 and
+        // points east.
+        let mut slow = Grid::new(40, 80, 1.0, 1.0);
+        for r in 20..40 {
+            for c in 0..80 {
+                slow.set(r, c, 1e6);
+            }
+        }
+        let ls = LevelSet::compute(&slow, Pos::new(10.5, 75.5));
+        let g = ls.gradient(Pos::new(19.9, 30.0));
+        assert!((g.norm() - 1.0).abs() < 0.05, "{g:?}");
+        assert!(g.y < -0.9, "{g:?}");
     }
 }

@@ -84,15 +84,37 @@ impl RunConfig {
             scenario.seed = seed;
         }
         if let Some(p) = args.pace {
-            if !(p.is_finite() && p > 0.0) {
-                bail!("--pace {p}: must be a positive number (times real time)");
+            if !(p.is_finite() && (1e-3..=1e6).contains(&p)) {
+                let shown = if format!("{p}").len() > 16 {
+                    format!("{p:e}")
+                } else {
+                    format!("{p}")
+                };
+                bail!("--pace {shown}: must be a number of times real time between 0.001 and 1e6");
             }
         }
         if let Some(url) = &args.sink.connect {
-            if !url.starts_with("rerun://") && !url.starts_with("rerun+http") {
+            proxy_uri(url)?;
+        }
+        for (flag, path) in [
+            ("--save", &args.sink.save),
+            ("--summary-json", &args.summary_json),
+        ] {
+            let Some(path) = path else { continue };
+            if path.is_dir() {
                 bail!(
-                    "--connect {url}: expected a rerun:// or rerun+http(s):// URL ending in /proxy"
+                    "{flag} {}: is a directory; give a file name",
+                    path.display()
                 );
+            }
+            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                if !parent.is_dir() {
+                    bail!(
+                        "{flag} {}: the directory {} does not exist",
+                        path.display(),
+                        parent.display()
+                    );
+                }
             }
         }
         let sinks = Sinks::resolve(&args.sink, &scenario.name);
@@ -148,6 +170,16 @@ fn partial_path(p: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// A viewer URL, checked: `rerun+http(s)://HOST:PORT/proxy`.
+fn proxy_uri(url: &str) -> anyhow::Result<rerun::external::re_uri::ProxyUri> {
+    use rerun::external::re_uri::RedapUri;
+    match url.parse::<RedapUri>() {
+        Ok(RedapUri::Proxy(uri)) => Ok(uri),
+        Ok(_) => bail!("--connect {url}: not a viewer URL; it must end in /proxy"),
+        Err(e) => bail!("--connect {url}: {e} (expected rerun+http://HOST:PORT/proxy)"),
+    }
+}
+
 fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<String>)> {
     use rerun::sink::{FileSink, GrpcSink, LogSink};
     let builder = rerun::RecordingStreamBuilder::new("rhplan").with_blueprint(blueprint());
@@ -177,12 +209,7 @@ fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<Str
         }
     }
     for url in urls {
-        let rerun::external::re_uri::RedapUri::Proxy(uri) =
-            url.parse().with_context(|| format!("--connect {url}"))?
-        else {
-            bail!("--connect {url}: not a proxy URL (it must end in /proxy)");
-        };
-        out.push(Box::new(GrpcSink::new(uri)));
+        out.push(Box::new(GrpcSink::new(proxy_uri(&url)?)));
         names.push(url);
     }
     Ok((builder.set_sinks(out)?, names))

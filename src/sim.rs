@@ -20,7 +20,7 @@ use crate::map::Layers;
 use crate::planner::matching::{self, MatchingCheck};
 use crate::planner::{shift_controls, CostInputs, LocalPlanner, Plan, Sample, Segments};
 use crate::sensor::{LaserScanner, Scan};
-use crate::vehicle::{State, VehicleParams};
+use crate::vehicle::{propagate_segment, State, VehicleParams};
 
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -263,6 +263,9 @@ impl<A: Observer + ?Sized, B: Observer + ?Sized> Observer for Both<'_, A, B> {
 /// Search radius for the clearance figure, m.
 const CLEARANCE_CAP: f64 = 100.0;
 
+/// Sub-steps of the fine collision check of each executed segment.
+const FINE_CHECKS: usize = 60;
+
 /// The whole simulated world and planner state.
 pub struct Simulation {
     scenario: Scenario,
@@ -293,7 +296,7 @@ impl Simulation {
     pub fn new(scenario: Scenario, assets: Assets) -> anyhow::Result<Self> {
         let fusion = scenario.fusion.params()?;
         let belief = Belief::from_prior(&assets.prior, fusion);
-        let layers = Layers::new(belief.land(), scenario.cost);
+        let layers = Layers::new(belief.land(), scenario.cost).with_goal(scenario.goal());
         let vehicle = scenario.vehicle.params();
         let heading = scenario.mission.start_heading_deg.to_radians();
         let start = scenario.start();
@@ -315,7 +318,7 @@ impl Simulation {
         let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
-            min_clearance: CLEARANCE_CAP,
+            min_clearance: clearance(&assets.truth, start, CLEARANCE_CAP),
             level_set_ms: vec![ls_ms],
             ..Stats::default()
         };
@@ -430,30 +433,30 @@ impl Simulation {
         took
     }
 
-    /// True when every route from the vehicle to the goal on the current
-    /// map crosses (inflated) land. Crossing one land cell costs at least
-    /// F_land·h/√2 (a diagonal front), so a water route has Q below half of
-    /// F_land·h. Q is read at the nearest water cells, since the vehicle
-    /// itself may sit inside the inflation band.
+    /// True when no water route joins the vehicle to the goal on the
+    /// current map: a flood fill from the goal through level-set water
+    /// (land inflated as for Q) reaches no water cell within `inflate + 2h`
+    /// of the vehicle (the vehicle itself may sit inside the inflation).
     pub fn goal_unreachable(&self) -> bool {
-        let c = &self.scenario.cost;
-        let h = self.layers.q.cell();
-        let limit = 0.5 * (1.0 + c.land_risk) * h;
-        let q = self.level_set.q();
-        let Some((r0, c0)) = q.cell_of(self.state.position()) else {
+        let q = &self.layers.q;
+        let (Some(goal), Some((r0, c0))) = (
+            q.cell_of(self.scenario.goal()),
+            q.cell_of(self.state.position()),
+        ) else {
             return true;
         };
-        let reach = ((c.inflate + 2.0 * h) / h).ceil() as isize;
-        let mut best = f64::INFINITY;
+        let reach_set = self.layers.water_component(goal);
+        let h = q.cell();
+        let reach = ((self.scenario.cost.inflate + 2.0 * h) / h).ceil() as isize;
         for dr in -reach..=reach {
             for dc in -reach..=reach {
-                let (r, cc) = (r0 as isize + dr, c0 as isize + dc);
-                if q.contains(r, cc) && self.layers.is_level_set_water(r as usize, cc as usize) {
-                    best = best.min(*q.get(r as usize, cc as usize));
+                let (r, c) = (r0 as isize + dr, c0 as isize + dc);
+                if q.contains(r, c) && *reach_set.get(r as usize, c as usize) {
+                    return false;
                 }
             }
         }
-        best >= limit
+        true
     }
 
     /// Runs one receding-horizon step; returns the outcome once the run ends.
@@ -561,26 +564,41 @@ impl Simulation {
                 break;
             }
         }
-        let mut collided = false;
-        let mut prev = self.state.position();
-        for s in &executed {
-            let p = s.x.position();
-            self.stats.path_length += (p - prev).norm();
-            prev = p;
-            self.stats.min_clearance =
-                self.stats
-                    .min_clearance
-                    .min(clearance(&self.assets.truth, p, CLEARANCE_CAP));
-            if is_land(&self.assets.truth, p) {
-                collided = true;
-            }
-        }
-        if collided {
-            self.stats.collisions += 1;
-        }
         let last = *executed
             .last()
             .expect("a step executes at least one sample");
+        // Check the executed motion against the true map far more finely
+        // than the planner samples it (0.1 s ≈ 0.15 m), so no corner of
+        // land slips between samples; clearance on the planner's samples.
+        let u0 = plan.controls[0];
+        let mut fine = Vec::with_capacity(FINE_CHECKS);
+        propagate_segment(
+            &self.vehicle,
+            &self.state,
+            u0,
+            self.scenario.horizon.delta,
+            FINE_CHECKS,
+            &mut fine,
+        );
+        let executed_time = last.t - t_start;
+        let dt_fine = self.scenario.horizon.delta / FINE_CHECKS as f64;
+        let collided = fine
+            .iter()
+            .enumerate()
+            .take_while(|(k, _)| (*k + 1) as f64 * dt_fine <= executed_time + 1e-9)
+            .any(|(_, x)| is_land(&self.assets.truth, x.position()));
+        if collided {
+            self.stats.collisions += 1;
+        }
+        for s in &executed {
+            self.stats.min_clearance = self.stats.min_clearance.min(clearance(
+                &self.assets.truth,
+                s.x.position(),
+                CLEARANCE_CAP,
+            ));
+        }
+        // Constant speed: the arc length is exact.
+        self.stats.path_length += self.vehicle.speed * executed_time;
         self.state = last.x;
         self.t = last.t;
         self.controls = plan.controls.clone();
@@ -657,8 +675,7 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
             break;
         }
         sim.step(obs);
-        if let Some(pace) = opts.pace {
-            let due = Duration::from_secs_f64(sim.t / pace);
+        if let Some(Ok(due)) = opts.pace.map(|p| Duration::try_from_secs_f64(sim.t / p)) {
             if let Some(wait) = due.checked_sub(wall0.elapsed()) {
                 std::thread::sleep(wait);
             }

@@ -149,6 +149,9 @@ pub struct Layers {
     /// Running cost q per cell (per second).
     pub q: Grid<f32>,
     params: CostParams,
+    /// Water within this disc (center, radius) is never inflated, so a goal
+    /// close to a bank is not walled in by the inflation.
+    keep_open: Option<(crate::grid::Pos, f64)>,
 }
 
 impl Layers {
@@ -161,6 +164,7 @@ impl Layers {
             near,
             q: q.clone(),
             params,
+            keep_open: None,
         };
         for (k, v) in q.data_mut().iter_mut().enumerate() {
             let (r, c) = land.rc(k);
@@ -168,6 +172,13 @@ impl Layers {
         }
         layers.q = q;
         layers
+    }
+
+    /// Exempts water within `inflate + 2h` of `goal` from the inflation.
+    pub fn with_goal(mut self, goal: crate::grid::Pos) -> Self {
+        let r = self.params.inflate + 2.0 * self.q.cell();
+        self.keep_open = Some((goal, r));
+        self
     }
 
     /// The parameters the layers were built with.
@@ -210,15 +221,44 @@ impl Layers {
 
     /// True when the level set treats `(r, c)` as water (not inflated land).
     pub fn is_level_set_water(&self, r: usize, c: usize) -> bool {
-        self.near.distance(r, c) > self.params.inflate as f32
+        let d = self.near.distance(r, c);
+        d > self.params.inflate as f32
+            || (d > 0.0
+                && self
+                    .keep_open
+                    .is_some_and(|(g, rad)| (self.q.center(r, c) - g).norm() <= rad))
     }
 
     /// The level-set slowness F = 1 + g on the current map.
     pub fn slowness(&self) -> Grid<f64> {
-        let (inflate, high) = (self.params.inflate as f32, 1.0 + self.params.land_risk);
-        self.near
-            .grid()
-            .map(|&d| if d <= inflate { high } else { 1.0 })
+        let high = 1.0 + self.params.land_risk;
+        let mut out = Grid::new(self.q.rows(), self.q.cols(), self.q.cell(), high);
+        for (k, v) in out.data_mut().iter_mut().enumerate() {
+            let (r, c) = self.q.rc(k);
+            if self.is_level_set_water(r, c) {
+                *v = 1.0;
+            }
+        }
+        out
+    }
+
+    /// Cells connected to `from` through level-set water (4-neighbours).
+    pub fn water_component(&self, from: (usize, usize)) -> Grid<bool> {
+        let mut seen = Grid::new(self.q.rows(), self.q.cols(), self.q.cell(), false);
+        if !self.is_level_set_water(from.0, from.1) {
+            return seen;
+        }
+        let mut stack = vec![from];
+        seen.set(from.0, from.1, true);
+        while let Some((r, c)) = stack.pop() {
+            for (nr, nc) in self.q.neighbours4(r, c) {
+                if !*seen.get(nr, nc) && self.is_level_set_water(nr, nc) {
+                    seen.set(nr, nc, true);
+                    stack.push((nr, nc));
+                }
+            }
+        }
+        seen
     }
 }
 
@@ -309,5 +349,26 @@ mod tests {
         assert_eq!(*layers.q.get(30, 49), 1e3);
         assert_eq!(*layers.q.get(30, 52), 0.0);
         assert_eq!(layers.slowness(), fresh.slowness());
+    }
+
+    #[test]
+    fn a_goal_next_to_a_bank_is_not_walled_in_by_the_inflation() {
+        // Land in rows 0..10; the goal 1.5 m off the bank, inside the 3 m
+        // inflation.
+        let mut land = Grid::new(40, 40, 1.0, false);
+        for r in 0..10 {
+            for c in 0..40 {
+                land.set(r, c, true);
+            }
+        }
+        let goal = crate::grid::Pos::new(11.5, 20.5);
+        let plain = Layers::new(&land, CostParams::default());
+        assert!(!plain.is_level_set_water(11, 20));
+        let kept = Layers::new(&land, CostParams::default()).with_goal(goal);
+        assert!(kept.is_level_set_water(11, 20));
+        assert!(!kept.is_level_set_water(9, 20), "land stays land");
+        assert!(!kept.is_level_set_water(11, 5), "inflation elsewhere stays");
+        let reach = kept.water_component((11, 20));
+        assert!(*reach.get(30, 20) && !*reach.get(5, 20));
     }
 }

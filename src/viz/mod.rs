@@ -521,6 +521,9 @@ impl Observer for RerunObserver {
                     .with_radii([self.style.terminal_radius])
                     .with_draw_order(order::TERMINAL),
             );
+        } else {
+            // At the goal −∇Q vanishes: no arrow (not a stale one).
+            self.log(paths::PLAN_TERMINAL_GRADIENT, &rerun::Clear::flat());
         }
         let from = sim.state().position();
         self.log_global_path(sim, from);

@@ -20,7 +20,22 @@ fn bad_input_is_a_clear_error_with_exit_code_2() {
     fails_with_2(&["run", "--scenario", "nile"], "unknown scenario \"nile\"");
     fails_with_2(&["run", "--pace", "0"], "--pace");
     fails_with_2(&["run", "--pace", "fast"], "invalid value");
+    fails_with_2(&["run", "--pace", "1e-300"], "--pace 1e-300");
     fails_with_2(&["run", "--connect", "http://x"], "--connect");
+    fails_with_2(
+        &["run", "--connect", "rerun+http://127.0.0.1:9876/nope"],
+        "--connect",
+    );
+    fails_with_2(&["run", "--connect", "rerun://x"], "must end in /proxy");
+    let dir = std::env::temp_dir();
+    let dir = dir.to_str().unwrap().trim_end_matches('/');
+    let _ = std::fs::remove_file(format!("{dir}.partial"));
+    fails_with_2(&["run", "--save", dir], "is a directory");
+    fails_with_2(
+        &["run", "--summary-json", "/nonexistent-rhplan-dir/s.json"],
+        "does not exist",
+    );
+    assert!(!std::path::Path::new(&format!("{dir}.partial")).exists());
     fails_with_2(
         &["run", "--stdout", "--save", "a.rrd"],
         "cannot be used with",

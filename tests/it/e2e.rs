@@ -73,23 +73,25 @@ fn riverine_reaches_the_goal_and_the_recording_holds_the_contract() {
 }
 
 #[test]
-fn same_scenario_and_seed_give_the_same_trajectory() {
-    let run = || {
-        let mut sim = riverine();
-        sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
-        sim.track()
-            .iter()
-            .map(|s| {
-                (
-                    s.t.to_bits(),
-                    s.x.s.to_bits(),
-                    s.x.e.to_bits(),
-                    s.u.to_bits(),
-                )
-            })
-            .collect::<Vec<_>>()
+fn same_scenario_and_seed_give_the_same_trajectory_whatever_the_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = riverine();
+            sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
+            sim.track()
+                .iter()
+                .flat_map(|s| {
+                    let x = s.x;
+                    [s.t, x.s, x.e, x.beta, x.psi, x.r, s.u].map(f64::to_bits)
+                })
+                .collect::<Vec<_>>()
+        })
     };
-    let a = run();
-    assert!(a.len() > 100);
-    assert_eq!(a, run());
+    let one = run(1);
+    assert!(one.len() > 100 * 7);
+    assert_eq!(one, run(4));
 }
