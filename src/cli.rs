@@ -28,6 +28,8 @@ pub enum Command {
         #[arg(long, default_value = "riverine")]
         scenario: String,
     },
+    /// Solve the Eikonal equation on a .npy slowness grid (numpy interop).
+    Levelset(LevelsetArgs),
     /// List the built-in scenarios.
     Scenarios,
     /// Regenerate the built-in scenario pictures (assets/riverine/*.png).
@@ -86,4 +88,24 @@ impl SinkArgs {
     pub fn is_default(&self) -> bool {
         self.save.is_none() && self.connect.is_none() && !self.spawn && !self.stdout
     }
+}
+
+/// `rhplan levelset`.
+#[derive(Debug, clap::Args)]
+pub struct LevelsetArgs {
+    /// 2-D .npy (float32/float64) of cost per meter, > 0; inf = obstacle.
+    #[arg(long, value_name = "IN.npy")]
+    pub slowness: PathBuf,
+    /// Cell size in meters.
+    #[arg(long, value_name = "H")]
+    pub cell_size: f64,
+    /// Source cell ROW,COL (Q = 0 at its center).
+    #[arg(long, value_name = "ROW,COL")]
+    pub goal: String,
+    /// Where Q goes (float64 .npy, inf where unreachable).
+    #[arg(long, value_name = "Q.npy")]
+    pub out: PathBuf,
+    /// Finite-difference order.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub order: u8,
 }

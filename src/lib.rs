@@ -16,6 +16,7 @@ pub mod generate;
 pub mod grid;
 pub mod levelset;
 pub mod map;
+pub mod npy;
 pub mod planner;
 pub mod sensor;
 pub mod sim;

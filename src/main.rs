@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Parser;
 
-use rhplan::cli::{Cli, Command, RunArgs, SinkArgs};
+use rhplan::cli::{Cli, Command, LevelsetArgs, RunArgs, SinkArgs};
 use rhplan::config::{self, Scenario};
 use rhplan::sim::{
     self, Both, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
@@ -25,6 +25,7 @@ fn main() -> ExitCode {
     let res = match cli.command {
         Command::Run(args) => run(args),
         Command::Figures { out, scenario } => figures(&out, &scenario),
+        Command::Levelset(args) => levelset(args),
         Command::Scenarios => {
             for name in config::builtin_names() {
                 let s = Scenario::builtin(name).expect("built-in scenarios are valid");
@@ -213,6 +214,62 @@ fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<Str
         names.push(url);
     }
     Ok((builder.set_sinks(out)?, names))
+}
+
+fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
+    use rhplan::levelset::{fast_marching, Order};
+    let input = || -> anyhow::Result<_> {
+        if !(a.cell_size.is_finite() && a.cell_size > 0.0) {
+            bail!(
+                "--cell-size {}: must be a positive number of meters",
+                a.cell_size
+            );
+        }
+        let (r, c) = a
+            .goal
+            .split_once(',')
+            .and_then(|(r, c)| {
+                Some((
+                    r.trim().parse::<usize>().ok()?,
+                    c.trim().parse::<usize>().ok()?,
+                ))
+            })
+            .with_context(|| format!("--goal {}: expected ROW,COL (two cell indices)", a.goal))?;
+        let g = rhplan::npy::read_grid(&a.slowness, a.cell_size)?;
+        rhplan::npy::check_slowness(&a.slowness, &g)?;
+        if r >= g.rows() || c >= g.cols() {
+            bail!(
+                "--goal {r},{c}: outside the {} × {} grid",
+                g.rows(),
+                g.cols()
+            );
+        }
+        if g.get(r, c).is_infinite() {
+            bail!("--goal {r},{c}: the source is on an obstacle (inf slowness)");
+        }
+        if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                bail!(
+                    "--out {}: the directory {} does not exist",
+                    a.out.display(),
+                    dir.display()
+                );
+            }
+        }
+        Ok((g, (r, c)))
+    };
+    let (g, src) = input().map_err(Failure::Input)?;
+    let order = if a.order == 1 {
+        Order::First
+    } else {
+        Order::Second
+    };
+    let t0 = Instant::now();
+    let q = fast_marching(&g, src, order);
+    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    rhplan::npy::write_grid(&a.out, &q).map_err(Failure::Runtime)?;
+    println!("solve_ms={solve_ms:.3}");
+    Ok(ExitCode::SUCCESS)
 }
 
 fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {

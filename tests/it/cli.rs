@@ -95,3 +95,85 @@ fn run_saves_a_complete_recording_and_the_summary() {
     assert!(v["recording"].as_str().unwrap().ends_with("run.rrd"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn levelset_solves_a_npy_grid_and_rejects_bad_files() {
+    let dir = std::env::temp_dir().join(format!("rhplan-ls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (n, h) = (101usize, 0.5);
+    let slow = dir.join("slow.npy");
+    let mut buf = vec![];
+    {
+        use npyz::WriterBuilder;
+        let mut w = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&[n as u64, n as u64])
+            .writer(&mut buf)
+            .begin_nd()
+            .unwrap();
+        w.extend(std::iter::repeat_n(1.0f32, n * n)).unwrap();
+        w.finish().unwrap();
+    }
+    std::fs::write(&slow, &buf).unwrap();
+    let q = dir.join("q.npy");
+    let out = rhplan()
+        .args([
+            "levelset",
+            "--cell-size",
+            "0.5",
+            "--goal",
+            "50,50",
+            "--slowness",
+        ])
+        .arg(&slow)
+        .arg("--out")
+        .arg(&q)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert!(stdout.starts_with("solve_ms="), "{stdout}");
+    let bytes = std::fs::read(&q).unwrap();
+    let file = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(file.shape(), &[n as u64, n as u64]);
+    let v = file.into_vec::<f64>().unwrap();
+    // Second order from a point source: within 0.4 h of the exact distance.
+    for (k, &qv) in v.iter().enumerate() {
+        let (i, j) = ((k / n) as f64 - 50.0, (k % n) as f64 - 50.0);
+        let exact = (i * i + j * j).sqrt() * h;
+        assert!((qv - exact).abs() < 0.4 * h, "cell {k}: {qv} vs {exact}");
+    }
+    let q = q.to_str().unwrap();
+    let slow = slow.to_str().unwrap();
+    let base = [
+        "levelset",
+        "--slowness",
+        slow,
+        "--cell-size",
+        "0.5",
+        "--out",
+        q,
+    ];
+    let with = |extra: &[&'static str]| [&base[..], extra].concat();
+    fails_with_2(&with(&["--goal", "101,0"]), "outside the 101 × 101 grid");
+    fails_with_2(&with(&["--goal", "a,b"]), "expected ROW,COL");
+    fails_with_2(&with(&["--goal", "1,1", "--order", "3"]), "--order");
+    let bad = dir.join("bad.npy");
+    std::fs::write(&bad, b"nope").unwrap();
+    let bad = bad.to_str().unwrap();
+    fails_with_2(
+        &[
+            "levelset",
+            "--slowness",
+            bad,
+            "--cell-size",
+            "1",
+            "--goal",
+            "1,1",
+            "--out",
+            q,
+        ],
+        "not a .npy file",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
