@@ -1,9 +1,62 @@
-//! Planner benchmarks (filled in by the performance work).
-use criterion::{criterion_group, criterion_main, Criterion};
+//! The local planner and the whole run.
+//!
+//! - `replan/*`: one receding-horizon solve (T = 60 s, δ = 6 s, the riverine
+//!   default: 6 Hooke–Jeeves starts) at a few moments of the riverine run,
+//!   on one thread and on the default pool.
+//! - `run/riverine_noop`: the whole riverine run, no recording.
+//!
+//! `cargo bench --bench planner`
 
-fn placeholder(c: &mut Criterion) {
-    c.bench_function("noop", |b| b.iter(|| 1 + 1));
+use criterion::{criterion_group, criterion_main, Criterion};
+use rhplan::config::Scenario;
+use rhplan::sim::{self, NoopObserver, RunOptions, Simulation};
+
+fn riverine() -> Simulation {
+    let s = Scenario::builtin("riverine").unwrap();
+    let a = s.load_assets().unwrap();
+    Simulation::new(s, a).unwrap()
 }
 
-criterion_group!(benches, placeholder);
+/// The simulation after `steps` steps.
+fn at_step(steps: u64) -> Simulation {
+    let mut sim = riverine();
+    for _ in 0..steps {
+        sim.step(&mut NoopObserver);
+    }
+    sim
+}
+
+fn replan(c: &mut Criterion) {
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    // Open water, the island ahead, the new shore at the junction.
+    for step in [5u64, 14, 80] {
+        let sim = at_step(step);
+        let evals = sim.replan().evals;
+        eprintln!("replan at step {step}: {evals} cost evaluations per solve");
+        c.bench_function(&format!("replan/step{step}/1thread"), |b| {
+            b.iter(|| one.install(|| sim.replan()))
+        });
+        c.bench_function(&format!("replan/step{step}/pool"), |b| {
+            b.iter(|| sim.replan())
+        });
+    }
+}
+
+fn whole_run(c: &mut Criterion) {
+    c.bench_function("run/riverine_noop", |b| {
+        b.iter(|| {
+            let mut sim = riverine();
+            sim::run(&mut sim, &mut NoopObserver, RunOptions::default())
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = replan, whole_run
+}
 criterion_main!(benches);

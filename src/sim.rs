@@ -168,6 +168,8 @@ pub struct Stats {
     pub min_clearance: f64,
     /// Replanning time of each step, ms.
     pub replan_ms: Vec<f64>,
+    /// Cost evaluations of each step (all starts, all attempts).
+    pub evals: Vec<f64>,
     /// Time of each level-set computation, ms (the initial one included).
     pub level_set_ms: Vec<f64>,
 }
@@ -201,8 +203,10 @@ pub struct Summary {
     pub replan_ms_median: f64,
     /// 99th-percentile replanning time, ms.
     pub replan_ms_p99: f64,
-    /// Median level-set computation time, ms.
+    /// Median level-set computation time, ms (the initial one included).
     pub level_set_ms_median: f64,
+    /// Median cost evaluations per step.
+    pub evals_per_step_median: f64,
     /// Where the recording went (empty when none).
     pub recording: String,
     /// Distance from the final position to the goal, m.
@@ -459,6 +463,21 @@ impl Simulation {
         true
     }
 
+    /// The solve the next step would start with (base horizon, warm start
+    /// from the last plan), without changing anything: for benchmarks and
+    /// debugging.
+    pub fn replan(&self) -> Plan {
+        let count = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
+        let warm = shift_controls(&self.controls, count);
+        self.planner.solve(
+            &self.state,
+            &warm,
+            self.segments(count),
+            &self.inputs(),
+            self.step,
+        )
+    }
+
     /// Runs one receding-horizon step; returns the outcome once the run ends.
     pub fn step(&mut self, obs: &mut dyn Observer) -> Option<Outcome> {
         if let Some(o) = self.outcome {
@@ -492,6 +511,7 @@ impl Simulation {
         let salt = self.step;
         let mut warm = shift_controls(&self.controls, count);
         let mut attempt = 0u32;
+        let mut evals = 0usize;
         let (plan, check) = loop {
             let t0 = Instant::now();
             let plan = self.planner.solve(
@@ -502,6 +522,7 @@ impl Simulation {
                 salt,
             );
             times.replan_ms += ms(t0.elapsed());
+            evals += plan.evals;
             let check = matching::check(&plan, &self.inputs(), &self.vehicle);
             let action = if check.pass {
                 Action::Apply
@@ -547,6 +568,7 @@ impl Simulation {
             }
         };
         self.stats.replan_ms.push(times.replan_ms);
+        self.stats.evals.push(evals as f64);
 
         // Apply the first δ seconds of the plan.
         let per_seg = self.scenario.horizon.substeps;
@@ -642,6 +664,7 @@ impl Simulation {
             replan_ms_median: percentile(&s.replan_ms, 0.5),
             replan_ms_p99: percentile(&s.replan_ms, 0.99),
             level_set_ms_median: percentile(&s.level_set_ms, 0.5),
+            evals_per_step_median: percentile(&s.evals, 0.5),
             recording: recording.to_owned(),
             final_distance_to_goal_m: (self.state.position() - self.scenario.goal()).norm(),
         }

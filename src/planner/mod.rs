@@ -99,18 +99,46 @@ pub fn rollout(
     out: &mut Vec<Sample>,
 ) -> CostTerms {
     out.clear();
-    let dt = seg.delta / seg.substeps as f64;
     let mut states = Vec::with_capacity(seg.substeps);
+    rollout_into(vehicle, seg, inputs, x0, controls, &mut states, |s| {
+        out.push(s)
+    })
+}
+
+/// The cost of a rollout without keeping its samples: the optimizer's
+/// inner loop. `states` is scratch space reused across calls. Same
+/// arithmetic as [`rollout`], so the same cost to the bit.
+pub fn rollout_cost(
+    vehicle: &VehicleParams,
+    seg: Segments,
+    inputs: &CostInputs,
+    x0: &State,
+    controls: &[f64],
+    states: &mut Vec<State>,
+) -> CostTerms {
+    rollout_into(vehicle, seg, inputs, x0, controls, states, |_| {})
+}
+
+fn rollout_into(
+    vehicle: &VehicleParams,
+    seg: Segments,
+    inputs: &CostInputs,
+    x0: &State,
+    controls: &[f64],
+    states: &mut Vec<State>,
+    mut emit: impl FnMut(Sample),
+) -> CostTerms {
+    let dt = seg.delta / seg.substeps as f64;
     let mut x = *x0;
     let mut running = 0.0;
     let r2 = inputs.goal_radius * inputs.goal_radius;
     for (k, &u) in controls.iter().enumerate() {
         states.clear();
-        x = propagate_segment(vehicle, &x, u, seg.delta, seg.substeps, &mut states);
+        x = propagate_segment(vehicle, &x, u, seg.delta, seg.substeps, states);
         for (j, s) in states.iter().enumerate() {
             let t = (k * seg.substeps + j + 1) as f64 * dt;
             running += inputs.q_at(s.position()) * dt;
-            out.push(Sample { t, x: *s, u });
+            emit(Sample { t, x: *s, u });
             if (s.position() - inputs.goal).norm_squared() <= r2 {
                 return CostTerms {
                     running,
@@ -178,8 +206,10 @@ impl LocalPlanner {
         let results: Vec<_> = starts
             .par_iter()
             .map(|x_start| {
-                let mut buf = Vec::with_capacity(seg.count * seg.substeps);
-                let f = |u: &[f64]| rollout(&self.vehicle, seg, inputs, x0, u, &mut buf).total();
+                let mut states = Vec::with_capacity(seg.substeps);
+                let f = |u: &[f64]| {
+                    rollout_cost(&self.vehicle, seg, inputs, x0, u, &mut states).total()
+                };
                 self.search.minimize(f, x_start, &lower, &upper)
             })
             .collect();
