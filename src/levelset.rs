@@ -14,9 +14,6 @@
 //! `f64::INFINITY` (and any NaN or negative value) marks an obstacle, a cell
 //! that is never reached and keeps `Q = +∞`.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use nalgebra::Vector2;
 
 use crate::grid::{Grid, Pos};
@@ -37,6 +34,14 @@ const FAR: u8 = 0;
 const TRIAL: u8 = 1;
 /// Cell whose value is final.
 const ACCEPTED: u8 = 2;
+/// Cell that is never updated: an obstacle, or a ghost cell of the padding.
+const BLOCKED: u8 = 3;
+
+/// Width of the ring of ghost cells around the marcher's padded grids. The
+/// second-order stencil reads up to two cells away along each axis, so with
+/// two ghost rings every stencil read of a grid cell stays inside the padded
+/// arrays, and the inner loop needs no coordinate tests.
+const PAD: usize = 2;
 
 /// Radius (in cells, between centers) of the disc around the source that is
 /// initialized with the exact distance `F_source · |z − source|`.
@@ -58,52 +63,98 @@ fn passable(f: f64) -> bool {
     f.is_finite() && f >= 0.0
 }
 
-/// A narrow-band heap entry; its `Ord` is reversed so that
-/// [`BinaryHeap`] pops the *smallest* value first (ties: smallest index).
-#[derive(Clone, Copy, Debug)]
-struct BandEntry {
-    /// Tentative value of the cell when the entry was pushed.
-    q: f64,
-    /// Flat index of the cell.
-    idx: usize,
+/// Maps `q` to a `u64` whose unsigned order is [`f64::total_cmp`]'s order
+/// (non-negative values get their sign bit set, negative ones all bits
+/// flipped).
+#[inline]
+fn ordered_bits(q: f64) -> u64 {
+    let b = q.to_bits();
+    b ^ ((((b as i64) >> 63) as u64) | (1 << 63))
 }
 
-impl PartialEq for BandEntry {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
+/// The inverse of [`ordered_bits`].
+#[inline]
+fn from_ordered_bits(u: u64) -> f64 {
+    f64::from_bits(if u >> 63 == 1 { u ^ (1 << 63) } else { !u })
+}
+
+/// The narrow band: a 4-ary min-heap of packed `(Q, index)` keys with lazy
+/// deletion (a cell whose value changes is pushed again; the caller skips
+/// the stale entries). Packing the key into one `u128` — the order-preserving
+/// bits of Q above the index — makes a comparison a single integer compare
+/// that orders by Q ([`f64::total_cmp`]) and then by the smaller index, so
+/// the pop sequence is fully deterministic.
+#[derive(Debug, Default)]
+struct Band {
+    /// The heap, `heap[0]` smallest; children of `i` are `4i+1 ..= 4i+4`.
+    heap: Vec<u128>,
+}
+
+impl Band {
+    /// Packs `(q, idx)` into a key.
+    #[inline]
+    fn key(q: f64, idx: usize) -> u128 {
+        (u128::from(ordered_bits(q)) << 64) | idx as u128
     }
-}
 
-impl Eq for BandEntry {}
-
-impl Ord for BandEntry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .q
-            .total_cmp(&self.q)
-            .then_with(|| other.idx.cmp(&self.idx))
+    /// Inserts `(q, idx)`.
+    #[inline]
+    fn push(&mut self, q: f64, idx: usize) {
+        let key = Self::key(q, idx);
+        let heap = &mut self.heap;
+        let mut i = heap.len();
+        heap.push(key);
+        while i > 0 {
+            let parent = (i - 1) / 4;
+            if heap[parent] <= key {
+                break;
+            }
+            heap[i] = heap[parent];
+            i = parent;
+        }
+        heap[i] = key;
     }
-}
 
-impl PartialOrd for BandEntry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    /// Removes and returns the smallest `(q, idx)`.
+    #[inline]
+    fn pop(&mut self) -> Option<(f64, usize)> {
+        let heap = &mut self.heap;
+        let last = heap.pop()?;
+        let top = match heap.first_mut() {
+            Some(first) => std::mem::replace(first, last),
+            None => last,
+        };
+        let len = heap.len();
+        let mut i = 0;
+        loop {
+            let first = 4 * i + 1;
+            if first >= len {
+                break;
+            }
+            let end = (first + 4).min(len);
+            let mut child = first;
+            for c in first + 1..end {
+                if heap[c] < heap[child] {
+                    child = c;
+                }
+            }
+            if heap[child] >= last {
+                break;
+            }
+            heap[i] = heap[child];
+            i = child;
+        }
+        if i < len {
+            heap[i] = last;
+        }
+        Some((from_ordered_bits((top >> 64) as u64), top as u64 as usize))
     }
-}
-
-/// Upwind data along one axis: the smaller accepted first neighbour and,
-/// when it is accepted too, the second neighbour behind it.
-#[derive(Clone, Copy, Debug)]
-struct AxisUpwind {
-    /// Q of the accepted first neighbour (the smaller of the two sides).
-    q1: f64,
-    /// Q of the accepted second neighbour on the same side, if any.
-    q2: Option<f64>,
 }
 
 /// One axis of the discrete Eikonal equation: its one-sided derivative is
 /// `a · (Q − v) / h`. First order: `a = 1, v = Q₁`. Second order:
-/// `(3Q − 4Q₁ + Q₂) / 2h = 1.5 · (Q − (4Q₁ − Q₂)/3) / h`.
+/// `(3Q − 4Q₁ + Q₂) / 2h = 1.5 · (Q − (4Q₁ − Q₂)/3) / h`. An axis with no
+/// accepted neighbour has `v = +∞`.
 #[derive(Clone, Copy, Debug)]
 struct AxisTerm {
     /// Coefficient of the difference.
@@ -112,86 +163,120 @@ struct AxisTerm {
     v: f64,
 }
 
-impl AxisUpwind {
-    /// The first-order term of this axis.
-    fn first(self) -> AxisTerm {
-        AxisTerm { a: 1.0, v: self.q1 }
+impl AxisTerm {
+    /// The first-order term for the accepted first neighbour `q1`.
+    #[inline]
+    fn first(q1: f64) -> AxisTerm {
+        AxisTerm { a: 1.0, v: q1 }
     }
 
-    /// The second-order term when the second neighbour is accepted and not
-    /// above the first (Sethian's condition), else the first-order term.
-    fn second(self) -> AxisTerm {
-        match self.q2 {
-            Some(q2) if q2 <= self.q1 => AxisTerm {
+    /// The second-order term when the second neighbour `q2` is accepted
+    /// (finite) and not above the first (Sethian's condition), else the
+    /// first-order term.
+    #[inline]
+    fn second(q1: f64, q2: f64) -> AxisTerm {
+        // `q2 ≤ min(q1, f64::MAX)` is "q2 accepted and q2 ≤ q1"; with q1 = +∞
+        // (no axis) it gives v = +∞ again.
+        if q2 <= q1.min(f64::MAX) {
+            AxisTerm {
                 a: 1.5,
-                v: (4.0 * self.q1 - q2) / 3.0,
-            },
-            _ => self.first(),
+                v: (4.0 * q1 - q2) / 3.0,
+            }
+        } else {
+            Self::first(q1)
         }
     }
 }
 
-/// Solves `Σ aₖ² (Q − vₖ)² = (F h)²` over the upwind axes present.
+/// Solves `Σ aₖ² (Q − vₖ)² = (F h)²` over the two axes, an absent axis
+/// having `v = +∞` (at least one must be present).
 ///
 /// An axis takes part only if the solution lies above its `v` (upwind
 /// condition): the one-axis solution of the smaller `v` is used when it does
-/// not exceed the other `v`. `None` when no axis is present or the quadratic
-/// has a negative discriminant.
-fn solve_terms(x: Option<AxisTerm>, y: Option<AxisTerm>, fh: f64) -> Option<f64> {
-    match (x, y) {
-        (None, None) => None,
-        (Some(t), None) | (None, Some(t)) => Some(t.v + fh / t.a),
-        (Some(tx), Some(ty)) => {
-            let (lo, hi) = if tx.v <= ty.v { (tx, ty) } else { (ty, tx) };
-            let single = lo.v + fh / lo.a;
-            if single <= hi.v {
-                return Some(single);
-            }
-            // Shifted unknown t = Q − lo.v, gap d = hi.v − lo.v ≥ 0, which
-            // avoids cancellation when Q is large:
-            // (a² + b²) t² − 2 b² d t + b² d² − (F h)² = 0.
-            let (a2, b2) = (lo.a * lo.a, hi.a * hi.a);
-            let d = hi.v - lo.v;
-            let disc = (a2 + b2) * fh * fh - a2 * b2 * d * d;
-            (disc >= 0.0).then(|| lo.v + (b2 * d + disc.sqrt()) / (a2 + b2))
-        }
+/// not exceed the other `v`. `None` when the quadratic has a negative
+/// discriminant.
+#[inline]
+fn solve_terms(x: AxisTerm, y: AxisTerm, fh: f64) -> Option<f64> {
+    let (lo, hi) = if x.v <= y.v { (x, y) } else { (y, x) };
+    let single = lo.v + fh / lo.a;
+    if single <= hi.v {
+        return Some(single);
     }
+    // Shifted unknown t = Q − lo.v, gap d = hi.v − lo.v ≥ 0, which avoids
+    // cancellation when Q is large:
+    // (a² + b²) t² − 2 b² d t + b² d² − (F h)² = 0.
+    let (a2, b2) = (lo.a * lo.a, hi.a * hi.a);
+    let d = hi.v - lo.v;
+    let disc = (a2 + b2) * fh * fh - a2 * b2 * d * d;
+    (disc >= 0.0).then(|| lo.v + (b2 * d + disc.sqrt()) / (a2 + b2))
 }
 
-/// The fast-marching state: flat grids of values and states plus the band.
+/// The fast-marching state, on grids padded with [`PAD`] rings of ghost
+/// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
+/// with `Q = +∞`, so they are never upwind and never updated.
 struct Marcher<'a> {
-    /// Slowness per cell, row-major.
-    slow: &'a [f64],
-    /// Rows of the grid (north).
-    rows: usize,
-    /// Columns of the grid (east).
-    cols: usize,
-    /// Cell side in meters.
-    h: f64,
+    /// The slowness grid (unpadded), for the source initialization.
+    slowness: &'a Grid<f64>,
     /// Difference order.
     order: Order,
-    /// Current values (tentative for Trial cells, final for Accepted ones).
+    /// Row stride of the padded grids.
+    width: usize,
+    /// `F · h` per padded cell (`+∞` on ghost cells).
+    fh: Vec<f64>,
+    /// Current values (tentative for Trial cells, final for Accepted ones),
+    /// `+∞` elsewhere.
     q: Vec<f64>,
-    /// Far / Trial / Accepted per cell.
+    /// Final values of Accepted cells, `+∞` on every other cell: the
+    /// upwind stencil reads this alone, with no state test.
+    accepted: Vec<f64>,
+    /// Far / Trial / Accepted / Blocked per padded cell.
     state: Vec<u8>,
-    /// The narrow band, with lazy deletion of stale entries.
-    band: BinaryHeap<BandEntry>,
+    /// The narrow band.
+    band: Band,
 }
 
 impl<'a> Marcher<'a> {
-    /// A marcher over `slowness` with every cell Far at `Q = +∞`.
+    /// A marcher over `slowness` with every passable cell Far at `Q = +∞`
+    /// and every other cell (obstacles and ghosts) Blocked.
     fn new(slowness: &'a Grid<f64>, order: Order) -> Self {
-        let n = slowness.len();
-        Self {
-            slow: slowness.data(),
-            rows: slowness.rows(),
-            cols: slowness.cols(),
-            h: slowness.cell(),
-            order,
-            q: vec![f64::INFINITY; n],
-            state: vec![FAR; n],
-            band: BinaryHeap::with_capacity(n.min(1 << 16)),
+        let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+        let width = cols + 2 * PAD;
+        let n = (rows + 2 * PAD) * width;
+        let mut fh = vec![f64::INFINITY; n];
+        let mut state = vec![BLOCKED; n];
+        for (i, row) in slowness.data().chunks_exact(cols).enumerate() {
+            let base = (i + PAD) * width + PAD;
+            for (j, &f) in row.iter().enumerate() {
+                fh[base + j] = f * h;
+                if passable(f) {
+                    state[base + j] = FAR;
+                }
+            }
         }
+        Self {
+            slowness,
+            order,
+            width,
+            fh,
+            q: vec![f64::INFINITY; n],
+            accepted: vec![f64::INFINITY; n],
+            state,
+            band: Band::default(),
+        }
+    }
+
+    /// Padded index of grid cell `(i, j)`.
+    #[inline]
+    fn pidx(&self, i: usize, j: usize) -> usize {
+        (i + PAD) * self.width + j + PAD
+    }
+
+    /// Sets `k` Accepted at `q`.
+    #[inline]
+    fn accept(&mut self, k: usize, q: f64) {
+        self.q[k] = q;
+        self.accepted[k] = q;
+        self.state[k] = ACCEPTED;
     }
 
     /// Accepts the source and the disc of radius [`SOURCE_INIT_RADIUS`]
@@ -205,28 +290,32 @@ impl<'a> Marcher<'a> {
     /// point-source singularity (where Q is a cone, not smooth) out of the
     /// second-order stencil.
     fn init_source(&mut self, (si, sj): (usize, usize)) {
-        let src = si * self.cols + sj;
-        let fs = self.slow[src];
-        self.q[src] = 0.0;
-        self.state[src] = ACCEPTED;
+        let (rows, cols, h) = (
+            self.slowness.rows(),
+            self.slowness.cols(),
+            self.slowness.cell(),
+        );
+        let fs = *self.slowness.get(si, sj);
+        self.accept(self.pidx(si, sj), 0.0);
+        let r = SOURCE_INIT_RADIUS as usize;
+        let (i_range, j_range) = (
+            si.saturating_sub(r)..(si + r + 1).min(rows),
+            sj.saturating_sub(r)..(sj + r + 1).min(cols),
+        );
         if passable(fs) {
-            let r = SOURCE_INIT_RADIUS as usize;
-            for i in si.saturating_sub(r)..(si + r + 1).min(self.rows) {
-                for j in sj.saturating_sub(r)..(sj + r + 1).min(self.cols) {
+            for i in i_range.clone() {
+                for j in j_range.clone() {
                     let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
                     let dist = (di * di + dj * dj).sqrt();
                     if dist <= SOURCE_INIT_RADIUS && self.box_uniform((si, sj), (i, j), fs) {
-                        let k = i * self.cols + j;
-                        self.q[k] = fs * dist * self.h;
-                        self.state[k] = ACCEPTED;
+                        self.accept(self.pidx(i, j), fs * dist * h);
                     }
                 }
             }
         }
-        let r = SOURCE_INIT_RADIUS as usize;
-        for i in si.saturating_sub(r)..(si + r + 1).min(self.rows) {
-            for j in sj.saturating_sub(r)..(sj + r + 1).min(self.cols) {
-                let k = i * self.cols + j;
+        for i in i_range {
+            for j in j_range.clone() {
+                let k = self.pidx(i, j);
                 if self.state[k] == ACCEPTED {
                     self.relax_neighbours(k);
                 }
@@ -239,118 +328,104 @@ impl<'a> Marcher<'a> {
     fn box_uniform(&self, a: (usize, usize), b: (usize, usize), f: f64) -> bool {
         let (i0, i1) = (a.0.min(b.0), a.0.max(b.0));
         let (j0, j1) = (a.1.min(b.1), a.1.max(b.1));
-        (i0..=i1).all(|i| (j0..=j1).all(|j| self.slow[i * self.cols + j] == f))
+        (i0..=i1).all(|i| (j0..=j1).all(|j| *self.slowness.get(i, j) == f))
     }
 
     /// Pops the band until it is empty, accepting the smallest cell each time.
     fn run(&mut self) {
-        while let Some(BandEntry { q, idx }) = self.band.pop() {
+        while let Some((q, k)) = self.band.pop() {
             // Lazy deletion: the entry is stale when the cell has been
             // accepted or its tentative value has changed since the push.
-            if self.state[idx] == ACCEPTED || q != self.q[idx] {
+            if self.state[k] == ACCEPTED || q != self.q[k] {
                 continue;
             }
-            self.state[idx] = ACCEPTED;
-            self.relax_neighbours(idx);
+            self.accept(k, q);
+            self.relax_neighbours(k);
         }
     }
 
-    /// Recomputes the tentative values of the 4-neighbours of `idx`.
+    /// Recomputes the tentative values of the 4-neighbours of `k` (ghost
+    /// cells included: they are Blocked and ignored).
     #[inline]
-    fn relax_neighbours(&mut self, idx: usize) {
-        let (i, j) = (idx / self.cols, idx % self.cols);
-        if i > 0 {
-            self.relax(idx - self.cols);
-        }
-        if i + 1 < self.rows {
-            self.relax(idx + self.cols);
-        }
-        if j > 0 {
-            self.relax(idx - 1);
-        }
-        if j + 1 < self.cols {
-            self.relax(idx + 1);
-        }
+    fn relax_neighbours(&mut self, k: usize) {
+        self.relax(k - self.width);
+        self.relax(k + self.width);
+        self.relax(k - 1);
+        self.relax(k + 1);
     }
 
-    /// Recomputes the tentative value of a non-accepted passable cell from
-    /// its accepted neighbours and (re)inserts it into the band.
+    /// Recomputes the tentative value of a Far or Trial cell from its
+    /// accepted neighbours and (re)inserts it into the band.
     ///
     /// The value is *replaced*, not only lowered: a second-order stencil that
     /// becomes available later may give a (more accurate) larger value than
     /// the first-order one computed before.
     #[inline]
     fn relax(&mut self, k: usize) {
-        if self.state[k] == ACCEPTED || !passable(self.slow[k]) {
+        if self.state[k] >= ACCEPTED {
             return;
         }
         let c = self.candidate(k);
         if c != self.q[k] {
             self.q[k] = c;
             self.state[k] = TRIAL;
-            self.band.push(BandEntry { q: c, idx: k });
+            self.band.push(c, k);
         }
     }
 
-    /// Upwind data of cell `idx` along one axis; `pos`/`len` are the cell's
-    /// coordinate and the grid size along it, `stride` the flat step.
+    /// Upwind data of cell `k` along the axis of flat step `stride`: the
+    /// smaller accepted first neighbour `q1` (the minus side on ties) and the
+    /// cell behind it, `q2`; `+∞` for cells not accepted.
     #[inline]
-    fn axis_upwind(&self, idx: usize, pos: usize, len: usize, stride: usize) -> Option<AxisUpwind> {
-        let accepted = |k: usize| self.state[k] == ACCEPTED;
-        let mut best: Option<AxisUpwind> = None;
-        if pos >= 1 && accepted(idx - stride) {
-            let q2 = (pos >= 2 && accepted(idx - 2 * stride)).then(|| self.q[idx - 2 * stride]);
-            best = Some(AxisUpwind {
-                q1: self.q[idx - stride],
-                q2,
-            });
+    fn axis_upwind(&self, k: usize, stride: usize) -> (f64, f64) {
+        let acc = &self.accepted;
+        let (minus, plus) = (acc[k - stride], acc[k + stride]);
+        if minus <= plus {
+            (minus, acc[k - 2 * stride])
+        } else {
+            (plus, acc[k + 2 * stride])
         }
-        if pos + 1 < len && accepted(idx + stride) {
-            let q1 = self.q[idx + stride];
-            if best.is_none_or(|b| q1 < b.q1) {
-                let q2 =
-                    (pos + 2 < len && accepted(idx + 2 * stride)).then(|| self.q[idx + 2 * stride]);
-                best = Some(AxisUpwind { q1, q2 });
-            }
-        }
-        best
     }
 
-    /// The Eikonal update of cell `idx` from its accepted neighbours.
+    /// The Eikonal update of cell `k` from its accepted neighbours (it has
+    /// at least one).
     ///
     /// Second order first (when asked); if that quadratic has no admissible
     /// root, first order; if that fails too, the one-dimensional update
     /// `min(Q_x, Q_y) + F h`. The result is never below an upwind neighbour.
     #[inline]
-    fn candidate(&self, idx: usize) -> f64 {
-        let (i, j) = (idx / self.cols, idx % self.cols);
-        let fh = self.slow[idx] * self.h;
-        let north = self.axis_upwind(idx, i, self.rows, self.cols);
-        let east = self.axis_upwind(idx, j, self.cols, 1);
+    fn candidate(&self, k: usize) -> f64 {
+        let fh = self.fh[k];
+        let (n1, n2) = self.axis_upwind(k, self.width);
+        let (e1, e2) = self.axis_upwind(k, 1);
         let second = match self.order {
-            Order::Second => solve_terms(
-                north.map(AxisUpwind::second),
-                east.map(AxisUpwind::second),
-                fh,
-            ),
+            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fh),
             Order::First => None,
         };
-        let lo = north
-            .map_or(f64::INFINITY, |a| a.q1)
-            .min(east.map_or(f64::INFINITY, |a| a.q1));
-        let hi = north
-            .map_or(f64::NEG_INFINITY, |a| a.q1)
-            .max(east.map_or(f64::NEG_INFINITY, |a| a.q1));
+        let lo = n1.min(e1);
+        // The larger first neighbour among the axes present.
+        let hi = if n1 == f64::INFINITY {
+            e1
+        } else if e1 == f64::INFINITY {
+            n1
+        } else {
+            n1.max(e1)
+        };
         let value = second
-            .or_else(|| {
-                solve_terms(
-                    north.map(AxisUpwind::first),
-                    east.map(AxisUpwind::first),
-                    fh,
-                )
-            })
+            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fh))
             .unwrap_or(lo + fh);
         value.max(hi)
+    }
+
+    /// The values of the grid cells (the padding stripped), row-major.
+    fn into_values(self) -> Vec<f64> {
+        let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
+        let mut out = Vec::with_capacity(rows * cols);
+        for i in 0..rows {
+            let base = (i + PAD) * self.width + PAD;
+            out.extend_from_slice(&self.q[base..base + cols]);
+        }
+        out
     }
 }
 
@@ -386,7 +461,7 @@ pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order)
     let mut marcher = Marcher::new(slowness, order);
     marcher.init_source(source);
     marcher.run();
-    Grid::from_vec(rows, cols, h, marcher.q)
+    Grid::from_vec(rows, cols, h, marcher.into_values())
         .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY))
 }
 
@@ -782,11 +857,11 @@ mod tests {
 
     #[test]
     fn heap_pops_smallest_then_lowest_index() {
-        let mut heap = BinaryHeap::new();
+        let mut heap = Band::default();
         for (q, idx) in [(3.0, 1), (1.0, 7), (1.0, 2), (2.0, 0)] {
-            heap.push(BandEntry { q, idx });
+            heap.push(q, idx);
         }
-        let order: Vec<usize> = std::iter::from_fn(|| heap.pop().map(|e| e.idx)).collect();
+        let order: Vec<usize> = std::iter::from_fn(|| heap.pop().map(|e| e.1)).collect();
         assert_eq!(order, vec![2, 7, 0, 1]);
     }
 

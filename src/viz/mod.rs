@@ -14,9 +14,7 @@ pub mod figures;
 pub mod layout;
 pub mod paths;
 
-use std::io::Cursor;
-
-use image::{ImageFormat, RgbImage, Rgba, RgbaImage};
+use image::{RgbImage, Rgba, RgbaImage};
 use rerun::RecordingStream;
 
 use crate::grid::{Grid, Pos};
@@ -676,15 +674,22 @@ fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> Rgb
 }
 
 fn png_rgb(img: &RgbImage) -> Vec<u8> {
-    let mut out = Cursor::new(Vec::new());
-    img.write_to(&mut out, ImageFormat::Png)
-        .expect("PNG encoding into memory cannot fail");
-    out.into_inner()
+    png(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
 }
 
 fn png_rgba(img: &RgbaImage) -> Vec<u8> {
-    let mut out = Cursor::new(Vec::new());
-    img.write_to(&mut out, ImageFormat::Png)
+    png(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgba8)
+}
+
+/// PNG with fast compression: the maps are mostly flat colour, so this
+/// costs little size and a fraction of the default encoder's time (the
+/// belief map is re-encoded whenever sensed shore changes it).
+fn png(raw: &[u8], w: u32, h: u32, color: image::ExtendedColorType) -> Vec<u8> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(raw, w, h, color)
         .expect("PNG encoding into memory cannot fail");
-    out.into_inner()
+    out
 }
