@@ -78,75 +78,23 @@ fn from_ordered_bits(u: u64) -> f64 {
     f64::from_bits(if u >> 63 == 1 { u ^ (1 << 63) } else { !u })
 }
 
-/// The narrow band: a 4-ary min-heap of packed `(Q, index)` keys with lazy
-/// deletion (a cell whose value changes is pushed again; the caller skips
-/// the stale entries). Packing the key into one `u128` — the order-preserving
-/// bits of Q above the index — makes a comparison a single integer compare
-/// that orders by Q ([`f64::total_cmp`]) and then by the smaller index, so
-/// the pop sequence is fully deterministic.
+/// experiment: std heap
 #[derive(Debug, Default)]
 struct Band {
-    /// The heap, `heap[0]` smallest; children of `i` are `4i+1 ..= 4i+4`.
-    heap: Vec<u128>,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<u128>>,
 }
-
 impl Band {
-    /// Packs `(q, idx)` into a key.
     #[inline]
     fn key(q: f64, idx: usize) -> u128 {
         (u128::from(ordered_bits(q)) << 64) | idx as u128
     }
-
-    /// Inserts `(q, idx)`.
-    #[inline]
+    #[inline(never)]
     fn push(&mut self, q: f64, idx: usize) {
-        let key = Self::key(q, idx);
-        let heap = &mut self.heap;
-        let mut i = heap.len();
-        heap.push(key);
-        while i > 0 {
-            let parent = (i - 1) / 4;
-            if heap[parent] <= key {
-                break;
-            }
-            heap[i] = heap[parent];
-            i = parent;
-        }
-        heap[i] = key;
+        self.heap.push(std::cmp::Reverse(Self::key(q, idx)));
     }
-
-    /// Removes and returns the smallest `(q, idx)`.
-    #[inline]
+    #[inline(never)]
     fn pop(&mut self) -> Option<(f64, usize)> {
-        let heap = &mut self.heap;
-        let last = heap.pop()?;
-        let top = match heap.first_mut() {
-            Some(first) => std::mem::replace(first, last),
-            None => last,
-        };
-        let len = heap.len();
-        let mut i = 0;
-        loop {
-            let first = 4 * i + 1;
-            if first >= len {
-                break;
-            }
-            let end = (first + 4).min(len);
-            let mut child = first;
-            for c in first + 1..end {
-                if heap[c] < heap[child] {
-                    child = c;
-                }
-            }
-            if heap[child] >= last {
-                break;
-            }
-            heap[i] = heap[child];
-            i = child;
-        }
-        if i < len {
-            heap[i] = last;
-        }
+        let top = self.heap.pop()?.0;
         Some((from_ordered_bits((top >> 64) as u64), top as u64 as usize))
     }
 }
