@@ -30,9 +30,10 @@ pub struct HookeJeeves {
 }
 
 impl Default for HookeJeeves {
-    /// Step 0.25 halved down to 4e-3 (controls live in [−0.5, 0.5]): on the
-    /// riverine run this needs ~35% fewer evaluations than 1e-3 and gives a
-    /// shorter path, since the plans differ by less than the model noise.
+    /// Step 0.25 halved down to 4e-3 (controls live in [−0.5, 0.5]). On the
+    /// riverine run this needs ~35% fewer evaluations per replan than 1e-3
+    /// (median 2642 vs 4083) and, there, gave a shorter path (1821 m vs
+    /// 1908 m) with an earlier matching failure at the new shore.
     fn default() -> Self {
         Self {
             initial_step: 0.25,
