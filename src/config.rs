@@ -310,6 +310,35 @@ pub struct Assets {
     pub truth: Grid<bool>,
 }
 
+impl Assets {
+    /// The same maps on a grid of cell size `cell` (nearest-neighbour
+    /// resampling; the picture keeps its pixels). Used to measure how the
+    /// cost grows with the number of cells for the same river.
+    pub fn resampled(&self, cell: f64) -> Assets {
+        let resample = |g: &Grid<bool>| {
+            let ext = g.extent();
+            let (rows, cols) = (
+                (ext.x / cell).round() as usize,
+                (ext.y / cell).round() as usize,
+            );
+            let mut out = Grid::new(rows, cols, cell, false);
+            for r in 0..rows {
+                for c in 0..cols {
+                    let p = out.center(r, c);
+                    let (sr, sc) = g.cell_of(p).unwrap_or((g.rows() - 1, g.cols() - 1));
+                    out.set(r, c, *g.get(sr, sc));
+                }
+            }
+            out
+        };
+        Assets {
+            imagery: self.imagery.clone(),
+            prior: resample(&self.prior),
+            truth: resample(&self.truth),
+        }
+    }
+}
+
 impl Scenario {
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> anyhow::Result<Self> {
