@@ -5,14 +5,20 @@
 //! map `g`). Q(z) is the cost of the cheapest path from `z` to the goal, and
 //! `−∇Q(z)` is the direction of that path (the paper's "global path").
 //!
-//! - [`fast_marching`] is the solver: Sethian's fast marching method with a
-//!   binary-heap narrow band, first- or second-order upwind differences.
+//! - [`fast_marching`] is the solver: Sethian's fast marching method,
+//!   first- or second-order upwind differences. The narrow band is an
+//!   exact bucketed priority queue and the grid is padded, 9 bytes a cell;
+//!   this is about 2.5× the speed of the textbook binary heap, with the
+//!   same result bit for bit (see `Marcher` and `Band` in the source).
 //! - [`LevelSet`] holds Q together with per-cell upwind gradients, samples
 //!   both bilinearly and follows `−∇Q` to produce the global path.
 //!
 //! Slowness conventions: finite non-negative values are costs per meter;
 //! `f64::INFINITY` (and any NaN or negative value) marks an obstacle, a cell
 //! that is never reached and keeps `Q = +∞`.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 use nalgebra::Vector2;
 
@@ -36,6 +42,26 @@ const TRIAL: u8 = 1;
 const ACCEPTED: u8 = 2;
 /// Cell that is never updated: an obstacle, or a ghost cell of the padding.
 const BLOCKED: u8 = 3;
+/// The state bits of a cell's state byte (see [`Marcher::state`]).
+const STATE_MASK: u8 = 0b0000_0011;
+/// The state and push-count bits of a cell's state byte.
+const ENTRY_MASK: u8 = 0b0000_1111;
+/// Shift of the push count (mod 4) in a cell's state byte.
+const PUSH_SHIFT: u32 = 2;
+/// State-byte bit: the neighbour at `k − width` (south) is accepted.
+const UP_S: u8 = 1 << 4;
+/// State-byte bit: the neighbour at `k + width` (north) is accepted.
+const UP_N: u8 = 1 << 5;
+/// State-byte bit: the neighbour at `k − 1` (west) is accepted.
+const UP_W: u8 = 1 << 6;
+/// State-byte bit: the neighbour at `k + 1` (east) is accepted.
+const UP_E: u8 = 1 << 7;
+/// Bits of a band key that hold the push count of its entry.
+const PUSH_BITS: u32 = 2;
+/// Padded index of a ghost cell, whose accepted value is always `+∞`: the
+/// stencil reads it in place of a neighbour that is not accepted, so it
+/// touches only cache lines the front has just written.
+const ABSENT: usize = 0;
 
 /// Width of the ring of ghost cells around the marcher's padded grids. The
 /// second-order stencil reads up to two cells away along each axis, so with
@@ -43,9 +69,20 @@ const BLOCKED: u8 = 3;
 /// arrays, and the inner loop needs no coordinate tests.
 const PAD: usize = 2;
 
+/// Number of buckets in the band's window (see [`Band`]).
+const BUCKETS: usize = 128;
+/// A bucket of more entries than this (of different values), or as many
+/// entries pushed below the band's cursor, are spread over a finer window.
+const SPLIT: usize = 128;
+/// Entries sampled to size the band's window.
+const SAMPLE: usize = 64;
+/// Entries more than this many window widths above the window's origin wait
+/// in the band's `far` list.
+const FAR_WINDOWS: f64 = 16.0;
+
 /// Radius (in cells, between centers) of the disc around the source that is
 /// initialized with the exact distance `F_source · |z − source|`.
-const SOURCE_INIT_RADIUS: f64 = 2.0;
+const SOURCE_INIT_RADIUS: f64 = 5.0;
 
 /// A gradient with a norm below this (cost per meter) is treated as zero.
 const GRADIENT_EPS: f64 = 1e-12;
@@ -78,25 +115,257 @@ fn from_ordered_bits(u: u64) -> f64 {
     f64::from_bits(if u >> 63 == 1 { u ^ (1 << 63) } else { !u })
 }
 
-/// experiment: std heap
-#[derive(Debug, Default)]
-struct Band {
-    heap: std::collections::BinaryHeap<std::cmp::Reverse<u128>>,
-}
-impl Band {
+/// A narrow-band entry packed into one integer: the order-preserving bits
+/// of Q above the cell index above the cell's push count. Comparing two
+/// keys compares Q ([`f64::total_cmp`]), then the index, so the band pops
+/// in a fully deterministic order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct BandKey(u128);
+
+impl BandKey {
+    /// The key of the `pushes`-th entry (mod 4) of cell `idx` at value `q`.
     #[inline]
-    fn key(q: f64, idx: usize) -> u128 {
-        (u128::from(ordered_bits(q)) << 64) | idx as u128
+    fn new(q: f64, idx: usize, pushes: u8) -> Self {
+        let low = ((idx as u64) << PUSH_BITS) | u64::from(pushes);
+        BandKey((u128::from(ordered_bits(q)) << 64) | u128::from(low))
     }
-    #[inline(never)]
-    fn push(&mut self, q: f64, idx: usize) {
-        self.heap.push(std::cmp::Reverse(Self::key(q, idx)));
+
+    /// The value Q.
+    #[inline]
+    fn q(self) -> f64 {
+        from_ordered_bits((self.0 >> 64) as u64)
     }
-    #[inline(never)]
-    fn pop(&mut self) -> Option<(f64, usize)> {
-        let top = self.heap.pop()?.0;
-        Some((from_ordered_bits((top >> 64) as u64), top as u64 as usize))
+
+    /// The cell index.
+    #[inline]
+    fn idx(self) -> usize {
+        (self.0 as u64 >> PUSH_BITS) as usize
     }
+
+    /// The push count the entry was made with.
+    #[inline]
+    fn pushes(self) -> u8 {
+        (self.0 as u64 & ((1 << PUSH_BITS) - 1)) as u8
+    }
+}
+
+/// The narrow band: an exact min-priority queue of [`BandKey`]s with lazy
+/// deletion (a cell whose value changes is pushed again; stale entries are
+/// recognised by the `live` test the caller passes to [`Band::pop`]).
+///
+/// A binary heap over the whole band spends most of the solve sifting
+/// entries, half of them stale. Here entries wait in unsorted vectors and
+/// only the smallest few dozen are ever sorted:
+/// - `near` and `below`: every entry of the buckets below `cursor` — the
+///   last bucket moved in, sorted, and the few entries pushed below the
+///   cursor since, in a small heap;
+/// - `buckets`: a window of [`BUCKETS`] unsorted buckets, value `q` in bucket
+///   `⌊(q − t0) · inv_delta⌋`;
+/// - `overflow`: unsorted, every entry beyond the window up to `t_far`;
+/// - `far`: unsorted, every entry above `t_far` (say, land cells while the
+///   front is still on water), left alone until everything else is popped.
+///
+/// The bucket number is a composition of correctly rounded monotone
+/// operations, so it never decreases with `q`: every entry in `near` and
+/// `below` is below every entry elsewhere, and so on down the list, which
+/// makes popping the smaller of their fronts exact (ties in Q are ordered
+/// by index, as equal values always share a place). When both are empty
+/// the next non-empty bucket moves in; when the window is used up a new one
+/// is built over `overflow` (or, when that is empty too, over `far`):
+/// origin at the smallest live entry, [`BUCKETS`] buckets up to about the
+/// 7/8 quantile of the rest, `t_far` [`FAR_WINDOWS`] widths above the
+/// origin. A window too coarse for the front (a bucket of more than
+/// [`SPLIT`] entries, or as many pushed below the cursor) is rebuilt over
+/// those entries alone. Windows only affect speed, never the order of the
+/// pops.
+#[derive(Debug)]
+struct Band {
+    /// The entries of the last bucket moved in, sorted, largest first.
+    near: Vec<BandKey>,
+    /// Entries pushed below `cursor` since (a heap: they are few, unless the
+    /// window is too coarse, which refines it).
+    below: BinaryHeap<Reverse<BandKey>>,
+    /// The window's buckets.
+    buckets: Vec<Vec<BandKey>>,
+    /// The next bucket to move into `near`.
+    cursor: u32,
+    /// Value at the lower edge of bucket 0.
+    t0: f64,
+    /// Buckets per unit of value.
+    inv_delta: f64,
+    /// Entries beyond the window, up to `t_far`.
+    overflow: Vec<BandKey>,
+    /// Entries above `t_far`.
+    far: Vec<BandKey>,
+    /// Every entry above this value is in `far`, every other one below.
+    t_far: f64,
+    /// Spare storage reused by [`Band::window`].
+    spare: Vec<BandKey>,
+}
+
+impl Default for Band {
+    /// An empty band whose window is used up, so that every entry goes to
+    /// `overflow` until the first pop builds a window.
+    fn default() -> Self {
+        Band {
+            near: Vec::new(),
+            below: BinaryHeap::new(),
+            buckets: vec![Vec::new(); BUCKETS],
+            cursor: BUCKETS as u32,
+            t0: f64::NEG_INFINITY,
+            inv_delta: 1.0,
+            overflow: Vec::new(),
+            far: Vec::new(),
+            t_far: f64::INFINITY,
+            spare: Vec::new(),
+        }
+    }
+}
+
+impl Band {
+    /// Inserts `key`, of value `q`, where its value belongs.
+    #[inline(always)]
+    fn push(&mut self, key: BandKey, q: f64) {
+        let x = (q - self.t0) * self.inv_delta;
+        if x >= f64::from(self.cursor) {
+            if x < BUCKETS as f64 {
+                // 0 ≤ cursor ≤ x < BUCKETS, where truncation is ⌊x⌋.
+                self.buckets[x as usize].push(key);
+            } else if q > self.t_far {
+                self.far.push(key);
+            } else {
+                self.overflow.push(key);
+            }
+        } else {
+            // Below the cursor (rare once the window is fine enough: the
+            // front seldom pushes below its own bucket), or NaN: q and t0
+            // the same infinity (an extreme of the band); `near` orders
+            // them exactly.
+            let spread = self.below.peek().is_some_and(|m| {
+                let lo = m.0.q();
+                lo.is_finite() && lo < q
+            });
+            if self.below.len() >= SPLIT && spread {
+                // The window is too coarse for this part of the band.
+                let mut items = std::mem::take(&mut self.near);
+                items.extend(self.below.drain().map(|r| r.0));
+                items.push(key);
+                self.refine(items);
+            } else {
+                self.below.push(Reverse(key));
+            }
+        }
+    }
+
+    /// Removes and returns the smallest entry, dropping on the way stale
+    /// entries that `live` rejects; `None` when nothing live is left.
+    /// Entries in `near` are returned without the test, so the caller must
+    /// test the result as well.
+    #[inline]
+    fn pop(&mut self, live: impl Fn(BandKey) -> bool) -> Option<BandKey> {
+        loop {
+            match (self.near.last(), self.below.peek()) {
+                (Some(&a), Some(&Reverse(b))) if b < a => return self.below.pop().map(|r| r.0),
+                (Some(_), _) => return self.near.pop(),
+                (None, Some(_)) => return self.below.pop().map(|r| r.0),
+                (None, None) => {}
+            }
+            while (self.cursor as usize) < BUCKETS && self.buckets[self.cursor as usize].is_empty()
+            {
+                self.cursor += 1;
+            }
+            if let Some(bucket) = self.buckets.get_mut(self.cursor as usize) {
+                self.cursor += 1;
+                bucket.retain(|&k| live(k));
+                if bucket.len() > SPLIT && spans_values(bucket) {
+                    // Too coarse a window: refine it over this bucket.
+                    let items = std::mem::take(bucket);
+                    self.refine(items);
+                } else {
+                    self.near.append(bucket);
+                    self.near.sort_unstable_by(|a, b| b.cmp(a));
+                }
+                continue;
+            }
+            self.overflow.retain(|&k| live(k));
+            if self.overflow.is_empty() {
+                self.far.retain(|&k| live(k));
+                if self.far.is_empty() {
+                    return None;
+                }
+                std::mem::swap(&mut self.overflow, &mut self.far);
+                self.t_far = f64::INFINITY;
+            }
+            let items = std::mem::replace(&mut self.overflow, std::mem::take(&mut self.spare));
+            self.window(items);
+        }
+    }
+
+    /// Rebuilds the window over `items`, entries below every other entry of
+    /// the band (`near` is empty): the rest of the window moves to
+    /// `overflow`, and what of `overflow` lies above the new `t_far` to
+    /// `far`.
+    fn refine(&mut self, items: Vec<BandKey>) {
+        for bucket in &mut self.buckets[self.cursor as usize..] {
+            self.overflow.append(bucket);
+        }
+        self.window(items);
+        let t_far = self.t_far;
+        let far = &mut self.far;
+        self.overflow.retain(|&k| {
+            let keep = k.q() <= t_far;
+            if !keep {
+                far.push(k);
+            }
+            keep
+        });
+    }
+
+    /// Builds a new window over `items` (non-empty, and below every entry
+    /// left in `overflow` and `far`): origin at its smallest value,
+    /// [`BUCKETS`] buckets up to about its 7/8 quantile, and lowers `t_far` to
+    /// [`FAR_WINDOWS`] window widths above the origin. (The caller moves
+    /// what is left in `overflow` above `t_far`.)
+    fn window(&mut self, mut items: Vec<BandKey>) {
+        let min = items.iter().copied().min().map_or(0.0, BandKey::q);
+        // The 7/8 quantile of up to SAMPLE evenly spaced entries.
+        let mut sample = [0.0; SAMPLE];
+        let mut n = 0;
+        for (slot, key) in sample
+            .iter_mut()
+            .zip(items.iter().step_by(items.len().div_ceil(SAMPLE)))
+        {
+            *slot = key.q();
+            n += 1;
+        }
+        let top = *sample[..n]
+            .select_nth_unstable_by(n * 7 / 8, f64::total_cmp)
+            .1;
+        let spread = top - min;
+        self.t0 = min;
+        self.cursor = 0;
+        if spread > 0.0 && spread.is_finite() {
+            self.inv_delta = BUCKETS as f64 / spread;
+            self.t_far = self.t_far.min(min + FAR_WINDOWS * spread);
+        } else {
+            // Only ties at `min` (or infinite values): bucket 0 takes them.
+            self.inv_delta = f64::MAX;
+        }
+        for key in items.drain(..) {
+            self.push(key, key.q());
+        }
+        if items.capacity() > self.spare.capacity() {
+            self.spare = items;
+        }
+    }
+}
+
+/// True when the smallest value of the entries is finite and below the
+/// largest (so that a window over them spreads them out).
+fn spans_values(keys: &[BandKey]) -> bool {
+    let lo = keys.iter().map(|k| k.q()).fold(f64::INFINITY, f64::min);
+    let hi = keys.iter().map(|k| k.q()).fold(f64::NEG_INFINITY, f64::max);
+    lo.is_finite() && lo < hi
 }
 
 /// One axis of the discrete Eikonal equation: its one-sided derivative is
@@ -144,9 +413,9 @@ impl AxisTerm {
 /// not exceed the other `v`. `None` when the quadratic has a negative
 /// discriminant.
 #[inline]
-fn solve_terms(x: AxisTerm, y: AxisTerm, fh: f64) -> Option<f64> {
+fn solve_terms(x: AxisTerm, y: AxisTerm, fh: FhOver) -> Option<f64> {
     let (lo, hi) = if x.v <= y.v { (x, y) } else { (y, x) };
-    let single = lo.v + fh / lo.a;
+    let single = lo.v + fh.over(lo.a);
     if single <= hi.v {
         return Some(single);
     }
@@ -155,60 +424,142 @@ fn solve_terms(x: AxisTerm, y: AxisTerm, fh: f64) -> Option<f64> {
     // (a² + b²) t² − 2 b² d t + b² d² − (F h)² = 0.
     let (a2, b2) = (lo.a * lo.a, hi.a * hi.a);
     let d = hi.v - lo.v;
+    let fh = fh.fh;
     let disc = (a2 + b2) * fh * fh - a2 * b2 * d * d;
-    (disc >= 0.0).then(|| lo.v + (b2 * d + disc.sqrt()) / (a2 + b2))
+    (disc >= 0.0).then(|| {
+        let num = b2 * d + disc.sqrt();
+        // Halving is exact, so it may be a product.
+        lo.v + if a2 + b2 == 2.0 {
+            num * 0.5
+        } else {
+            num / (a2 + b2)
+        }
+    })
+}
+
+/// `F h` and `F h / 1.5`, computed once per update so that `F h / a` for
+/// the two coefficients `a ∈ {1, 1.5}` is a selection, not a division on
+/// the critical path.
+#[derive(Clone, Copy, Debug)]
+struct FhOver {
+    /// `F h`.
+    fh: f64,
+    /// `F h / 1.5`.
+    fh_15: f64,
+}
+
+impl FhOver {
+    /// Both quotients of `fh`.
+    #[inline]
+    fn new(fh: f64) -> Self {
+        FhOver {
+            fh,
+            fh_15: fh / 1.5,
+        }
+    }
+
+    /// `F h / a` for `a ∈ {1, 1.5}` (bit-identical to the division).
+    #[inline]
+    fn over(self, a: f64) -> f64 {
+        if a == 1.0 {
+            self.fh
+        } else {
+            self.fh_15
+        }
+    }
 }
 
 /// The fast-marching state, on grids padded with [`PAD`] rings of ghost
 /// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
-/// with `Q = +∞`, so they are never upwind and never updated.
+/// with `+∞` in `value`, so they are never upwind and never updated.
+///
+/// The whole grid is two arrays, 9 bytes a cell, because on large grids the
+/// front's memory traffic bounds the speed: `value` holds Q once a cell is
+/// accepted and `−F h` (sign bit set) while it is Far or Trial, `+∞` on
+/// obstacles and ghosts; `state` holds the rest. The update of a cell reads
+/// its own `F h`, and the values of its accepted neighbours only — which
+/// the front has just written, so they are in the cache. Accepted values
+/// are never negative (`h ≥ 0`, `F ≥ 0`), so the sign tells a second
+/// neighbour that is accepted from one that is not without another load.
+///
+/// Tentative values live only in the band: a cell's state byte counts the
+/// entries pushed for it, each entry carries the count it was pushed with,
+/// and only the latest one is live. A cell is relaxed at most once per
+/// accepted 4-neighbour, so it gets at most 4 entries and the count mod 4
+/// ([`PUSH_BITS`]) tells them apart.
 struct Marcher<'a> {
     /// The slowness grid (unpadded), for the source initialization.
     slowness: &'a Grid<f64>,
+    /// Cell side in meters (a non-negative finite number, never −0).
+    h: f64,
     /// Difference order.
     order: Order,
     /// Row stride of the padded grids.
     width: usize,
-    /// `F · h` per padded cell (`+∞` on ghost cells).
-    fh: Vec<f64>,
-    /// Current values (tentative for Trial cells, final for Accepted ones),
-    /// `+∞` elsewhere.
-    q: Vec<f64>,
-    /// Final values of Accepted cells, `+∞` on every other cell: the
-    /// upwind stencil reads this alone, with no state test.
-    accepted: Vec<f64>,
-    /// Far / Trial / Accepted / Blocked per padded cell.
+    /// Per padded cell: Q if Accepted, `−F h` if Far or Trial, `+∞` if
+    /// Blocked.
+    value: Vec<f64>,
+    /// Per padded cell: the state (Far / Trial / Accepted / Blocked) in the
+    /// [`STATE_MASK`] bits, the number of entries pushed (mod 4) above them,
+    /// and in the top four bits which 4-neighbours are accepted
+    /// ([`UP_S`], [`UP_N`], [`UP_W`], [`UP_E`]). Those bits are set before a
+    /// neighbour's relaxation reads them, so the stencil of a non-accepted
+    /// cell reads exactly the accepted neighbours and nothing else.
     state: Vec<u8>,
     /// The narrow band.
     band: Band,
+    /// Number of passable cells.
+    passable: usize,
+    /// Number of passable cells accepted so far (all of them, unless
+    /// obstacles cut some off).
+    reached: usize,
 }
 
 impl<'a> Marcher<'a> {
     /// A marcher over `slowness` with every passable cell Far at `Q = +∞`
     /// and every other cell (obstacles and ghosts) Blocked.
     fn new(slowness: &'a Grid<f64>, order: Order) -> Self {
-        let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+        let (rows, cols) = (slowness.rows(), slowness.cols());
+        // `+ 0.0` turns a cell size of −0 into +0, so that −F h ≤ −0.
+        let h = slowness.cell() + 0.0;
         let width = cols + 2 * PAD;
         let n = (rows + 2 * PAD) * width;
-        let mut fh = vec![f64::INFINITY; n];
-        let mut state = vec![BLOCKED; n];
-        for (i, row) in slowness.data().chunks_exact(cols).enumerate() {
-            let base = (i + PAD) * width + PAD;
-            for (j, &f) in row.iter().enumerate() {
-                fh[base + j] = f * h;
+        // Built row by row (ghost rings included), each row grown and then
+        // filled while it is in the cache: one pass over the memory.
+        let mut value = Vec::with_capacity(n);
+        let mut state = Vec::with_capacity(n);
+        let ghosts = |value: &mut Vec<f64>, state: &mut Vec<u8>, count: usize| {
+            value.resize(value.len() + count, f64::INFINITY);
+            state.resize(state.len() + count, BLOCKED);
+        };
+        let mut passable_cells = 0;
+        ghosts(&mut value, &mut state, PAD * width + PAD);
+        for row in slowness.data().chunks_exact(cols) {
+            let start = value.len();
+            ghosts(&mut value, &mut state, cols);
+            let cells = value[start..].iter_mut().zip(&mut state[start..]);
+            for ((v, s), &f) in cells.zip(row) {
+                // An obstacle keeps +∞, which the stencil reads as "not
+                // accepted" as well (it is never a first neighbour).
                 if passable(f) {
-                    state[base + j] = FAR;
+                    *v = -(f * h);
+                    *s = FAR;
+                    passable_cells += 1;
                 }
             }
+            ghosts(&mut value, &mut state, 2 * PAD);
         }
+        let rest = n - value.len();
+        ghosts(&mut value, &mut state, rest);
         Self {
             slowness,
+            h,
             order,
             width,
-            fh,
-            q: vec![f64::INFINITY; n],
-            accepted: vec![f64::INFINITY; n],
+            value,
             state,
+            passable: passable_cells,
+            reached: 0,
             band: Band::default(),
         }
     }
@@ -222,9 +573,21 @@ impl<'a> Marcher<'a> {
     /// Sets `k` Accepted at `q`.
     #[inline]
     fn accept(&mut self, k: usize, q: f64) {
-        self.q[k] = q;
-        self.accepted[k] = q;
+        // Only the source can be accepted while Blocked.
+        self.reached += usize::from(self.state[k] != BLOCKED);
+        self.value[k] = q;
         self.state[k] = ACCEPTED;
+    }
+
+    /// Records in the state bytes of the 4-neighbours of `k` that `k` is
+    /// accepted.
+    #[inline]
+    fn mark_neighbours(&mut self, k: usize) {
+        let w = self.width;
+        self.state[k - w] |= UP_N;
+        self.state[k + w] |= UP_S;
+        self.state[k - 1] |= UP_E;
+        self.state[k + 1] |= UP_W;
     }
 
     /// Accepts the source and the disc of radius [`SOURCE_INIT_RADIUS`]
@@ -238,11 +601,7 @@ impl<'a> Marcher<'a> {
     /// point-source singularity (where Q is a cone, not smooth) out of the
     /// second-order stencil.
     fn init_source(&mut self, (si, sj): (usize, usize)) {
-        let (rows, cols, h) = (
-            self.slowness.rows(),
-            self.slowness.cols(),
-            self.slowness.cell(),
-        );
+        let (rows, cols, h) = (self.slowness.rows(), self.slowness.cols(), self.h);
         let fs = *self.slowness.get(si, sj);
         self.accept(self.pidx(si, sj), 0.0);
         let r = SOURCE_INIT_RADIUS as usize;
@@ -255,17 +614,24 @@ impl<'a> Marcher<'a> {
                 for j in j_range.clone() {
                     let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
                     let dist = (di * di + dj * dj).sqrt();
-                    if dist <= SOURCE_INIT_RADIUS && self.box_uniform((si, sj), (i, j), fs) {
+                    if dist > 0.0
+                        && dist <= SOURCE_INIT_RADIUS
+                        && self.box_uniform((si, sj), (i, j), fs)
+                    {
                         self.accept(self.pidx(i, j), fs * dist * h);
                     }
                 }
             }
         }
-        for i in i_range {
-            for j in j_range.clone() {
-                let k = self.pidx(i, j);
-                if self.state[k] == ACCEPTED {
-                    self.relax_neighbours(k);
+        // Every accepted cell marks itself in its neighbours' bits before
+        // any of them is relaxed, so each stencil sees the whole disc.
+        for pass in [Self::mark_neighbours, Self::relax_neighbours] {
+            for i in i_range.clone() {
+                for j in j_range.clone() {
+                    let k = self.pidx(i, j);
+                    if self.state[k] & STATE_MASK == ACCEPTED {
+                        pass(self, k);
+                    }
                 }
             }
         }
@@ -281,73 +647,126 @@ impl<'a> Marcher<'a> {
 
     /// Pops the band until it is empty, accepting the smallest cell each time.
     fn run(&mut self) {
-        while let Some((q, k)) = self.band.pop() {
-            // Lazy deletion: the entry is stale when the cell has been
-            // accepted or its tentative value has changed since the push.
-            if self.state[k] == ACCEPTED || q != self.q[k] {
+        loop {
+            // Lazy deletion: an entry is stale when its cell has been
+            // accepted or pushed again since (the state byte has moved on).
+            let state = &self.state;
+            let live = |key: BandKey| {
+                state[key.idx()] & ENTRY_MASK == TRIAL | (key.pushes() << PUSH_SHIFT)
+            };
+            let Some(key) = self.band.pop(live) else {
+                break;
+            };
+            let k = key.idx();
+            if !live(key) {
                 continue;
             }
-            self.accept(k, q);
+            self.accept(k, key.q());
             self.relax_neighbours(k);
         }
     }
 
-    /// Recomputes the tentative values of the 4-neighbours of `k` (ghost
-    /// cells included: they are Blocked and ignored).
+    /// Marks the accepted `k` in its 4-neighbours and recomputes their
+    /// tentative values (ghost cells included: they are Blocked and ignored).
     #[inline]
     fn relax_neighbours(&mut self, k: usize) {
-        self.relax(k - self.width);
-        self.relax(k + self.width);
-        self.relax(k - 1);
-        self.relax(k + 1);
+        let w = self.width;
+        self.relax(k - w, UP_N);
+        self.relax(k + w, UP_S);
+        self.relax(k - 1, UP_E);
+        self.relax(k + 1, UP_W);
     }
 
     /// Recomputes the tentative value of a Far or Trial cell from its
-    /// accepted neighbours and (re)inserts it into the band.
+    /// accepted neighbours and pushes it into the band.
     ///
     /// The value is *replaced*, not only lowered: a second-order stencil that
     /// becomes available later may give a (more accurate) larger value than
-    /// the first-order one computed before.
+    /// the first-order one computed before. A Far cell whose value stays
+    /// `+∞` (or NaN) is left Far, as it can never be accepted.
     #[inline]
-    fn relax(&mut self, k: usize) {
-        if self.state[k] >= ACCEPTED {
+    fn relax(&mut self, k: usize, up: u8) {
+        let s = self.state[k] | up;
+        let st = s & STATE_MASK;
+        if st >= ACCEPTED {
             return;
         }
-        let c = self.candidate(k);
-        if c != self.q[k] {
-            self.q[k] = c;
-            self.state[k] = TRIAL;
-            self.band.push(c, k);
+        self.state[k] = s;
+        let c = self.candidate(k, s);
+        if st == FAR && (c.is_nan() || c == f64::INFINITY) {
+            return;
         }
+        let pushes = ((s >> PUSH_SHIFT) + 1) & 0b11;
+        self.state[k] = (s & !ENTRY_MASK) | TRIAL | (pushes << PUSH_SHIFT);
+        self.band.push(BandKey::new(c, k, pushes), c);
     }
 
     /// Upwind data of cell `k` along the axis of flat step `stride`: the
     /// smaller accepted first neighbour `q1` (the minus side on ties) and the
-    /// cell behind it, `q2`; `+∞` for cells not accepted.
-    #[inline]
-    fn axis_upwind(&self, k: usize, stride: usize) -> (f64, f64) {
-        let acc = &self.accepted;
-        let (minus, plus) = (acc[k - stride], acc[k + stride]);
-        if minus <= plus {
-            (minus, acc[k - 2 * stride])
+    /// cell behind it, `q2`; `+∞` for cells not accepted. `minus`/`plus`
+    /// say which first neighbours are accepted; only the values of accepted
+    /// cells are read (a ghost cell stands in for the others).
+    #[inline(always)]
+    fn axis_upwind(&self, k: usize, stride: usize, minus: bool, plus: bool) -> (f64, f64) {
+        let at = |on: bool, i: usize| self.value[if on { i } else { ABSENT }];
+        // A cell that is not accepted holds −F h ≤ −0 (or −∞): sign set.
+        let upwind = |v: f64| {
+            if v.is_sign_positive() {
+                v
+            } else {
+                f64::INFINITY
+            }
+        };
+        let (q_minus, q_plus) = (at(minus, k - stride), at(plus, k + stride));
+        if q_minus <= q_plus {
+            (q_minus, upwind(at(minus, k - 2 * stride)))
         } else {
-            (plus, acc[k + 2 * stride])
+            (q_plus, upwind(at(plus, k + 2 * stride)))
         }
     }
 
-    /// The Eikonal update of cell `k` from its accepted neighbours (it has
-    /// at least one).
+    /// The Eikonal update of cell `k`, of state byte `s`, from its accepted
+    /// neighbours (it has at least one).
     ///
     /// Second order first (when asked); if that quadratic has no admissible
     /// root, first order; if that fails too, the one-dimensional update
     /// `min(Q_x, Q_y) + F h`. The result is never below an upwind neighbour.
     #[inline]
-    fn candidate(&self, k: usize) -> f64 {
-        let fh = self.fh[k];
-        let (n1, n2) = self.axis_upwind(k, self.width);
-        let (e1, e2) = self.axis_upwind(k, 1);
+    fn candidate(&self, k: usize, s: u8) -> f64 {
+        let fh = -self.value[k];
+        let fho = FhOver::new(fh);
+        let up = s & (UP_S | UP_N | UP_W | UP_E);
+        if up.is_power_of_two() {
+            // One accepted neighbour (the usual first update of a cell): the
+            // two-axis code below would reduce to this one-axis update.
+            let w = self.width;
+            let (first, behind) = match up {
+                UP_S => (k - w, k - 2 * w),
+                UP_N => (k + w, k + 2 * w),
+                UP_W => (k - 1, k - 2),
+                _ => (k + 1, k + 2),
+            };
+            let q1 = self.value[first];
+            let term = match self.order {
+                Order::Second => {
+                    let q2 = self.value[behind];
+                    AxisTerm::second(
+                        q1,
+                        if q2.is_sign_positive() {
+                            q2
+                        } else {
+                            f64::INFINITY
+                        },
+                    )
+                }
+                Order::First => AxisTerm::first(q1),
+            };
+            return (term.v + fho.over(term.a)).max(q1);
+        }
+        let (n1, n2) = self.axis_upwind(k, self.width, s & UP_S != 0, s & UP_N != 0);
+        let (e1, e2) = self.axis_upwind(k, 1, s & UP_W != 0, s & UP_E != 0);
         let second = match self.order {
-            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fh),
+            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fho),
             Order::First => None,
         };
         let lo = n1.min(e1);
@@ -360,20 +779,32 @@ impl<'a> Marcher<'a> {
             n1.max(e1)
         };
         let value = second
-            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fh))
+            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fho))
             .unwrap_or(lo + fh);
         value.max(hi)
     }
 
-    /// The values of the grid cells (the padding stripped), row-major.
+    /// The values of the grid cells, row-major: Q where accepted, `+∞`
+    /// elsewhere. The padded `value` array is compacted in place (every
+    /// cell moves to a lower index, read before anything is written over it)
+    /// and reused, so no second grid is allocated.
     fn into_values(self) -> Vec<f64> {
         let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
-        let mut out = Vec::with_capacity(rows * cols);
-        for i in 0..rows {
-            let base = (i + PAD) * self.width + PAD;
-            out.extend_from_slice(&self.q[base..base + cols]);
+        let mut value = self.value;
+        if self.reached < self.passable {
+            // Cells cut off by obstacles still hold −F h.
+            for (v, &s) in value.iter_mut().zip(&self.state) {
+                if s & STATE_MASK < ACCEPTED {
+                    *v = f64::INFINITY;
+                }
+            }
         }
-        out
+        for i in 0..rows {
+            let src = (i + PAD) * self.width + PAD;
+            value.copy_within(src..src + cols, i * cols);
+        }
+        value.truncate(rows * cols);
+        value
     }
 }
 
@@ -382,12 +813,18 @@ impl<'a> Marcher<'a> {
 /// meter. Returns Q in cost units (meters × slowness), `+∞` on obstacle cells
 /// (infinite, negative or NaN slowness) and cells they cut off.
 ///
-/// Source initialization: the cells whose centers lie within 2 cells of
+/// Source initialization: the cells whose centers lie within 5 cells of
 /// the source center are accepted at the exact `F_source · distance`, but
 /// only those whose slowness — and that of every cell in the row/column box
 /// between them and the source — equals the source's, so the straight
 /// segment is known to cost exactly that. This keeps the point-source
-/// singularity out of the second-order stencil; the rest is marched.
+/// singularity out of the second-order stencil (what is left of it shrinks
+/// like `1/radius`: 0.30 h of maximum error with radius 2, 0.11 h with 5);
+/// the rest is marched.
+///
+/// The result is deterministic, bit for bit: cells are accepted in the
+/// order of (Q, row-major index). A cell size that is negative, NaN or
+/// infinite gives `Q = 0` at the source and `+∞` everywhere else.
 ///
 /// ```
 /// use rhplan::grid::Grid;
@@ -406,6 +843,11 @@ pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order)
         return Grid::new(rows, cols, h, f64::INFINITY);
     }
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
+    if !(h.is_finite() && h >= 0.0) {
+        let mut q = Grid::new(rows, cols, h, f64::INFINITY);
+        q.set(source.0, source.1, 0.0);
+        return q;
+    }
     let mut marcher = Marcher::new(slowness, order);
     marcher.init_source(source);
     marcher.run();
@@ -805,12 +1247,293 @@ mod tests {
 
     #[test]
     fn heap_pops_smallest_then_lowest_index() {
-        let mut heap = Band::default();
+        let mut band = Band::default();
         for (q, idx) in [(3.0, 1), (1.0, 7), (1.0, 2), (2.0, 0)] {
-            heap.push(q, idx);
+            band.push(BandKey::new(q, idx, 1), q);
         }
-        let order: Vec<usize> = std::iter::from_fn(|| heap.pop().map(|e| e.1)).collect();
+        let order: Vec<usize> =
+            std::iter::from_fn(|| band.pop(|_| true).map(BandKey::idx)).collect();
         assert_eq!(order, vec![2, 7, 0, 1]);
+    }
+
+    /// A small deterministic generator (64-bit LCG, high bits) for the
+    /// randomized tests.
+    struct Lcg(u64);
+
+    impl Lcg {
+        /// The next 31 random bits.
+        fn next(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            self.0 >> 33
+        }
+
+        /// Uniform in `[0, 1)`.
+        fn unit(&mut self) -> f64 {
+            self.next() as f64 / (1u64 << 31) as f64
+        }
+
+        /// Uniform in `0..n`.
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+    }
+
+    #[test]
+    fn band_pops_in_exact_order_with_stale_entries() {
+        // Values spread over many magnitudes (so pushes land in `below`,
+        // the buckets, `overflow` and `far`), many exact ties, infinities,
+        // values below the last one popped, pushes interleaved with pops;
+        // every third entry is stale.
+        let mut rng = Lcg(7);
+        let mut band = Band::default();
+        let mut live = std::collections::BTreeSet::new();
+        let mut stale = std::collections::BTreeSet::new();
+        let mut popped = 0;
+        // The last finite value popped.
+        let mut floor = 0.0;
+        let mut idx = 0usize;
+        for round in 0..60 {
+            // Every 20th round a burst below the last pop (so that the band
+            // refines its window over them), the others mixed.
+            let burst = round % 20 == 10;
+            for _ in 0..if burst { 2000 } else { rng.below(400) } {
+                let q = match if burst { 8 } else { rng.below(11) } {
+                    0..=1 => floor + rng.below(4) as f64,
+                    2..=4 => floor + rng.unit(),
+                    5..=6 => floor + 1e6 * rng.unit(),
+                    7 => f64::INFINITY,
+                    8 if burst => floor - 1e-3 * rng.unit(),
+                    8 => floor - 10.0 * rng.unit(),
+                    _ => floor + 1e-9 * rng.below(3) as f64,
+                };
+                let key = BandKey::new(q, idx, (idx % 4) as u8);
+                idx += 1;
+                if idx.is_multiple_of(3) {
+                    stale.insert(key);
+                } else {
+                    live.insert(key);
+                }
+                band.push(key, q);
+            }
+            for _ in 0..rng.below(300) + usize::from(round == 59) * 100_000 {
+                let Some(key) = band.pop(|k| !stale.contains(&k)) else {
+                    break;
+                };
+                if stale.contains(&key) {
+                    continue;
+                }
+                // Exactly the smallest live entry, every time.
+                assert_eq!(Some(&key), live.first(), "round {round}");
+                live.remove(&key);
+                if key.q().is_finite() {
+                    floor = key.q();
+                }
+                popped += 1;
+            }
+        }
+        assert!(live.is_empty(), "{} left", live.len());
+        assert!(popped > 5_000, "{popped}");
+    }
+
+    /// The textbook marcher (a binary heap with lazy deletion over the
+    /// row-major grid, explicit bounds and state tests): the specification
+    /// the optimized [`fast_marching`] must match bit for bit.
+    fn reference_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order) -> Grid<f64> {
+        #[derive(PartialEq)]
+        struct Entry(f64, usize);
+        impl Eq for Entry {}
+        impl PartialOrd for Entry {
+            fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(other))
+            }
+        }
+        impl Ord for Entry {
+            fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+                other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+            }
+        }
+        let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+        let (si, sj) = (source.0.min(rows - 1), source.1.min(cols - 1));
+        let f = slowness.data();
+        let (mut q, mut acc) = (vec![f64::INFINITY; rows * cols], vec![false; rows * cols]);
+        let mut heap = BinaryHeap::new();
+        let get = |acc: &[bool], i: isize, j: isize| {
+            let inside = i >= 0 && j >= 0 && (i as usize) < rows && (j as usize) < cols;
+            inside && acc[i as usize * cols + j as usize]
+        };
+        let candidate = |q: &[f64], acc: &[bool], i: isize, j: isize| {
+            let fh = f[i as usize * cols + j as usize] * h;
+            // Per axis: (q1, Some(q2) if accepted), the minus side on ties.
+            let axis = |di: isize, dj: isize| {
+                let at = |s: isize| {
+                    let (r, c) = (i + s * di, j + s * dj);
+                    get(acc, r, c).then(|| q[r as usize * cols + c as usize])
+                };
+                match (at(-1), at(1)) {
+                    (Some(m), Some(p)) if p < m => Some((p, at(2))),
+                    (Some(m), _) => Some((m, at(-2))),
+                    (None, Some(p)) => Some((p, at(2))),
+                    (None, None) => None,
+                }
+            };
+            let (n, e) = (axis(1, 0), axis(0, 1));
+            let solve = |x: Option<(f64, f64)>, y: Option<(f64, f64)>| match (x, y) {
+                (None, None) => None,
+                (Some((a, v)), None) | (None, Some((a, v))) => Some(v + fh / a),
+                (Some(tx), Some(ty)) => {
+                    let (lo, hi) = if tx.1 <= ty.1 { (tx, ty) } else { (ty, tx) };
+                    let single = lo.1 + fh / lo.0;
+                    if single <= hi.1 {
+                        return Some(single);
+                    }
+                    let (a2, b2, d) = (lo.0 * lo.0, hi.0 * hi.0, hi.1 - lo.1);
+                    let disc = (a2 + b2) * fh * fh - a2 * b2 * d * d;
+                    (disc >= 0.0).then(|| lo.1 + (b2 * d + disc.sqrt()) / (a2 + b2))
+                }
+            };
+            let first = |a: Option<(f64, Option<f64>)>| a.map(|(q1, _)| (1.0, q1));
+            let second = |a: Option<(f64, Option<f64>)>| {
+                a.map(|(q1, q2)| match q2 {
+                    Some(q2) if q2 <= q1 => (1.5, (4.0 * q1 - q2) / 3.0),
+                    _ => (1.0, q1),
+                })
+            };
+            let q1s = [n, e].map(|a| a.map(|(q1, _)| q1));
+            let lo = q1s.iter().flatten().fold(f64::INFINITY, |m, &v| m.min(v));
+            let hi = q1s
+                .iter()
+                .flatten()
+                .fold(f64::NEG_INFINITY, |m, &v| m.max(v));
+            let value = (order == Order::Second)
+                .then(|| solve(second(n), second(e)))
+                .flatten()
+                .or_else(|| solve(first(n), first(e)))
+                .unwrap_or(lo + fh);
+            value.max(hi)
+        };
+        let relax_around =
+            |q: &mut Vec<f64>, acc: &[bool], heap: &mut BinaryHeap<Entry>, k: usize| {
+                let (i, j) = ((k / cols) as isize, (k % cols) as isize);
+                for (di, dj) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                    let (r, c) = (i + di, j + dj);
+                    let inside = r >= 0 && c >= 0 && (r as usize) < rows && (c as usize) < cols;
+                    if !inside || get(acc, r, c) || !passable(f[r as usize * cols + c as usize]) {
+                        continue;
+                    }
+                    let nk = r as usize * cols + c as usize;
+                    let v = candidate(q, acc, r, c);
+                    if v != q[nk] {
+                        q[nk] = v;
+                        heap.push(Entry(v, nk));
+                    }
+                }
+            };
+        let (src, fs) = (si * cols + sj, f[si * cols + sj]);
+        q[src] = 0.0;
+        acc[src] = true;
+        let r = SOURCE_INIT_RADIUS as usize;
+        let disc: Vec<usize> = (si.saturating_sub(r)..(si + r + 1).min(rows))
+            .flat_map(|i| (sj.saturating_sub(r)..(sj + r + 1).min(cols)).map(move |j| (i, j)))
+            .filter_map(|(i, j)| {
+                let d = ((i as f64 - si as f64).powi(2) + (j as f64 - sj as f64).powi(2)).sqrt();
+                let uniform = (i.min(si)..=i.max(si))
+                    .all(|a| (j.min(sj)..=j.max(sj)).all(|b| f[a * cols + b] == fs));
+                let exact = passable(fs) && d > 0.0 && d <= SOURCE_INIT_RADIUS && uniform;
+                exact.then(|| {
+                    q[i * cols + j] = fs * d * h;
+                    i * cols + j
+                })
+            })
+            .collect();
+        for &k in &disc {
+            acc[k] = true;
+        }
+        for i in si.saturating_sub(r)..(si + r + 1).min(rows) {
+            for j in sj.saturating_sub(r)..(sj + r + 1).min(cols) {
+                if acc[i * cols + j] {
+                    relax_around(&mut q, &acc, &mut heap, i * cols + j);
+                }
+            }
+        }
+        while let Some(Entry(v, k)) = heap.pop() {
+            if acc[k] || v != q[k] {
+                continue;
+            }
+            acc[k] = true;
+            relax_around(&mut q, &acc, &mut heap, k);
+        }
+        Grid::from_vec(rows, cols, h, q).unwrap()
+    }
+
+    #[test]
+    fn matches_the_textbook_marcher_bit_for_bit() {
+        // Random maps: uniform, obstacles (inf, NaN, negative), a few
+        // slowness levels (water 1, near-shore 1001, land 1e6 + 1), smooth
+        // random slowness, zero slowness; sources anywhere (also on
+        // obstacles and outside, clamped); grids down to 1×1.
+        let mut rng = Lcg(12345);
+        let levels = [1.0, 2.0, 1e3 + 1.0, 1e6 + 1.0];
+        for case in 0..400 {
+            let rows = 1 + rng.below(if case % 10 == 0 { 3 } else { 48 });
+            let cols = 1 + rng.below(if case % 7 == 0 { 3 } else { 48 });
+            let h = [1.0, 0.5, 2.0, 0.1, 0.0][rng.below(5)];
+            let kind = rng.below(6);
+            let data = (0..rows * cols)
+                .map(|_| {
+                    let u = rng.unit();
+                    match kind {
+                        0 => 1.0,
+                        1 if u < 0.2 => f64::INFINITY,
+                        2 => levels[rng.below(4)],
+                        3 => 0.5 + 3.0 * u,
+                        4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][rng.below(3)],
+                        4 if u < 0.15 => 0.0,
+                        5 if u < 0.3 => 1e6 + 1.0,
+                        _ => 1.0,
+                    }
+                })
+                .collect();
+            let g = Grid::from_vec(rows, cols, h, data).unwrap();
+            let src = (rng.below(rows + 2), rng.below(cols + 2));
+            for order in [Order::First, Order::Second] {
+                let fast = fast_marching(&g, src, order);
+                let slow = reference_marching(&g, src, order);
+                let same = fast
+                    .data()
+                    .iter()
+                    .zip(slow.data())
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(
+                    same,
+                    "case {case}: {rows}×{cols}, h {h}, kind {kind}, {src:?}, {order:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_cell_sizes_give_infinity_but_at_the_source() {
+        for h in [f64::NAN, f64::INFINITY, -1.0] {
+            let q = fast_marching(&Grid::new(5, 6, h, 1.0), (2, 3), Order::Second);
+            assert_eq!(*q.get(2, 3), 0.0);
+            assert_eq!(q.data().iter().filter(|v| **v == f64::INFINITY).count(), 29);
+        }
+    }
+
+    #[test]
+    fn second_order_on_512_squared_beats_scikit_fmm() {
+        // benches/compare_fmm.py: scikit-fmm 2025.06.23, `travel_time(phi,
+        // speed=1, dx=1, order=2)` from the circle of radius r0 = 2 h around
+        // the center of cell (256, 256) of a 512² grid, r0 added back, has
+        // max 0.1484 h and mean 0.0826 h of error against the exact
+        // distance (cells outside the circle). rhplan, from the center of
+        // that cell: measured max 0.1073 h, mean 0.0633 h (all cells).
+        let (max, mean) = point_source_errors(512, 1.0, (256, 256), Order::Second);
+        println!("512²: max {max:.4} mean {mean:.4}");
+        assert!(max < 0.1484 && mean < 0.0826, "{max} {mean}");
     }
 
     #[test]
@@ -822,18 +1545,19 @@ mod tests {
                 "src {src:?}: 1st max {max1:.4} mean {mean1:.4}; 2nd max {max2:.4} mean {mean2:.4}"
             );
             // First order overestimates off the axes by O(h·log(r/h)):
-            // measured max 1.42 h / 1.56 h, mean 0.80 h / 0.76 h.
+            // measured max 1.13 h / 1.28 h, mean 0.61 h / 0.58 h.
             assert!(max1 < 2.0 && mean1 < 1.0, "1st: {max1} {mean1}");
-            // Second order with the exact radius-2 disc: measured max 0.30 h,
-            // mean 0.16 h / 0.14 h. What is left is the point-source
-            // singularity: the stencil's truncation error ~h²·κ², κ = 1/r
-            // the front curvature, integrated outward from r₀ = 2 h gives
-            // ~h²/r₀ — a constant underestimate picked up within ~10 cells of
-            // the source (measured 0.19 h with r₀ = 3 h, 0.10 h with 5 h).
-            assert!(max2 < 0.4 && mean2 < 0.2, "2nd: {max2} {mean2}");
-            // Second order is clearly better: measured ratios 4.8–5.4.
+            // Second order with the exact radius-5 disc: measured max
+            // 0.105 h / 0.106 h, mean 0.061 h / 0.054 h. What is left is the
+            // point-source singularity: the stencil's truncation error
+            // ~h²·κ², κ = 1/r the front curvature, integrated outward from
+            // r₀ gives ~h²/r₀ — a constant underestimate picked up within ~10
+            // cells of the source (max 0.30 h with r₀ = 2 h, 0.19 h with 3 h,
+            // 0.15 h with 4 h, 0.11 h with 5 h, 0.07 h with 8 h). Bound 0.15 h.
+            assert!(max2 < 0.15 && mean2 < 0.08, "2nd: {max2} {mean2}");
+            // Second order is clearly better: measured ratios 10–12.
             assert!(
-                max2 * 4.0 < max1 && mean2 * 4.0 < mean1,
+                max2 * 8.0 < max1 && mean2 * 8.0 < mean1,
                 "{max2} {mean2} vs {max1} {mean1}"
             );
         }
@@ -849,8 +1573,8 @@ mod tests {
             println!("{order:?}: h=1 max {max_a:.4} mean {mean_a:.4}; h=0.5 max {max_b:.4} mean {mean_b:.4}");
             // Errors in meters must not grow; both orders converge about
             // linearly here (first order by O(h log h), second order because
-            // the singularity term ~h²/r₀ with r₀ = 2h is ∝ h): measured
-            // ratios 0.58–0.59 (first) and 0.50–0.51 (second).
+            // the singularity term ~h²/r₀ with r₀ = 5h is ∝ h): measured
+            // ratios 0.61–0.63 (first) and 0.51–0.52 (second).
             assert!(
                 max_b <= 0.7 * max_a && mean_b <= 0.7 * mean_a,
                 "{order:?}: {max_b} {mean_b}"
@@ -906,7 +1630,7 @@ mod tests {
                 "wall {wall:e}: Q {got:.4} exact {exact:.4} diff {:.4}",
                 got - exact
             );
-            // Measured −0.08 h. Cell-center sampling puts the corner's
+            // Measured +0.11 h. Cell-center sampling puts the corner's
             // effective position anywhere within half a cell of (50, 60)
             // (up to ±0.5·√2 h on the length), plus the first-order fallback
             // next to the wall (a few tenths of h): bound 1 h.
