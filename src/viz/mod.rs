@@ -674,11 +674,21 @@ fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> Rgb
 }
 
 fn png_rgb(img: &RgbImage) -> Vec<u8> {
-    png(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
+    png(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 fn png_rgba(img: &RgbaImage) -> Vec<u8> {
-    png(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgba8)
+    png(
+        img.as_raw(),
+        img.width(),
+        img.height(),
+        image::ExtendedColorType::Rgba8,
+    )
 }
 
 /// PNG with fast compression: the maps are mostly flat colour, so this
