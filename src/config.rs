@@ -44,9 +44,9 @@ pub struct Scenario {
     pub map: MapSpec,
     /// Start, goal and ending conditions.
     pub mission: Mission,
-    /// The USV model.
+    /// The USV model (paper, eq. 7–8, 1.5 m/s).
     #[serde(default)]
-    pub vehicle: VehicleSpec,
+    pub vehicle: VehicleParams,
     /// Horizons.
     #[serde(default)]
     pub horizon: Horizon,
@@ -102,52 +102,6 @@ fn default_goal_radius() -> f64 {
 }
 fn default_max_sim_time() -> f64 {
     3000.0
-}
-
-/// The USV model's constants (paper, eq. 7–8, 1.5 m/s).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VehicleSpec {
-    /// Side-slip gain Kβ.
-    pub k_beta: f64,
-    /// Yaw-rate gain Kr.
-    pub k_r: f64,
-    /// Side-slip time constant τβ, s.
-    pub tau_beta: f64,
-    /// Yaw-rate time constant τr, s.
-    pub tau_r: f64,
-    /// Speed ν, m/s.
-    pub speed: f64,
-    /// Control bound |u| ≤ u_max (our assumption; the paper gives none).
-    pub u_max: f64,
-}
-
-impl Default for VehicleSpec {
-    fn default() -> Self {
-        let p = VehicleParams::default();
-        Self {
-            k_beta: p.k_beta,
-            k_r: p.k_r,
-            tau_beta: p.tau_beta,
-            tau_r: p.tau_r,
-            speed: p.speed,
-            u_max: p.u_max,
-        }
-    }
-}
-
-impl VehicleSpec {
-    /// As the model's parameter struct.
-    pub fn params(&self) -> VehicleParams {
-        VehicleParams {
-            k_beta: self.k_beta,
-            k_r: self.k_r,
-            tau_beta: self.tau_beta,
-            tau_r: self.tau_r,
-            speed: self.speed,
-            u_max: self.u_max,
-        }
-    }
 }
 
 /// Optimization and implementation horizons.

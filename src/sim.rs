@@ -301,7 +301,7 @@ impl Simulation {
         let fusion = scenario.fusion.params()?;
         let belief = Belief::from_prior(&assets.prior, fusion);
         let layers = Layers::new(belief.land(), scenario.cost).with_goal(scenario.goal());
-        let vehicle = scenario.vehicle.params();
+        let vehicle = scenario.vehicle;
         let heading = scenario.mission.start_heading_deg.to_radians();
         let start = scenario.start();
         let state = State {

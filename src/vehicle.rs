@@ -31,7 +31,10 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 /// τβ = 2.13 s, τr = 2.22 s, ν = 1.5 m/s. The control bound `u_max` = 0.5 is
 /// **our assumption**: the paper gives no actuator bound. With it the tightest
 /// steady turn has yaw rate Kr·u_max = 0.72 rad/s and radius ν/(Kr·u_max) ≈ 2.08 m.
-#[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// It is also the `[vehicle]` section of a scenario file.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
     /// Side-slip gain Kβ (rad of steady side-slip per unit control).
     pub k_beta: f64,
