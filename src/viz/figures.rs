@@ -372,7 +372,7 @@ struct Cut {
 
 impl Cut {
     /// Ends the figure at step `step`, simulated time `t`.
-    fn close(&mut self, step: u64, t: f64) {
+    fn close(&mut self, sim: &Simulation, step: u64, t: f64) {
         if !self.done {
             self.done = true;
             let note = format!(
@@ -380,7 +380,7 @@ impl Cut {
                 self.figure.name(),
                 self.figure.caption(),
             );
-            self.obs.close_at(step, t, &note);
+            self.obs.close_at(sim, step, t, &note);
         }
     }
 }
@@ -395,7 +395,7 @@ impl Observer for Cut {
         }
         self.obs.level_set(sim, reason, ms);
         if self.figure == Figure::Fig2 {
-            self.close(0, 0.0);
+            self.close(sim, 0, 0.0);
         }
     }
     fn sensed(&mut self, sim: &Simulation, scan: &crate::sensor::Scan, c: &[(usize, usize)]) {
@@ -410,7 +410,7 @@ impl Observer for Cut {
         self.obs.matching(sim, ev);
         let at_fail = ev.step == self.moments.fail_step && !ev.check.pass && ev.attempt == 0;
         if at_fail && self.figure == Figure::Fig3 {
-            self.close(ev.step, ev.t);
+            self.close(sim, ev.step, ev.t);
         }
         if at_fail {
             self.after_fail = true;
@@ -427,7 +427,7 @@ impl Observer for Cut {
             _ => false,
         };
         if stop {
-            self.close(rep.step, rep.t);
+            self.close(sim, rep.step, rep.t);
         }
     }
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {

@@ -22,6 +22,10 @@ use crate::planner::Sample;
 use crate::sensor::Scan;
 use crate::sim::{MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
 
+/// The belief map is logged at most every this many steps (and always at
+/// failed checks, updates and the end).
+const BELIEF_EVERY: u64 = 3;
+
 /// Paper colors.
 mod color {
     pub const LOCAL: [u8; 3] = [220, 25, 25];
@@ -119,6 +123,10 @@ pub struct RerunObserver {
     updates: Vec<Pos>,
     rejected_shown: bool,
     rejected_this_step: bool,
+    /// The belief changed since it was last logged.
+    belief_dirty: bool,
+    /// The step it was last logged at.
+    belief_logged: Option<u64>,
     /// Logging failures are reported once, not per call.
     error: Option<String>,
 }
@@ -136,6 +144,8 @@ impl RerunObserver {
             updates: Vec::new(),
             rejected_shown: false,
             rejected_this_step: false,
+            belief_dirty: false,
+            belief_logged: None,
             error: None,
         }
     }
@@ -283,6 +293,21 @@ impl RerunObserver {
             paths::META_SCENARIO,
             &rerun::TextDocument::from_markdown(text),
         );
+    }
+
+    /// Logs the belief map if it changed, at most every [`BELIEF_EVERY`]
+    /// steps unless `force` (a failed check, a level-set update, the end):
+    /// re-encoding the whole map is most of the cost of logging.
+    fn belief_if_changed(&mut self, sim: &Simulation, force: bool) {
+        let step = sim.steps();
+        let due = self
+            .belief_logged
+            .is_none_or(|last| step >= last + BELIEF_EVERY);
+        if self.belief_dirty && (force || due) {
+            self.log_belief(sim);
+            self.belief_dirty = false;
+            self.belief_logged = Some(step);
+        }
     }
 
     fn log_belief(&mut self, sim: &Simulation) {
@@ -443,6 +468,7 @@ impl Observer for RerunObserver {
             self.log_vehicle(sim);
             self.log_global_path(sim, sim.state().position());
         } else {
+            self.belief_if_changed(sim, true);
             self.updates.push(sim.state().position());
             let f = self.f;
             let centers: Vec<[f32; 2]> = self.updates.iter().map(|&p| f.p(p)).collect();
@@ -488,9 +514,8 @@ impl Observer for RerunObserver {
                 .with_radii([0.8])
                 .with_draw_order(order::SCAN),
         );
-        if !changed.is_empty() {
-            self.log_belief(sim);
-        }
+        self.belief_dirty |= !changed.is_empty();
+        self.belief_if_changed(sim, false);
     }
 
     /// Every check: its event line, −∇Q at the checked trajectory's end and
@@ -526,6 +551,7 @@ impl Observer for RerunObserver {
         let from = sim.state().position();
         self.log_global_path(sim, from);
         if !ev.check.pass {
+            self.belief_if_changed(sim, true);
             let (rgb, radius) = (self.style.rejected_color, self.style.rejected_radius);
             self.log_plan(
                 paths::PLAN_REJECTED,
@@ -605,13 +631,14 @@ impl RerunObserver {
     pub fn close(&mut self, sim: &Simulation, note: &str) {
         self.set_time(sim.steps(), sim.time());
         self.log_vehicle(sim);
-        self.close_at(sim.steps(), sim.time(), note);
+        self.close_at(sim, sim.steps(), sim.time(), note);
     }
 
     /// Ends the recording at step `step`, time `t` (an earlier moment than
     /// the simulation's own, for figures): `note` in `events/run`, a flush.
-    pub fn close_at(&mut self, step: u64, t: f64, note: &str) {
+    pub fn close_at(&mut self, sim: &Simulation, step: u64, t: f64, note: &str) {
         self.set_time(step, t);
+        self.belief_if_changed(sim, true);
         self.log(
             paths::EVENTS_RUN,
             &rerun::TextLog::new(note).with_level(rerun::TextLogLevel::INFO),
