@@ -469,6 +469,17 @@ impl FhOver {
     }
 }
 
+/// A cell's entry in [`Marcher::value`] read as an upwind value: Q if the
+/// cell is accepted, `+∞` if not (those hold `−F h ≤ −0`, or `+∞`).
+#[inline]
+fn accepted_or_inf(v: f64) -> f64 {
+    if v.is_sign_positive() {
+        v
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// The fast-marching state, on grids padded with [`PAD`] rings of ghost
 /// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
 /// with `+∞` in `value`, so they are never upwind and never updated.
@@ -709,19 +720,11 @@ impl<'a> Marcher<'a> {
     #[inline(always)]
     fn axis_upwind(&self, k: usize, stride: usize, minus: bool, plus: bool) -> (f64, f64) {
         let at = |on: bool, i: usize| self.value[if on { i } else { ABSENT }];
-        // A cell that is not accepted holds −F h ≤ −0 (or −∞): sign set.
-        let upwind = |v: f64| {
-            if v.is_sign_positive() {
-                v
-            } else {
-                f64::INFINITY
-            }
-        };
         let (q_minus, q_plus) = (at(minus, k - stride), at(plus, k + stride));
         if q_minus <= q_plus {
-            (q_minus, upwind(at(minus, k - 2 * stride)))
+            (q_minus, accepted_or_inf(at(minus, k - 2 * stride)))
         } else {
-            (q_plus, upwind(at(plus, k + 2 * stride)))
+            (q_plus, accepted_or_inf(at(plus, k + 2 * stride)))
         }
     }
 
@@ -748,17 +751,7 @@ impl<'a> Marcher<'a> {
             };
             let q1 = self.value[first];
             let term = match self.order {
-                Order::Second => {
-                    let q2 = self.value[behind];
-                    AxisTerm::second(
-                        q1,
-                        if q2.is_sign_positive() {
-                            q2
-                        } else {
-                            f64::INFINITY
-                        },
-                    )
-                }
+                Order::Second => AxisTerm::second(q1, accepted_or_inf(self.value[behind])),
                 Order::First => AxisTerm::first(q1),
             };
             return (term.v + fho.over(term.a)).max(q1);
