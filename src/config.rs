@@ -255,6 +255,7 @@ impl FusionSpec {
 }
 
 /// The maps a scenario loads.
+#[derive(Clone)]
 pub struct Assets {
     /// The satellite-like picture, north up.
     pub imagery: RgbImage,

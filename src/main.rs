@@ -275,21 +275,17 @@ fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
 fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
     use rhplan::viz::figures::{record_figures, Figure};
     let scenario = Scenario::builtin(name).map_err(Failure::Input)?;
-    scenario.load_assets().map_err(Failure::Input)?;
+    let assets = scenario.load_assets().map_err(Failure::Input)?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating {}", out.display()))
         .map_err(Failure::Runtime)?;
     let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
-    let report = record_figures(
-        &scenario,
-        || scenario.load_assets(),
-        |f| {
-            let tmp = partial_path(&path(f));
-            let sink = rerun::sink::FileSink::new(&tmp)
-                .with_context(|| format!("opening {}", tmp.display()))?;
-            Ok(rerun::RecordingStreamBuilder::new("rhplan").set_sinks((sink,))?)
-        },
-    )
+    let report = record_figures(&scenario, assets, |f| {
+        let tmp = partial_path(&path(f));
+        let sink = rerun::sink::FileSink::new(&tmp)
+            .with_context(|| format!("opening {}", tmp.display()))?;
+        Ok(rerun::RecordingStreamBuilder::new("rhplan").set_sinks((sink,))?)
+    })
     .map_err(Failure::Runtime)?;
     if let Some((f, e)) = report.errors.first() {
         return Err(Failure::Runtime(anyhow::anyhow!(

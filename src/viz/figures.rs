@@ -451,12 +451,11 @@ pub struct FiguresReport {
 /// each gets its figure's blueprint.
 pub fn record_figures(
     scenario: &Scenario,
-    load: impl Fn() -> anyhow::Result<Assets>,
+    assets: Assets,
     mut stream: impl FnMut(Figure) -> anyhow::Result<RecordingStream>,
 ) -> anyhow::Result<FiguresReport> {
-    let assets = load()?;
     let extent = assets.truth.extent();
-    let moments = find_moments(scenario, assets)?;
+    let moments = find_moments(scenario, assets.clone())?;
     let mut cuts = Vec::new();
     for fig in Figure::ALL {
         let rec = stream(fig)?;
@@ -470,7 +469,7 @@ pub fn record_figures(
             moments: moments.clone(),
         });
     }
-    let mut sim = Simulation::new(scenario.clone(), load()?)?;
+    let mut sim = Simulation::new(scenario.clone(), assets)?;
     let mut all = All(&mut cuts);
     let summary = sim::run(&mut sim, &mut all, RunOptions::default());
     if summary.result != moments.summary.result || summary.steps != moments.summary.steps {

@@ -28,15 +28,11 @@ fn figures() -> &'static Figures {
     FIGS.get_or_init(|| {
         let scenario = Scenario::builtin("riverine").unwrap();
         let mut storages: Vec<(Figure, MemorySinkStorage)> = Vec::new();
-        let report = record_figures(
-            &scenario,
-            || scenario.load_assets(),
-            |f| {
-                let (rec, storage) = rerun::RecordingStreamBuilder::new("rhplan").memory()?;
-                storages.push((f, storage));
-                Ok(rec)
-            },
-        )
+        let report = record_figures(&scenario, scenario.load_assets().unwrap(), |f| {
+            let (rec, storage) = rerun::RecordingStreamBuilder::new("rhplan").memory()?;
+            storages.push((f, storage));
+            Ok(rec)
+        })
         .unwrap();
         assert!(report.errors.is_empty(), "{:?}", report.errors);
         let decoded = storages
