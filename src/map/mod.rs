@@ -87,26 +87,28 @@ fn box_blur(v: &[f64], rows: usize, cols: usize, r: usize) -> Vec<f64> {
     if r == 0 {
         return v.to_vec();
     }
+    let along_rows = box_pass(v, rows, cols, r, |i, j, k| {
+        i * cols + (j + k).saturating_sub(r).min(cols - 1)
+    });
+    box_pass(&along_rows, rows, cols, r, |i, j, k| {
+        (i + k).saturating_sub(r).min(rows - 1) * cols + j
+    })
+}
+
+/// One pass of the box blur: cell (i, j) becomes the mean of the
+/// `2r + 1` values at `at(i, j, k)`, k = 0 … 2r.
+fn box_pass(
+    v: &[f64],
+    rows: usize,
+    cols: usize,
+    r: usize,
+    at: impl Fn(usize, usize, usize) -> usize,
+) -> Vec<f64> {
     let n = (2 * r + 1) as f64;
-    let mut tmp = vec![0.0; v.len()];
-    for i in 0..rows {
-        for j in 0..cols {
-            let mut s = 0.0;
-            for k in 0..=2 * r {
-                let jj = (j + k).saturating_sub(r).min(cols - 1);
-                s += v[i * cols + jj];
-            }
-            tmp[i * cols + j] = s / n;
-        }
-    }
     let mut out = vec![0.0; v.len()];
     for i in 0..rows {
         for j in 0..cols {
-            let mut s = 0.0;
-            for k in 0..=2 * r {
-                let ii = (i + k).saturating_sub(r).min(rows - 1);
-                s += tmp[ii * cols + j];
-            }
+            let s = (0..=2 * r).fold(0.0, |s, k| s + v[at(i, j, k)]);
             out[i * cols + j] = s / n;
         }
     }
