@@ -28,10 +28,36 @@ pub enum Command {
         #[arg(long, default_value = "riverine")]
         scenario: String,
     },
+    /// Run the four replanning policies (matching, every-step, periodic=1,
+    /// never) on one scenario: a table and one recording per policy.
+    Compare(CompareArgs),
+    /// Re-run the scenario a recording holds and say whether the executed
+    /// track matches the recorded one, bit for bit.
+    Replay {
+        /// An .rrd written by rhplan.
+        #[arg(value_name = "REC.rrd")]
+        recording: PathBuf,
+        /// Record the re-run to FILE (.rrd).
+        #[arg(long, value_name = "FILE")]
+        save: Option<PathBuf>,
+    },
+    /// Print the scenario, the summary and the matching events, step by
+    /// step, of a recording.
+    Inspect {
+        /// An .rrd written by rhplan.
+        #[arg(value_name = "REC.rrd")]
+        recording: PathBuf,
+    },
     /// Solve the Eikonal equation on a .npy slowness grid (numpy interop).
     Levelset(LevelsetArgs),
     /// List the built-in scenarios.
     Scenarios,
+    /// Print a built-in scenario as annotated TOML, or the key reference.
+    Scenario {
+        /// What to print.
+        #[command(subcommand)]
+        what: ScenarioCommand,
+    },
     /// Regenerate the built-in scenario pictures (assets/riverine/*.png).
     Generate {
         /// Output directory.
@@ -40,15 +66,63 @@ pub enum Command {
     },
 }
 
-/// `rhplan run`.
-#[derive(Debug, clap::Args)]
-pub struct RunArgs {
-    /// Built-in scenario name.
+/// `rhplan scenario …`.
+#[derive(Debug, Subcommand)]
+pub enum ScenarioCommand {
+    /// Print a built-in scenario (or a scenario file, resolved) as TOML with
+    /// every key documented: a starting point for your own.
+    Show {
+        /// Built-in name or .toml path.
+        name: String,
+        /// Overrides, as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Print the reference table of every scenario key (docs/scenario.md).
+    Doc,
+}
+
+/// Which scenario, with overrides: shared by the commands that run one.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ScenarioArgs {
+    /// Built-in scenario name (see `rhplan scenarios`) or a scenario .toml file.
     #[arg(long, default_value = "riverine")]
     pub scenario: String,
+    /// Override a scenario key, e.g. `--set horizon.t=48` (repeatable; TOML values).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
     /// Seed of the optimizer's random restarts (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// When to recompute the level set: matching (the paper), every-step,
+    /// periodic=SECONDS, never (default: the scenario's).
+    #[arg(long, value_name = "POLICY")]
+    pub policy: Option<String>,
+    /// How to recompute it: full or incremental (default: the scenario's).
+    #[arg(long, value_name = "full|incremental")]
+    pub level_set_update: Option<String>,
+}
+
+/// `rhplan compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// The scenario (`--policy` is ignored: all four run).
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Directory for the recordings (<scenario>-<policy>.rrd).
+    #[arg(long, default_value = "recordings/compare")]
+    pub out: PathBuf,
+    /// Write the four summaries as a JSON array to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
+}
+
+/// `rhplan run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The scenario.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// Run at this many times real time (default: as fast as possible).
     #[arg(long, value_name = "X")]
     pub pace: Option<f64>,
@@ -58,6 +132,10 @@ pub struct RunArgs {
     /// Write the run summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
+    /// Write the executed track as CSV to FILE (t, north, east, beta, psi,
+    /// r, u, step; full precision).
+    #[arg(long, value_name = "FILE")]
+    pub track_csv: Option<PathBuf>,
     /// Where the recording goes.
     #[command(flatten)]
     pub sink: SinkArgs,

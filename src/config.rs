@@ -62,15 +62,153 @@ pub struct Scenario {
     /// Dempster–Shafer masses.
     #[serde(default)]
     pub fusion: FusionSpec,
+    /// When the level set is recomputed, and how.
+    #[serde(default)]
+    pub replanning: Replanning,
+    /// Directory that relative picture paths are resolved against (the
+    /// scenario file's directory; none for built-ins and strings).
+    #[serde(skip)]
+    pub base_dir: Option<std::path::PathBuf>,
+}
+
+/// When to recompute the level set Q.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Policy {
+    /// The paper: only when the matching condition fails on a stale Q.
+    Matching,
+    /// At the start of every step.
+    EveryStep,
+    /// At the first step boundary at least this many seconds after the last
+    /// computation (`periodic=1` is Nav2's default 1 Hz replanning; with
+    /// δ = 6 s steps it recomputes every step).
+    Periodic(f64),
+    /// Never: keep the prior Q for the whole run.
+    Never,
+}
+
+impl Policy {
+    /// The four policies `rhplan compare` runs.
+    pub const COMPARED: [Policy; 4] = [
+        Policy::Matching,
+        Policy::EveryStep,
+        Policy::Periodic(1.0),
+        Policy::Never,
+    ];
+}
+
+impl std::fmt::Display for Policy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Policy::Matching => f.write_str("matching"),
+            Policy::EveryStep => f.write_str("every-step"),
+            Policy::Periodic(s) => write!(f, "periodic={s}"),
+            Policy::Never => f.write_str("never"),
+        }
+    }
+}
+
+impl std::str::FromStr for Policy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "matching" => Ok(Policy::Matching),
+            "every-step" => Ok(Policy::EveryStep),
+            "never" => Ok(Policy::Never),
+            _ => {
+                let Some(v) = s.strip_prefix("periodic=") else {
+                    return Err(format!(
+                        "unknown policy {s:?}: expected matching, every-step, periodic=SECONDS or never"
+                    ));
+                };
+                match v.parse::<f64>() {
+                    Ok(p) if p.is_finite() && p > 0.0 => Ok(Policy::Periodic(p)),
+                    _ => Err(format!(
+                        "policy {s:?}: the period must be a positive number of seconds"
+                    )),
+                }
+            }
+        }
+    }
+}
+
+impl TryFrom<String> for Policy {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<Policy> for String {
+    fn from(p: Policy) -> String {
+        p.to_string()
+    }
+}
+
+/// How a level-set recomputation is done.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LevelSetUpdate {
+    /// Fast marching over the whole grid.
+    Full,
+    /// Repair only the cells whose Q changes (same result as `full`).
+    Incremental,
+}
+
+impl std::str::FromStr for LevelSetUpdate {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "full" => Ok(LevelSetUpdate::Full),
+            "incremental" => Ok(LevelSetUpdate::Incremental),
+            _ => Err(format!(
+                "unknown level-set update {s:?}: expected full or incremental"
+            )),
+        }
+    }
+}
+
+/// The `[replanning]` section.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Replanning {
+    /// When Q is recomputed.
+    pub policy: Policy,
+    /// How Q is recomputed.
+    pub level_set_update: LevelSetUpdate,
+    /// Stall check (rhplan's addition to the matching condition; 0 = the
+    /// paper's condition only): a check also fails when Q at the end of
+    /// the applied trajectories fell by less than `stall_fraction · ν · δ`
+    /// per step over the last `stall_steps` steps while the map has changed
+    /// since Q was computed — a vehicle loitering in front of shore that Q
+    /// does not know, which (6) alone lets pass.
+    pub stall_steps: usize,
+    /// See `stall_steps`.
+    pub stall_fraction: f64,
+}
+
+impl Default for Replanning {
+    fn default() -> Self {
+        Self {
+            policy: Policy::Matching,
+            level_set_update: LevelSetUpdate::Full,
+            stall_steps: 6,
+            stall_fraction: 0.2,
+        }
+    }
 }
 
 /// Where the maps come from.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapSpec {
-    /// The satellite-like picture (north up) the prior is classified from.
+    /// The satellite-like picture (north up, PNG or JPEG) the prior is
+    /// classified from: a file path (relative to the scenario file) or
+    /// `builtin:NAME/imagery.png`.
     pub imagery: String,
-    /// The ground-truth land mask (north up, white = land) the sensor sees.
+    /// The ground-truth land mask (north up, PNG or JPEG, luma ≥ 128 = land)
+    /// the sensor sees, or `"prior"`: the world is as the prior map says.
+    #[serde(default = "default_truth")]
     pub truth: String,
     /// Meters per pixel (= grid cell size).
     pub cell_size: f64,
@@ -95,6 +233,10 @@ pub struct Mission {
     /// The run stops with `timeout` after this much simulated time, seconds.
     #[serde(default = "default_max_sim_time")]
     pub max_sim_time: f64,
+}
+
+fn default_truth() -> String {
+    "prior".to_owned()
 }
 
 fn default_goal_radius() -> f64 {
@@ -306,9 +448,122 @@ impl Scenario {
         Self::from_toml(b.1).with_context(|| format!("built-in scenario {name}"))
     }
 
+    /// The scenario `spec` names — a built-in name or a path to a TOML file
+    /// (its relative picture paths are then relative to the file) — with
+    /// `key=value` overrides applied in order, validated.
+    ///
+    /// ```
+    /// use rhplan::config::Scenario;
+    /// let s = Scenario::resolve("riverine", &["horizon.t=48".into(), "seed=7".into()]).unwrap();
+    /// assert_eq!((s.horizon.t, s.seed), (48.0, 7));
+    /// let e = Scenario::resolve("riverine", &["horizon.tt=48".into()]).unwrap_err();
+    /// assert!(e.to_string().contains("--set horizon.tt=48"), "{e}");
+    /// ```
+    pub fn resolve(spec: &str, sets: &[String]) -> anyhow::Result<Self> {
+        let mut s = if BUILTIN.iter().any(|b| b.0 == spec) {
+            Self::builtin(spec)?
+        } else {
+            let path = std::path::Path::new(spec);
+            let is_path = spec.ends_with(".toml") || spec.contains(std::path::MAIN_SEPARATOR);
+            if !is_path && !path.is_file() {
+                bail!(
+                    "unknown scenario {spec:?}: not a built-in ({}) nor a .toml file",
+                    builtin_names().join(", ")
+                );
+            }
+            Self::from_file(path)?
+        };
+        for set in sets {
+            s = s.with_set(set)?;
+        }
+        Ok(s)
+    }
+
+    /// Reads, parses and validates a scenario file.
+    pub fn from_file(path: &std::path::Path) -> anyhow::Result<Self> {
+        let shown = path.display();
+        if path.is_dir() {
+            bail!("scenario {shown}: is a directory, not a TOML file");
+        }
+        let bytes = std::fs::read(path).with_context(|| format!("scenario {shown}"))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| anyhow::anyhow!("scenario {shown}: not UTF-8 text"))?;
+        if text.trim().is_empty() {
+            bail!("scenario {shown}: the file is empty");
+        }
+        let mut s = Self::parse(&text).with_context(|| format!("scenario {shown}"))?;
+        s.base_dir = Some(
+            path.parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."))
+                .to_path_buf(),
+        );
+        s.validate().with_context(|| format!("scenario {shown}"))?;
+        Ok(s)
+    }
+
+    /// This scenario with one `key=value` override (`horizon.t=48`,
+    /// `mission.start=[300, 40]`, `replanning.policy=never`): the value is
+    /// read as TOML, or as a string when it is not valid TOML.
+    pub fn with_set(&self, set: &str) -> anyhow::Result<Self> {
+        let ctx = || format!("--set {set}");
+        let Some((key, value)) = set.split_once('=') else {
+            bail!("--set {set}: expected KEY=VALUE, e.g. horizon.t=48");
+        };
+        let key = key.trim();
+        let parts: Vec<&str> = key.split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            bail!("--set {set}: {key:?} is not a key like horizon.t");
+        }
+        let value = value.trim();
+        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_owned()));
+        let mut root = toml::Table::try_from(self).with_context(ctx)?;
+        let mut table = &mut root;
+        for part in &parts[..parts.len() - 1] {
+            let entry = table
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = match entry {
+                toml::Value::Table(t) => t,
+                _ => bail!("--set {set}: {part} is a value, not a section"),
+            };
+        }
+        table.insert(parts[parts.len() - 1].to_owned(), parsed);
+        let text = toml::to_string(&root).with_context(ctx)?;
+        let mut s = Self::parse_generated(&text).with_context(ctx)?;
+        s.base_dir = self.base_dir.clone();
+        s.validate().with_context(ctx)?;
+        Ok(s)
+    }
+
+    /// Parses a scenario without validating it; errors quote the line.
+    fn parse(text: &str) -> anyhow::Result<Self> {
+        toml::from_str(text).map_err(|e| {
+            let msg = e.message().trim_end().replace('\n', " ");
+            match e.span() {
+                Some(span) => {
+                    let at = span.start.min(text.len());
+                    let line = text[..at].matches('\n').count() + 1;
+                    let shown = text.lines().nth(line - 1).unwrap_or("").trim();
+                    anyhow::anyhow!("line {line} `{shown}`: {msg}")
+                }
+                None => anyhow::anyhow!("{msg}"),
+            }
+        })
+    }
+
+    /// Parses text this program wrote (no line numbers: they mean nothing
+    /// to the user).
+    fn parse_generated(text: &str) -> anyhow::Result<Self> {
+        toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message().trim_end()))
+    }
+
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> anyhow::Result<Self> {
-        let s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!("{}", e.message()))?;
+        let s = Self::parse(text)?;
         s.validate()?;
         Ok(s)
     }
@@ -393,6 +648,19 @@ impl Scenario {
             bail!("optimizer.starts and optimizer.max_evals must be ≥ 1");
         }
         self.fusion.params()?;
+        let r = &self.replanning;
+        if !(r.stall_fraction.is_finite() && (0.0..=1.0).contains(&r.stall_fraction)) {
+            bail!(
+                "replanning.stall_fraction = {} must be in [0, 1]",
+                r.stall_fraction
+            );
+        }
+        if r.stall_steps > 1000 {
+            bail!(
+                "replanning.stall_steps = {} must be at most 1000",
+                r.stall_steps
+            );
+        }
         for (n, p) in [
             ("mission.start", self.mission.start),
             ("mission.goal", self.mission.goal),
@@ -417,18 +685,24 @@ impl Scenario {
     /// Loads the pictures (embedded `builtin:` ones or files), classifies the
     /// prior, and checks that start and goal lie on the maps.
     pub fn load_assets(&self) -> anyhow::Result<Assets> {
-        let imagery = load_image(&self.map.imagery)?.to_rgb8();
-        let truth_img = load_image(&self.map.truth)?.to_luma8();
-        if imagery.dimensions() != truth_img.dimensions() {
-            bail!(
-                "map.imagery is {:?} pixels but map.truth is {:?}: they must match",
-                imagery.dimensions(),
-                truth_img.dimensions()
-            );
-        }
+        let imagery = self.load_image("map.imagery", &self.map.imagery)?.to_rgb8();
         let h = self.map.cell_size;
         let prior = crate::map::classify(&imagery, h, &self.map.classifier);
-        let truth = crate::map::mask_from_image(&truth_img, h);
+        let truth = if self.map.truth == "prior" {
+            prior.clone()
+        } else {
+            let truth_img = self.load_image("map.truth", &self.map.truth)?.to_luma8();
+            if imagery.dimensions() != truth_img.dimensions() {
+                bail!(
+                    "map.imagery is {}×{} pixels but map.truth is {}×{}: they must match",
+                    imagery.width(),
+                    imagery.height(),
+                    truth_img.width(),
+                    truth_img.height()
+                );
+            }
+            crate::map::mask_from_image(&truth_img, h)
+        };
         for (n, p) in [
             ("mission.start", self.start()),
             ("mission.goal", self.goal()),
@@ -454,6 +728,163 @@ impl Scenario {
     }
 }
 
+/// Every scenario key with what it means: the one place the parameters are
+/// documented. `rhplan scenario show` prints them as comments and
+/// `rhplan scenario doc` as the table in `docs/scenario.md`; a test checks
+/// that this list and the [`Scenario`] struct have the same keys.
+pub const FIELDS: &[(&str, &str)] = &[
+    ("name", "scenario name; recordings are named after it"),
+    ("description", "one line on what the scenario shows"),
+    ("seed", "seed of the optimizer's random restarts (same scenario and seed, same track)"),
+    ("map.imagery", "satellite-like picture, north up, PNG or JPEG: a path relative to this file, or builtin:NAME/imagery.png; the prior map is classified from it"),
+    ("map.truth", "ground-truth land mask the sensor sees (PNG or JPEG, north up, luma >= 128 = land, same size as the imagery), or \"prior\": the world is as the prior says"),
+    ("map.cell_size", "meters per pixel = grid cell size, m"),
+    ("map.classifier.threshold", "water classifier: a pixel is water when its box-blurred blue minus green (0-255 scale) exceeds this"),
+    ("map.classifier.blur_radius", "water classifier: box-blur radius in pixels applied to blue minus green before thresholding (0 = none)"),
+    ("mission.start", "start position [north, east], m (row 0 / north 0 is the picture's bottom edge)"),
+    ("mission.start_heading_deg", "initial heading psi, degrees clockwise from north (90 = east)"),
+    ("mission.goal", "goal xi [north, east], m"),
+    ("mission.goal_radius", "the goal counts as reached within this distance, m"),
+    ("mission.max_sim_time", "the run ends as `timeout` after this much simulated time, s"),
+    ("vehicle.k_beta", "side-slip gain K_beta of eq. (7), rad per unit control"),
+    ("vehicle.k_r", "yaw-rate gain K_r of eq. (7), rad/s per unit control"),
+    ("vehicle.tau_beta", "side-slip time constant tau_beta of eq. (7), s"),
+    ("vehicle.tau_r", "yaw-rate time constant tau_r of eq. (7), s"),
+    ("vehicle.speed", "constant forward speed nu of eq. (8), m/s"),
+    ("vehicle.u_max", "control bound |u| <= u_max (an assumption: the paper gives none)"),
+    ("horizon.t", "optimization horizon T, s; a whole number of segments delta"),
+    ("horizon.delta", "implementation horizon delta = length of one control segment, s"),
+    ("horizon.t_max", "T is lengthened by delta up to this when matching fails on a current level set, s"),
+    ("horizon.substeps", "integration sub-steps per segment; cost and matching are sampled there"),
+    ("cost.land", "running cost q on land (fused map), per second"),
+    ("cost.near_land", "running cost q within near_land_distance of land, per second"),
+    ("cost.near_land_distance", "width of the near-land band, m"),
+    ("cost.land_risk", "level-set risk g on inflated land: slowness there is 1 + land_risk"),
+    ("cost.inflate", "land is inflated by this for the level set only (closes one-cell gaps in sensed shore), m"),
+    ("optimizer.initial_step", "Hooke-Jeeves initial pattern step, in units of u"),
+    ("optimizer.shrink", "Hooke-Jeeves step reduction factor, in (0, 1)"),
+    ("optimizer.min_step", "Hooke-Jeeves stops when the step falls below this"),
+    ("optimizer.max_evals", "cost evaluations allowed per start"),
+    ("optimizer.starts", "starts solved in parallel: warm start, straight, hard left, hard right, then seeded random"),
+    ("sensor.range", "laser line scanner range, m"),
+    ("sensor.fov_deg", "field of view centered on the heading, degrees"),
+    ("sensor.beams", "number of beams across the field of view"),
+    ("fusion.prior_land", "Dempster-Shafer prior mass [m(land), m(water)] of a cell the imagery calls land; the rest is m(unknown)"),
+    ("fusion.prior_water", "prior mass [m(land), m(water)] of a cell the imagery calls water"),
+    ("fusion.hit", "evidence [m(land), m(water)] of a laser return in a cell"),
+    ("fusion.free", "evidence [m(land), m(water)] of a beam passing through a cell"),
+    ("replanning.policy", "when Q is recomputed: matching (the paper: when the matching condition fails on a stale Q), every-step, periodic=SECONDS (at step boundaries), never"),
+    ("replanning.stall_steps", "stall check, rhplan's addition to the matching condition (0 = the paper's condition only): a check also fails when Q at the end of the applied trajectories fell by less than stall_fraction * speed * delta per step over this many steps while the map changed since Q was computed (loitering in front of shore Q does not know)"),
+    ("replanning.stall_fraction", "see stall_steps: the fraction of the free-water progress speed * delta per step below which the vehicle counts as stalled"),
+    ("replanning.level_set_update", "how Q is recomputed: full (fast marching over the whole grid) or incremental (only the cells whose Q changes; same result)"),
+];
+
+/// The flattened keys (`section.key`) and values of a TOML table, in order.
+fn flat_keys(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+    for (k, v) in t {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(inner) => flat_keys(&key, inner, out),
+            _ => out.push((key, v.clone())),
+        }
+    }
+}
+
+/// What [`FIELDS`] says about `key`.
+fn field_doc(key: &str) -> &'static str {
+    FIELDS
+        .iter()
+        .find(|f| f.0 == key)
+        .map_or("(undocumented)", |f| f.1)
+}
+
+impl Scenario {
+    /// Every key and its value, flattened (`horizon.t`), in file order.
+    pub fn flat_values(&self) -> Vec<(String, toml::Value)> {
+        let table = toml::Table::try_from(self).expect("a scenario always serializes");
+        let mut out = Vec::new();
+        flat_keys("", &table, &mut out);
+        out
+    }
+
+    /// The scenario as TOML with every key documented in a comment above
+    /// it: `rhplan scenario show`. Parses back to the same scenario.
+    pub fn annotated_toml(&self) -> String {
+        let mut out = format!(
+            "# rhplan scenario {:?} (rhplan {}). Every key is shown; a missing key\n\
+             # takes its default (docs/scenario.md). Run it: rhplan run --scenario FILE.toml\n",
+            self.name,
+            env!("CARGO_PKG_VERSION")
+        );
+        let mut section = String::new();
+        for (key, value) in self.flat_values() {
+            let (sec, leaf) = key.rsplit_once('.').unwrap_or(("", &key));
+            if sec != section {
+                out.push_str(&format!("\n[{sec}]\n"));
+                section = sec.to_owned();
+            }
+            out.push_str(&format!("# {}\n{leaf} = {value}\n", field_doc(&key)));
+        }
+        out
+    }
+
+    /// The reference table of every key with its default (the built-in
+    /// riverine scenario's value where the key has no default).
+    pub fn reference_markdown() -> String {
+        let s = Scenario::builtin("riverine").expect("the built-in scenario is valid");
+        let mut out = String::from(
+            "# Scenario reference\n\n\
+             Generated by `rhplan scenario doc` from `src/config.rs` (a test keeps it current).\n\
+             A scenario is a TOML file; start from `rhplan scenario show riverine > my.toml`,\n\
+             run it with `rhplan run --scenario my.toml`, and override any key with\n\
+             `--set key=value` (for example `--set horizon.t=48 --set replanning.policy=never`).\n\
+             Sections other than `[map]` and `[mission]` may be left out: their keys take the\n\
+             defaults below. Values in the riverine column are the built-in scenario's.\n\n\
+             | key | riverine | meaning |\n|---|---|---|\n",
+        );
+        for (key, value) in s.flat_values() {
+            out.push_str(&format!(
+                "| `{key}` | `{}` | {} |\n",
+                value.to_string().replace('|', "\\|"),
+                field_doc(&key)
+            ));
+        }
+        out
+    }
+}
+
+impl Scenario {
+    /// Where a picture source points: `builtin:` sources as they are, file
+    /// paths relative to the scenario file's directory.
+    pub fn asset_path(&self, src: &str) -> String {
+        match &self.base_dir {
+            Some(dir)
+                if !src.starts_with("builtin:") && std::path::Path::new(src).is_relative() =>
+            {
+                dir.join(src).display().to_string()
+            }
+            _ => src.to_owned(),
+        }
+    }
+
+    fn load_image(&self, key: &str, src: &str) -> anyhow::Result<image::DynamicImage> {
+        let path = self.asset_path(src);
+        let img = load_image(&path).with_context(|| format!("{key} = {src:?}"))?;
+        if img.width() < 8 || img.height() < 8 {
+            bail!(
+                "{key} = {src:?}: the picture is {}×{} pixels; a map needs at least 8×8",
+                img.width(),
+                img.height()
+            );
+        }
+        Ok(img)
+    }
+}
+
 fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
     let bytes: Vec<u8> = if let Some(rest) = src.strip_prefix("builtin:") {
         let (scen, file) = rest.split_once('/').unwrap_or((rest, ""));
@@ -467,9 +898,21 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
             _ => bail!("no built-in asset {src:?}"),
         }
     } else {
+        if std::path::Path::new(src).is_dir() {
+            bail!("{src} is a directory, not a picture");
+        }
         std::fs::read(src).with_context(|| format!("reading {src}"))?
     };
-    image::load_from_memory(&bytes).with_context(|| format!("decoding image {src}"))
+    if bytes.is_empty() {
+        bail!("{src} is an empty file, not a picture");
+    }
+    let format = image::guess_format(&bytes)
+        .map_err(|_| anyhow::anyhow!("{src} is not a PNG or JPEG picture"))?;
+    if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
+        bail!("{src} is a {format:?} picture; use PNG or JPEG");
+    }
+    image::load_from_memory_with_format(&bytes, format)
+        .map_err(|e| anyhow::anyhow!("{src}: cannot decode the {format:?} picture ({e})"))
 }
 
 #[cfg(test)]
@@ -482,6 +925,71 @@ mod tests {
         assert_eq!(s.goal(), Pos::new(85.0, 1550.0));
         let again = Scenario::from_toml(&s.to_toml()).unwrap();
         assert_eq!(s, again);
+    }
+
+    #[test]
+    fn every_key_is_documented_once_and_show_round_trips() {
+        let s = Scenario::builtin("riverine").unwrap();
+        let keys: Vec<String> = s.flat_values().into_iter().map(|(k, _)| k).collect();
+        let documented: Vec<String> = FIELDS.iter().map(|f| f.0.to_owned()).collect();
+        let mut a = keys.clone();
+        let mut b = documented.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "FIELDS and the Scenario struct disagree");
+        b.dedup();
+        assert_eq!(b.len(), FIELDS.len(), "a key is documented twice");
+        let shown = s.annotated_toml();
+        assert!(!shown.contains("(undocumented)"));
+        assert_eq!(Scenario::from_toml(&shown).unwrap(), s);
+    }
+
+    #[test]
+    fn docs_scenario_md_is_current() {
+        let on_disk = include_str!("../docs/scenario.md");
+        assert!(
+            on_disk == Scenario::reference_markdown(),
+            "docs/scenario.md is stale: run `cargo run --release -- scenario doc > docs/scenario.md`"
+        );
+    }
+
+    #[test]
+    fn sets_override_in_order_and_errors_name_the_key() {
+        let s = Scenario::resolve(
+            "riverine",
+            &[
+                "mission.start=[310, 45]".into(),
+                "replanning.policy=periodic=2.5".into(),
+                "map.classifier.blur_radius=2".into(),
+                "horizon.t=30".into(),
+                "horizon.t=36".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.mission.start, [310.0, 45.0]);
+        assert_eq!(s.replanning.policy, Policy::Periodic(2.5));
+        assert_eq!(s.map.classifier.blur_radius, 2);
+        assert_eq!(s.horizon.t, 36.0);
+        for (set, needle) in [
+            ("vehicle.speed=fast", "vehicle.speed=fast"),
+            ("vehicle.speed=-1", "vehicle.speed"),
+            ("horizon.t", "KEY=VALUE"),
+            ("replanning.policy=sometimes", "unknown policy"),
+            ("seed.x=1", "seed"),
+        ] {
+            let e = Scenario::resolve("riverine", &[set.into()]).unwrap_err();
+            let text = format!("{e:#}");
+            assert!(text.contains(needle), "{set}: {text}");
+        }
+    }
+
+    #[test]
+    fn policies_parse_and_print() {
+        for p in Policy::COMPARED {
+            assert_eq!(p.to_string().parse::<Policy>().unwrap(), p);
+        }
+        assert!("periodic=0".parse::<Policy>().is_err());
+        assert!("periodic=nan".parse::<Policy>().is_err());
     }
 
     #[test]

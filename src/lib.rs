@@ -18,6 +18,7 @@ pub mod levelset;
 pub mod map;
 pub mod npy;
 pub mod planner;
+pub mod rrd;
 pub mod sensor;
 pub mod sim;
 pub mod vehicle;

@@ -7,12 +7,14 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Parser;
 
-use rhplan::cli::{Cli, Command, LevelsetArgs, RunArgs, SinkArgs};
-use rhplan::config::{self, Scenario};
-use rhplan::sim::{
-    self, Both, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
+use rhplan::cli::{
+    Cli, Command, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, ScenarioCommand, SinkArgs,
 };
-use rhplan::viz::{blueprint::blueprint, RerunObserver};
+use rhplan::config::{self, LevelSetUpdate, Policy, Scenario};
+use rhplan::sim::{
+    self, Action, Both, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
+};
+use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
 
 /// Bad input (exit 2) versus a failure while running (exit 1).
 enum Failure {
@@ -26,6 +28,9 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Figures { out, scenario } => figures(&out, &scenario),
         Command::Levelset(args) => levelset(args),
+        Command::Compare(args) => compare(args),
+        Command::Replay { recording, save } => replay(&recording, save.as_deref()),
+        Command::Inspect { recording } => inspect(&recording),
         Command::Scenarios => {
             for name in config::builtin_names() {
                 let s = Scenario::builtin(name).expect("built-in scenarios are valid");
@@ -33,6 +38,18 @@ fn main() -> ExitCode {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Scenario { what } => match what {
+            ScenarioCommand::Show { name, sets } => Scenario::resolve(&name, &sets)
+                .map(|s| {
+                    print!("{}", s.annotated_toml());
+                    ExitCode::SUCCESS
+                })
+                .map_err(Failure::Input),
+            ScenarioCommand::Doc => {
+                print!("{}", Scenario::reference_markdown());
+                Ok(ExitCode::SUCCESS)
+            }
+        },
         Command::Generate { out } => rhplan::generate::write_riverine(&out)
             .map(|_| {
                 println!("wrote {}/imagery.png and truth.png", out.display());
@@ -61,12 +78,53 @@ fn chain(e: &anyhow::Error) -> String {
         .join(": ")
 }
 
+/// The scenario the flags name, with `--set`, `--seed`, `--policy` and
+/// `--level-set-update` applied and validated.
+fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
+    let mut s = Scenario::resolve(&a.scenario, &a.sets)?;
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    if let Some(p) = &a.policy {
+        s.replanning.policy = p
+            .parse::<Policy>()
+            .map_err(|e| anyhow::anyhow!("--policy {p}: {e}"))?;
+    }
+    if let Some(u) = &a.level_set_update {
+        s.replanning.level_set_update = u
+            .parse::<LevelSetUpdate>()
+            .map_err(|e| anyhow::anyhow!("--level-set-update {u}: {e}"))?;
+    }
+    Ok(s)
+}
+
+/// An output file can be written: not a directory, in a directory that exists.
+fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!(
+            "{flag} {}: is a directory; give a file name",
+            path.display()
+        );
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            bail!(
+                "{flag} {}: the directory {} does not exist",
+                path.display(),
+                parent.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// A validated `run`.
 struct RunConfig {
     scenario: Scenario,
     pace: Option<f64>,
     max_steps: Option<u64>,
     summary_json: Option<PathBuf>,
+    track_csv: Option<PathBuf>,
     sinks: Sinks,
 }
 
@@ -80,10 +138,7 @@ struct Sinks {
 
 impl RunConfig {
     fn from_cli(args: RunArgs) -> anyhow::Result<Self> {
-        let mut scenario = Scenario::builtin(&args.scenario)?;
-        if let Some(seed) = args.seed {
-            scenario.seed = seed;
-        }
+        let scenario = scenario_from(&args.scenario)?;
         if let Some(p) = args.pace {
             if !(p.is_finite() && (1e-3..=1e6).contains(&p)) {
                 let shown = if format!("{p}").len() > 16 {
@@ -100,22 +155,10 @@ impl RunConfig {
         for (flag, path) in [
             ("--save", &args.sink.save),
             ("--summary-json", &args.summary_json),
+            ("--track-csv", &args.track_csv),
         ] {
-            let Some(path) = path else { continue };
-            if path.is_dir() {
-                bail!(
-                    "{flag} {}: is a directory; give a file name",
-                    path.display()
-                );
-            }
-            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                if !parent.is_dir() {
-                    bail!(
-                        "{flag} {}: the directory {} does not exist",
-                        path.display(),
-                        parent.display()
-                    );
-                }
+            if let Some(path) = path {
+                check_output_file(flag, path)?;
             }
         }
         let sinks = Sinks::resolve(&args.sink, &scenario.name);
@@ -124,6 +167,7 @@ impl RunConfig {
             pace: args.pace,
             max_steps: args.max_steps,
             summary_json: args.summary_json,
+            track_csv: args.track_csv,
             sinks,
         })
     }
@@ -315,26 +359,60 @@ fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
 fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     let cfg = RunConfig::from_cli(args).map_err(Failure::Input)?;
     let assets = cfg.scenario.load_assets().map_err(Failure::Input)?;
-    let wall0 = Instant::now();
-    let mut sim = Simulation::new(cfg.scenario.clone(), assets).map_err(Failure::Input)?;
-    let (rec, names) = open_stream(&cfg.sinks).map_err(Failure::Runtime)?;
-    let mut obs = RerunObserver::new(rec);
-    // With --stdout the recording owns standard output: talk on stderr.
-    let mut console = Console {
-        to_stderr: cfg.sinks.stdout,
-    };
-    let mut summary = sim::run(
-        &mut sim,
-        &mut Both(&mut obs, &mut console),
+    let console = Console::new(cfg.sinks.stdout, true);
+    let summary = recorded_run(
+        cfg.scenario.clone(),
+        assets,
+        &cfg.sinks,
         RunOptions {
             pace: cfg.pace,
             stop: None,
             max_steps: cfg.max_steps,
         },
-    );
+        console,
+        cfg.track_csv.as_deref(),
+    )?;
+    if let Some(path) = &cfg.summary_json {
+        write_json(path, &summary)?;
+    }
+    Ok(match summary.result {
+        Outcome::Reached => ExitCode::SUCCESS,
+        Outcome::Interrupted => ExitCode::from(130),
+        Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
+    })
+}
+
+/// Writes `value` as pretty JSON.
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Failure> {
+    let json = serde_json::to_string_pretty(value).expect("summaries serialize");
+    std::fs::write(path, json + "\n")
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(Failure::Runtime)
+}
+
+/// One run of `scenario`, recorded to `sinks` and reported on the console;
+/// the saved recording appears under its name only once it is complete.
+fn recorded_run(
+    scenario: Scenario,
+    assets: config::Assets,
+    sinks: &Sinks,
+    opts: RunOptions,
+    mut console: Console,
+    track_csv: Option<&Path>,
+) -> Result<sim::Summary, Failure> {
+    let wall0 = Instant::now();
+    let mut sim = Simulation::new(scenario, assets).map_err(Failure::Input)?;
+    let (rec, names) = open_stream(sinks).map_err(Failure::Runtime)?;
+    let mut obs = RerunObserver::new(rec);
+    let mut summary = sim::run(&mut sim, &mut Both(&mut obs, &mut console), opts);
     let log_error = obs.error().map(|e| e.to_string());
     drop(obs); // closes the file sink and writes its footer
-    if let Some(path) = &cfg.sinks.save {
+    if let Some(path) = track_csv {
+        std::fs::write(path, sim.track_csv())
+            .with_context(|| format!("writing {}", path.display()))
+            .map_err(Failure::Runtime)?;
+    }
+    if let Some(path) = &sinks.save {
         let tmp = partial_path(path);
         if let Some(e) = &log_error {
             return Err(Failure::Runtime(anyhow::anyhow!(
@@ -349,51 +427,298 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     summary.wall_time_s = wall0.elapsed().as_secs_f64();
     summary.recording = names.join(", ");
     console.say(&summary_text(&summary));
-    if let Some(path) = &cfg.summary_json {
-        let json = serde_json::to_string_pretty(&summary).expect("the summary serializes");
-        std::fs::write(path, json + "\n")
-            .with_context(|| format!("writing {}", path.display()))
-            .map_err(Failure::Runtime)?;
-    }
-    if let Some(path) = &cfg.sinks.save {
+    if let Some(path) = &sinks.save {
         let mut text = format!("recording: {0}  (open it with: rerun {0})", path.display());
-        if !cfg.sinks.spawn && cfg.sinks.connect.is_none() {
+        if !sinks.spawn && sinks.connect.is_none() {
             text.push_str("\n  no viewer here? `pip install rerun-sdk==0.36.3` gives you `rerun`");
         }
         console.say(&text);
     }
-    Ok(match summary.result {
-        Outcome::Reached => ExitCode::SUCCESS,
-        Outcome::Interrupted => ExitCode::from(130),
-        Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
-    })
+    Ok(summary)
+}
+
+/// `rhplan compare`: the four replanning policies on one scenario, one
+/// recording each, and the table.
+fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
+    let base = scenario_from(&a.scenario).map_err(Failure::Input)?;
+    if a.out.is_file() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--out {}: is a file; give a directory",
+            a.out.display()
+        )));
+    }
+    if let Some(path) = &a.summary_json {
+        check_output_file("--summary-json", path).map_err(Failure::Input)?;
+    }
+    let assets = base.load_assets().map_err(Failure::Input)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating {}", a.out.display()))
+        .map_err(Failure::Runtime)?;
+    let mut rows = Vec::new();
+    for policy in Policy::COMPARED {
+        let mut s = base.clone();
+        s.replanning.policy = policy;
+        let file = format!("{}-{}.rrd", s.name, policy.to_string().replace('=', "-"));
+        let sinks = Sinks {
+            save: Some(a.out.join(file)),
+            connect: None,
+            spawn: false,
+            stdout: false,
+        };
+        println!("\n== policy {policy}");
+        let console = Console::new(false, true);
+        let summary = recorded_run(
+            s,
+            assets.clone(),
+            &sinks,
+            RunOptions::default(),
+            console,
+            None,
+        )?;
+        rows.push(summary);
+    }
+    print!("\n{}", compare_table(&rows));
+    if let Some(path) = &a.summary_json {
+        write_json(path, &rows)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rhplan replay`: re-runs the recorded scenario on the recorded maps and
+/// compares the executed tracks (exit 0 when identical, 1 when not).
+fn replay(path: &Path, save: Option<&Path>) -> Result<ExitCode, Failure> {
+    if let Some(out) = save {
+        check_output_file("--save", out).map_err(Failure::Input)?;
+    }
+    let rec = rhplan::rrd::read(path).map_err(Failure::Input)?;
+    let ctx = |e: anyhow::Error| Failure::Input(e.context(path.display().to_string()));
+    let scenario = rec.scenario().map_err(ctx)?;
+    let assets = rec.assets(&scenario).map_err(ctx)?;
+    let recorded = rec.track_csv.clone().ok_or_else(|| {
+        ctx(anyhow::anyhow!(
+            "the recording has no meta/track: the run did not finish"
+        ))
+    })?;
+    let summary = rec.summary().unwrap_or_default();
+    // An interrupted run is replayed for as many steps as it made.
+    let max_steps = (summary["result"] == "interrupted")
+        .then(|| summary["steps"].as_u64())
+        .flatten();
+    println!(
+        "replaying {} (scenario {}, seed {}, policy {}{})",
+        path.display(),
+        scenario.name,
+        scenario.seed,
+        scenario.replanning.policy,
+        max_steps.map_or(String::new(), |n| format!(", {n} steps"))
+    );
+    let opts = RunOptions {
+        pace: None,
+        stop: None,
+        max_steps,
+    };
+    let dir = std::env::temp_dir().join(format!("rhplan-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("creating {}", dir.display()))
+        .map_err(Failure::Runtime)?;
+    let track = dir.join("track.csv");
+    let sinks = Sinks {
+        save: save.map(Path::to_path_buf),
+        connect: None,
+        spawn: false,
+        stdout: false,
+    };
+    let console = Console::new(false, true);
+    let res = recorded_run(scenario, assets, &sinks, opts, console, Some(&track));
+    let replayed = std::fs::read_to_string(&track);
+    let _ = std::fs::remove_dir_all(&dir);
+    res?;
+    let replayed = replayed
+        .context("reading the replayed track")
+        .map_err(Failure::Runtime)?;
+    match first_difference(&recorded, &replayed) {
+        None => {
+            println!(
+                "track matches the recording: {} samples, bit for bit",
+                recorded.lines().count().saturating_sub(1)
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(text) => {
+            println!("track DIFFERS from the recording: {text}");
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+/// Where two track CSVs first differ, and by how much they drift apart.
+fn first_difference(recorded: &str, replayed: &str) -> Option<String> {
+    if recorded == replayed {
+        return None;
+    }
+    let parse = |l: &str| -> Vec<f64> { l.split(',').filter_map(|v| v.parse().ok()).collect() };
+    let (a, b): (Vec<&str>, Vec<&str>) = (recorded.lines().collect(), replayed.lines().collect());
+    let k = a
+        .iter()
+        .zip(&b)
+        .position(|(x, y)| x != y)
+        .unwrap_or(a.len().min(b.len()));
+    let max_dev = a
+        .iter()
+        .zip(&b)
+        .skip(1)
+        .map(|(x, y)| {
+            let (p, q) = (parse(x), parse(y));
+            if p.len() < 3 || q.len() < 3 {
+                return 0.0;
+            }
+            (p[1] - q[1]).hypot(p[2] - q[2])
+        })
+        .fold(0.0, f64::max);
+    Some(format!(
+        "{} recorded samples, {} replayed; first difference at sample {} \
+         (recorded `{}`, replayed `{}`); largest position difference {:.3} m",
+        a.len().saturating_sub(1),
+        b.len().saturating_sub(1),
+        k.saturating_sub(1),
+        a.get(k).unwrap_or(&"(none)"),
+        b.get(k).unwrap_or(&"(none)"),
+        max_dev
+    ))
+}
+
+/// `rhplan inspect`: what a recording holds, in text.
+fn inspect(path: &Path) -> Result<ExitCode, Failure> {
+    let rec = rhplan::rrd::read(path).map_err(Failure::Input)?;
+    let toml = rec.scenario_toml().ok_or_else(|| {
+        Failure::Input(anyhow::anyhow!(
+            "{}: no meta/scenario document: not an rhplan recording",
+            path.display()
+        ))
+    })?;
+    let header = rec
+        .scenario_doc
+        .as_deref()
+        .and_then(|d| d.lines().find(|l| l.starts_with("seed ")))
+        .unwrap_or("");
+    println!("== scenario ({header})\n{toml}");
+    match rec.summary_json.as_deref() {
+        Some(json) => println!("== summary\n{json}\n"),
+        None => println!("== summary\n(none: the run did not finish)\n"),
+    }
+    println!("== matching events");
+    let mut fails = 0;
+    for ev in rec
+        .events
+        .iter()
+        .filter(|e| e.path == paths::EVENTS_MATCHING)
+    {
+        fails += usize::from(ev.text.starts_with("FAIL"));
+        println!("step {:>4}  {}", ev.step, ev.text);
+    }
+    let checks = rec
+        .events
+        .iter()
+        .filter(|e| e.path == paths::EVENTS_MATCHING)
+        .count();
+    println!("({checks} checks, {fails} failed)");
+    for ev in rec.events.iter().filter(|e| e.path == paths::EVENTS_RUN) {
+        println!("\n== end (step {})\n{}", ev.step, ev.text);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The `rhplan compare` table.
+fn compare_table(rows: &[sim::Summary]) -> String {
+    let mut out = format!(
+        "{:<12} {:>11} {:>8} {:>11} {:>9} {:>14} {:>10} {:>6}\n",
+        "policy",
+        "result",
+        "updates",
+        "update time",
+        "path",
+        "min clearance",
+        "collisions",
+        "steps"
+    );
+    for s in rows {
+        out.push_str(&format!(
+            "{:<12} {:>11} {:>8} {:>9.2} s {:>7.0} m {:>12.1} m {:>10} {:>6}\n",
+            s.policy,
+            format!("{:?}", s.result).to_lowercase(),
+            s.level_set_updates,
+            s.level_set_update_ms_total / 1e3,
+            s.path_length_m,
+            s.min_clearance_m,
+            s.collisions,
+            s.steps
+        ));
+    }
+    out
 }
 
 /// Prints what a user watching the run wants to know as it happens: every
 /// failed matching check and every level-set update.
 struct Console {
     to_stderr: bool,
+    /// The progress bar, on a terminal (stderr) only.
+    progress: Option<indicatif::ProgressBar>,
 }
 
 impl Console {
+    /// A console on stdout (or stderr), with a progress bar when stderr is
+    /// a terminal and `progress` is asked for.
+    fn new(to_stderr: bool, progress: bool) -> Self {
+        use std::io::IsTerminal;
+        let progress = (progress && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(1000);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} [{elapsed_precise}] {bar:30} {percent:>3}% to the goal · {msg}",
+                )
+                .expect("the template is valid"),
+            );
+            bar
+        });
+        Self {
+            to_stderr,
+            progress,
+        }
+    }
+
     /// One message; a closed pipe is not worth a panic.
     fn say(&self, text: &str) {
         use std::io::Write;
-        let _ = if self.to_stderr {
-            writeln!(std::io::stderr(), "{text}")
-        } else {
-            writeln!(std::io::stdout(), "{text}")
+        let write = || {
+            let _ = if self.to_stderr {
+                writeln!(std::io::stderr(), "{text}")
+            } else {
+                writeln!(std::io::stdout(), "{text}")
+            };
         };
+        match &self.progress {
+            Some(bar) => bar.suspend(write),
+            None => write(),
+        }
     }
 }
 
 impl Observer for Console {
     fn matching(&mut self, _sim: &Simulation, ev: &MatchingEvent) {
+        // Checks the policy ignores (every step under `never`) are counted
+        // in the summary, not printed.
+        if ev.action == Action::ApplyUnchecked {
+            return;
+        }
         if !ev.check.pass || ev.attempt > 0 {
             self.say(&format!("  t={:6.0}s {}", ev.t, ev.text()));
         }
     }
     fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
+        // Scheduled updates (`every-step`, `periodic`) are counted, not printed.
+        if reason == UpdateReason::Scheduled {
+            return;
+        }
         let p = sim.state().position();
         let what = if reason == UpdateReason::Initial {
             "computed"
@@ -406,6 +731,28 @@ impl Observer for Console {
             p.x,
             p.y
         ));
+    }
+    fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
+        let Some(bar) = &self.progress else { return };
+        let goal = sim.scenario().goal();
+        let total = (sim.scenario().start() - goal).norm().max(1e-9);
+        let left = (sim.state().position() - goal).norm();
+        bar.set_position((1000.0 * (1.0 - left / total)).clamp(0.0, 1000.0) as u64);
+        let st = sim.stats();
+        bar.set_message(format!(
+            "step {} · t {:.0} s · {:.0} m left · {} updates · {} failed checks · replan {:.1} ms",
+            rep.step,
+            sim.time(),
+            left,
+            st.level_set_updates,
+            st.matching_failures,
+            rep.times.replan_ms
+        ));
+    }
+    fn finish(&mut self, _sim: &Simulation, _summary: &sim::Summary) {
+        if let Some(bar) = &self.progress {
+            bar.finish_and_clear();
+        }
     }
 }
 

@@ -12,7 +12,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::config::{Assets, Scenario};
+use crate::config::{Assets, Policy, Scenario};
 use crate::grid::{Grid, Pos};
 use crate::levelset::LevelSet;
 use crate::map::belief::{Belief, FusionParams};
@@ -43,6 +43,8 @@ pub enum UpdateReason {
     Initial,
     /// The matching condition failed on a stale level set (step (i)).
     MatchingFailed,
+    /// The replanning policy's schedule (`every-step`, `periodic=…`).
+    Scheduled,
 }
 
 /// What the planner did after a check.
@@ -56,6 +58,9 @@ pub enum Action {
     LengthenHorizon,
     /// Failed at T_max on an up-to-date Q: apply the best plan anyway.
     ProceedWithWarning,
+    /// The replanning policy does not use the matching condition: apply
+    /// the plan whatever the check says.
+    ApplyUnchecked,
 }
 
 impl Action {
@@ -66,6 +71,7 @@ impl Action {
             Action::UpdateLevelSet => "update level set on current map, re-optimize",
             Action::LengthenHorizon => "level set is current: lengthen T by δ, re-optimize",
             Action::ProceedWithWarning => "WARNING: still failing at T_max, applying best plan",
+            Action::ApplyUnchecked => "policy ignores matching: apply plan",
         }
     }
 }
@@ -89,6 +95,21 @@ pub struct MatchingEvent {
     pub action: Action,
     /// The plan that was checked.
     pub plan: Plan,
+    /// Set when the check failed on the stall rule (then `check.pass` is
+    /// false although (6) held).
+    pub stall: Option<Stall>,
+}
+
+/// A stall: Q at the end of the applied trajectories fell by `fell` over
+/// `steps` steps, less than the `need`ed (see `replanning.stall_steps`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stall {
+    /// Steps looked back.
+    pub steps: usize,
+    /// How much Q at the trajectory end fell over them.
+    pub fell: f64,
+    /// The least fall that counts as progress.
+    pub need: f64,
 }
 
 impl MatchingEvent {
@@ -96,6 +117,20 @@ impl MatchingEvent {
     pub fn text(&self) -> String {
         let c = &self.check;
         let verdict = if c.pass { "PASS" } else { "FAIL" };
+        if let Some(st) = &self.stall {
+            return format!(
+                "FAIL stall: Q at the trajectory end fell {:.1} in {} steps (< {:.1}) while the map changed; (6) margin={:.3} angle={:.1}° T={:.0}s step={} attempt={} action: {}",
+                st.fell,
+                st.steps,
+                st.need,
+                c.margin,
+                c.angle_deg,
+                self.horizon,
+                self.step,
+                self.attempt,
+                self.action.describe()
+            );
+        }
         if c.goal_in_horizon {
             return format!(
                 "{verdict} margin=n/a angle=n/a (goal within the horizon) T={:.0}s action: {}",
@@ -181,6 +216,8 @@ pub struct Summary {
     pub scenario: String,
     /// Seed.
     pub seed: u64,
+    /// Replanning policy.
+    pub policy: String,
     /// How the run ended.
     pub result: Outcome,
     /// Simulated time, s.
@@ -205,6 +242,9 @@ pub struct Summary {
     pub replan_ms_p99: f64,
     /// Median level-set computation time, ms (the initial one included).
     pub level_set_ms_median: f64,
+    /// Total time of the level-set updates (the initial computation
+    /// excluded), ms.
+    pub level_set_update_ms_total: f64,
     /// Median cost evaluations per step.
     pub evals_per_step_median: f64,
     /// Where the recording went (empty when none).
@@ -285,11 +325,18 @@ pub struct Simulation {
     map_version: u64,
     /// The map version the level set was computed on.
     level_set_version: u64,
+    /// Simulated time of the latest level-set computation, s.
+    level_set_t: f64,
+    /// Q at the end of each applied plan since the latest level-set
+    /// computation (plans that reach the goal excluded): the stall rule.
+    terminal_history: Vec<f64>,
     state: State,
     t: f64,
     step: u64,
     controls: Vec<f64>,
     track: Vec<Sample>,
+    /// The step that executed each track sample (the start: 0).
+    track_steps: Vec<u64>,
     stats: Stats,
     outcome: Option<Outcome>,
 }
@@ -336,6 +383,8 @@ impl Simulation {
             level_set,
             map_version: 0,
             level_set_version: 0,
+            level_set_t: 0.0,
+            terminal_history: Vec::new(),
             state,
             t: 0.0,
             step: 0,
@@ -345,6 +394,7 @@ impl Simulation {
                 x: state,
                 u: 0.0,
             }],
+            track_steps: vec![0],
             stats,
             outcome: None,
             scenario,
@@ -392,6 +442,20 @@ impl Simulation {
     pub fn track(&self) -> &[Sample] {
         &self.track
     }
+    /// The executed track as CSV: a header, then one row per sample with
+    /// t (s), north, east (m), β, ψ (rad), r (rad/s), u and the step that
+    /// executed it; full precision, so equal runs give equal bytes.
+    pub fn track_csv(&self) -> String {
+        let mut out = String::from("t,north,east,beta,psi,r,u,step\n");
+        for (s, step) in self.track.iter().zip(&self.track_steps) {
+            let x = &s.x;
+            out.push_str(&format!(
+                "{},{},{},{},{},{},{},{step}\n",
+                s.t, x.s, x.e, x.beta, x.psi, x.r, s.u
+            ));
+        }
+        out
+    }
     /// Counters so far.
     pub fn stats(&self) -> &Stats {
         &self.stats
@@ -429,6 +493,8 @@ impl Simulation {
         self.level_set = LevelSet::compute(&self.layers.slowness(), self.scenario.goal());
         let took = ms(t0.elapsed());
         self.level_set_version = self.map_version;
+        self.level_set_t = self.t;
+        self.terminal_history.clear();
         self.stats.level_set_ms.push(took);
         if reason != UpdateReason::Initial {
             self.stats.level_set_updates += 1;
@@ -478,6 +544,29 @@ impl Simulation {
         )
     }
 
+    /// The stall rule on a plan that passed (6): see
+    /// [`crate::config::Replanning::stall_steps`].
+    fn stall(&self, plan: &Plan) -> Option<Stall> {
+        let r = &self.scenario.replanning;
+        let k = r.stall_steps;
+        if r.policy != Policy::Matching
+            || k == 0
+            || plan.cost.reaches_goal
+            || !self.level_set_is_stale()
+            || self.terminal_history.len() < k
+        {
+            return None;
+        }
+        let before = self.terminal_history[self.terminal_history.len() - k];
+        let fell = before - plan.cost.terminal;
+        let need = r.stall_fraction * self.vehicle.speed * self.scenario.horizon.delta * k as f64;
+        (fell < need).then_some(Stall {
+            steps: k,
+            fell,
+            need,
+        })
+    }
+
     /// Runs one receding-horizon step; returns the outcome once the run ends.
     pub fn step(&mut self, obs: &mut dyn Observer) -> Option<Outcome> {
         if let Some(o) = self.outcome {
@@ -504,6 +593,20 @@ impl Simulation {
         times.fuse_ms = ms(t0.elapsed());
         obs.sensed(self, &scan, &changed);
 
+        // The policy's schedule (the paper's policy has none).
+        let due = match self.scenario.replanning.policy {
+            Policy::EveryStep => true,
+            Policy::Periodic(p) => self.t - self.level_set_t >= p - 1e-9,
+            Policy::Matching | Policy::Never => false,
+        };
+        if due {
+            times.level_set_ms += self.update_level_set(obs, UpdateReason::Scheduled);
+            if self.goal_unreachable() {
+                self.outcome = Some(Outcome::Unreachable);
+                return self.outcome;
+            }
+        }
+
         // Optimize with Q_i as terminal cost; check matching; remedy.
         let base = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
         let max = (self.scenario.horizon.t_max / self.scenario.horizon.delta).floor() as usize;
@@ -523,9 +626,15 @@ impl Simulation {
             );
             times.replan_ms += ms(t0.elapsed());
             evals += plan.evals;
-            let check = matching::check(&plan, &self.inputs(), &self.vehicle);
+            let mut check = matching::check(&plan, &self.inputs(), &self.vehicle);
+            let stall = if check.pass { self.stall(&plan) } else { None };
+            if stall.is_some() {
+                check.pass = false;
+            }
             let action = if check.pass {
                 Action::Apply
+            } else if self.scenario.replanning.policy != Policy::Matching {
+                Action::ApplyUnchecked
             } else if self.level_set_is_stale() {
                 Action::UpdateLevelSet
             } else if count < max {
@@ -547,11 +656,14 @@ impl Simulation {
                 level_set_updates: updates_after,
                 action,
                 plan: plan.clone(),
+                stall,
             };
             obs.matching(self, &event);
             attempt += 1;
             match action {
-                Action::Apply | Action::ProceedWithWarning => break (plan, check),
+                Action::Apply | Action::ProceedWithWarning | Action::ApplyUnchecked => {
+                    break (plan, check)
+                }
                 Action::UpdateLevelSet => {
                     times.level_set_ms += self.update_level_set(obs, UpdateReason::MatchingFailed);
                     if self.goal_unreachable() {
@@ -624,7 +736,11 @@ impl Simulation {
         self.state = last.x;
         self.t = last.t;
         self.controls = plan.controls.clone();
+        if !plan.cost.reaches_goal {
+            self.terminal_history.push(plan.cost.terminal);
+        }
         self.track.extend_from_slice(&executed);
+        self.track_steps.resize(self.track.len(), self.step);
         times.step_ms = ms(step_t0.elapsed());
         let report = StepReport {
             step: self.step,
@@ -652,6 +768,7 @@ impl Simulation {
         Summary {
             scenario: self.scenario.name.clone(),
             seed: self.scenario.seed,
+            policy: self.scenario.replanning.policy.to_string(),
             result: self.outcome.unwrap_or(Outcome::Interrupted),
             sim_time_s: self.t,
             steps: self.step,
@@ -664,6 +781,7 @@ impl Simulation {
             replan_ms_median: percentile(&s.replan_ms, 0.5),
             replan_ms_p99: percentile(&s.replan_ms, 0.99),
             level_set_ms_median: percentile(&s.level_set_ms, 0.5),
+            level_set_update_ms_total: s.level_set_ms.iter().skip(1).fold(0.0, |a, b| a + b),
             evals_per_step_median: percentile(&s.evals, 0.5),
             recording: recording.to_owned(),
             final_distance_to_goal_m: (self.state.position() - self.scenario.goal()).norm(),

@@ -304,8 +304,20 @@ fn segment_distance(p: Pos, a: Pos, b: Pos) -> f64 {
     (a + ab * t - p).norm()
 }
 
-/// Runs the scenario once, unrecorded, and picks the moments.
+/// The scenario as the paper runs it: the matching policy with the paper's
+/// condition (6) alone, without rhplan's stall rule, since the figures
+/// mirror the paper's.
+pub fn as_in_the_paper(scenario: &Scenario) -> Scenario {
+    let mut s = scenario.clone();
+    s.replanning.policy = crate::config::Policy::Matching;
+    s.replanning.stall_steps = 0;
+    s
+}
+
+/// Runs the scenario once, unrecorded, and picks the moments (on the
+/// scenario [`as_in_the_paper`]).
 pub fn find_moments(scenario: &Scenario, assets: Assets) -> anyhow::Result<Moments> {
+    let scenario = &as_in_the_paper(scenario);
     let near_prior = NearLand::new(&assets.prior, OBSTACLE_MARGIN_M + 1.0);
     let range = scenario.sensor.range;
     let mut sim = Simulation::new(scenario.clone(), assets)?;
@@ -448,12 +460,14 @@ pub struct FiguresReport {
 }
 
 /// Records the five figures; `stream` opens each figure's recording, and
-/// each gets its figure's blueprint.
+/// each gets its figure's blueprint. The run is the scenario
+/// [`as_in_the_paper`].
 pub fn record_figures(
     scenario: &Scenario,
     assets: Assets,
     mut stream: impl FnMut(Figure) -> anyhow::Result<RecordingStream>,
 ) -> anyhow::Result<FiguresReport> {
+    let scenario = &as_in_the_paper(scenario);
     let extent = assets.truth.extent();
     let moments = find_moments(scenario, assets.clone())?;
     let mut cuts = Vec::new();

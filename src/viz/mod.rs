@@ -282,11 +282,15 @@ impl RerunObserver {
                 .with_colors([[30, 90, 235]]),
         );
         let text = format!(
-            "# {}\n\n{}\n\nseed {} · rhplan {}\n\n```toml\n{}```\n",
+            "# {}\n\n{}\n\nseed {} · policy {} · rhplan {} (commit {})\n\n\
+             Reproduce this run: `rhplan replay THIS.rrd`. The scenario, resolved:\n\n\
+             ```toml\n{}```\n",
             sc.name,
             sc.description,
             sc.seed,
+            sc.replanning.policy,
             env!("CARGO_PKG_VERSION"),
+            env!("RHPLAN_GIT_COMMIT"),
             sc.to_toml()
         );
         self.log_static(
@@ -612,6 +616,12 @@ impl Observer for RerunObserver {
     }
 
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {
+        let json = serde_json::to_string_pretty(summary).expect("summaries serialize");
+        self.log_static(paths::META_SUMMARY, &rerun::TextDocument::new(json));
+        self.log_static(
+            paths::META_TRACK,
+            &rerun::TextDocument::new(sim.track_csv()),
+        );
         let text = format!(
             "END {:?}: {} steps, {:.0} s simulated, {} level-set updates, {} matching failures, {} collisions",
             summary.result,

@@ -71,6 +71,11 @@ pub const PLAN_EVALS: &str = "plots/optimizer/evals";
 /// The scenario as TOML, seed, version.
 pub const META_SCENARIO: &str = "meta/scenario";
 
+/// The run's summary as JSON, at the end.
+pub const META_SUMMARY: &str = "meta/summary";
+/// The executed track as full-precision CSV, at the end.
+pub const META_TRACK: &str = "meta/track";
+
 /// The paths every `rhplan run` recording must hold (CI checks these).
 pub const REQUIRED: &[&str] = &[
     IMAGERY,
@@ -96,4 +101,6 @@ pub const REQUIRED: &[&str] = &[
     TIMING_LEVEL_SET,
     COST_TOTAL,
     META_SCENARIO,
+    META_SUMMARY,
+    META_TRACK,
 ];

@@ -6,3 +6,4 @@ mod decode;
 mod e2e;
 mod figures;
 mod sim;
+mod workflow;

@@ -96,3 +96,52 @@ fn the_clock_ends_a_run_with_timeout() {
     assert_eq!(summary.steps, 5);
     assert!((summary.sim_time_s - 30.0).abs() < 1e-9);
 }
+
+/// Issue 5's acceptance figures for the policies on the riverine scenario:
+/// the matching policy needs at least 10× fewer level-set updates than
+/// recomputing every step or every second, for a path at most 5% longer,
+/// and never recomputing shows why updates are needed.
+#[test]
+fn riverine_matching_needs_ten_times_fewer_updates_for_a_path_within_five_percent() {
+    use rhplan::config::Policy;
+    let base = Scenario::builtin("riverine").unwrap();
+    let assets = base.load_assets().unwrap();
+    let runs: Vec<sim::Summary> = Policy::COMPARED
+        .iter()
+        .map(|&p| {
+            let mut s = base.clone();
+            s.replanning.policy = p;
+            let mut sim = Simulation::new(s, assets.clone()).unwrap();
+            sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default())
+        })
+        .collect();
+    let [m, every, periodic, never] = &runs[..] else {
+        unreachable!()
+    };
+    for r in [m, every, periodic] {
+        assert_eq!(r.result, Outcome::Reached, "{r:?}");
+        assert_eq!(r.collisions, 0, "{r:?}");
+    }
+    assert!(m.level_set_updates >= 1);
+    assert!(
+        10 * m.level_set_updates <= every.level_set_updates,
+        "{m:?} {every:?}"
+    );
+    assert!(
+        10 * m.level_set_updates <= periodic.level_set_updates,
+        "{m:?} {periodic:?}"
+    );
+    let best = every.path_length_m.min(periodic.path_length_m);
+    assert!(
+        m.path_length_m <= 1.05 * best,
+        "{} vs {best}",
+        m.path_length_m
+    );
+    // Without updates the vehicle keeps steering into the peninsula base the
+    // prior does not have: a path at least 25% longer (or no arrival).
+    assert_eq!(never.level_set_updates, 0);
+    assert!(
+        never.result != Outcome::Reached || never.path_length_m > 1.25 * m.path_length_m,
+        "{never:?}"
+    );
+}

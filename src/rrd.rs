@@ -1,0 +1,198 @@
+//! Reading rhplan recordings back, with rerun's own decoder
+//! (`re_log_encoding`): what `rhplan replay` and `rhplan inspect` need.
+//!
+//! A recording carries everything needed to reproduce its run:
+//! - `meta/scenario`: the fully resolved scenario as TOML (in a fenced
+//!   block of the markdown document), with the seed, version and commit;
+//! - `world/imagery` and `world/map/truth`: the pictures the run used, pixel
+//!   for pixel (the prior is classified again from the imagery);
+//! - `meta/summary` and `meta/track`, logged at the end: the summary as JSON
+//!   and the executed track as full-precision CSV.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+
+use crate::config::{Assets, Scenario};
+use crate::grid::Grid;
+use crate::viz::paths;
+
+/// One text logged on a timeline (a matching event, the end of the run).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Logged {
+    /// The `step` timeline value (−1 for static data).
+    pub step: i64,
+    /// Entity path, without the leading `/`.
+    pub path: String,
+    /// The text.
+    pub text: String,
+}
+
+/// What an rhplan recording holds, decoded.
+#[derive(Clone, Debug, Default)]
+pub struct Recording {
+    /// The `meta/scenario` document (markdown).
+    pub scenario_doc: Option<String>,
+    /// `meta/summary` (JSON).
+    pub summary_json: Option<String>,
+    /// `meta/track` (CSV, see [`crate::sim::Simulation::track_csv`]).
+    pub track_csv: Option<String>,
+    /// The `world/imagery` picture as logged (PNG).
+    pub imagery: Option<Vec<u8>>,
+    /// The `world/map/truth` picture as logged (PNG, land opaque).
+    pub truth: Option<Vec<u8>>,
+    /// TextLog texts at `events/*`, ordered by step then log order.
+    pub events: Vec<Logged>,
+    /// Rows per entity path.
+    pub rows: BTreeMap<String, usize>,
+}
+
+/// Decodes the recording file at `path`.
+pub fn read(path: &Path) -> anyhow::Result<Recording> {
+    let shown = path.display();
+    if path.is_dir() {
+        bail!("{shown}: is a directory, not a recording");
+    }
+    let file = std::fs::File::open(path).with_context(|| format!("opening {shown}"))?;
+    let reader = std::io::BufReader::new(file);
+    let mut msgs = Vec::new();
+    for msg in DecoderApp::decode_lazy(reader) {
+        msgs.push(
+            msg.map_err(|e| anyhow::anyhow!("{shown}: not a readable Rerun recording ({e})"))?,
+        );
+    }
+    if msgs.is_empty() {
+        bail!("{shown}: not a Rerun recording (no messages)");
+    }
+    Ok(decode(msgs))
+}
+
+/// Decodes the messages of the recording store (the blueprint is skipped).
+pub fn decode(msgs: Vec<LogMsg>) -> Recording {
+    let text_log = rerun::TextLog::descriptor_text().component;
+    let text_doc = rerun::TextDocument::descriptor_text().component;
+    let blob = rerun::EncodedImage::descriptor_blob().component;
+    let step = rerun::TimelineName::from_static_str(paths::STEP);
+    let mut r = Recording::default();
+    let mut events: Vec<(i64, usize, Logged)> = Vec::new();
+    for msg in msgs {
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() != rerun::StoreKind::Recording {
+            continue;
+        }
+        let Ok(chunk) = Chunk::from_arrow_msg(&arrow) else {
+            continue;
+        };
+        let path = chunk.entity_path().to_string();
+        let path = path.trim_start_matches('/').to_owned();
+        *r.rows.entry(path.clone()).or_default() += chunk.num_rows();
+        let last_text = |c: &Chunk| {
+            c.iter_slices::<String>(text_doc)
+                .flat_map(|b| b.into_iter().map(|s| s.to_string()).collect::<Vec<_>>())
+                .last()
+        };
+        let last_blob = |c: &Chunk| {
+            c.iter_slices::<&[u8]>(blob)
+                .flat_map(|b| b.into_iter().map(|s| s.to_vec()).collect::<Vec<_>>())
+                .last()
+        };
+        match path.as_str() {
+            paths::META_SCENARIO => r.scenario_doc = last_text(&chunk).or(r.scenario_doc),
+            paths::META_SUMMARY => r.summary_json = last_text(&chunk).or(r.summary_json),
+            paths::META_TRACK => r.track_csv = last_text(&chunk).or(r.track_csv),
+            paths::IMAGERY => r.imagery = last_blob(&chunk).or(r.imagery),
+            paths::MAP_TRUTH => r.truth = last_blob(&chunk).or(r.truth),
+            p if p.starts_with("events/") => {
+                let steps: Vec<i64> = chunk
+                    .iter_component_indices(step, text_log)
+                    .map(|(t, _)| if chunk.is_static() { -1 } else { t.as_i64() })
+                    .collect();
+                let texts = chunk.iter_slices::<String>(text_log);
+                for (s, batch) in steps.into_iter().zip(texts) {
+                    for text in batch {
+                        let n = events.len();
+                        events.push((
+                            s,
+                            n,
+                            Logged {
+                                step: s,
+                                path: path.clone(),
+                                text: text.to_string(),
+                            },
+                        ));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    events.sort_by_key(|e| (e.0, e.1));
+    r.events = events.into_iter().map(|e| e.2).collect();
+    r
+}
+
+impl Recording {
+    /// The scenario TOML inside `meta/scenario`.
+    pub fn scenario_toml(&self) -> Option<&str> {
+        let doc = self.scenario_doc.as_deref()?;
+        let start = doc.find("```toml\n")? + "```toml\n".len();
+        let len = doc[start..].find("```")?;
+        Some(&doc[start..start + len])
+    }
+
+    /// The recorded scenario, parsed and validated.
+    pub fn scenario(&self) -> anyhow::Result<Scenario> {
+        let text = self.scenario_toml().with_context(|| {
+            format!(
+                "no {} document with a TOML block: not an rhplan recording",
+                paths::META_SCENARIO
+            )
+        })?;
+        Scenario::from_toml(text).context("the recorded scenario")
+    }
+
+    /// The maps of the recorded run, rebuilt from the recorded pictures:
+    /// the imagery (the prior is classified from it again, with the recorded
+    /// classifier) and the truth mask (opaque = land).
+    pub fn assets(&self, scenario: &Scenario) -> anyhow::Result<Assets> {
+        let h = scenario.map.cell_size;
+        let png = self
+            .imagery
+            .as_deref()
+            .with_context(|| format!("the recording has no {} picture", paths::IMAGERY))?;
+        let imagery = image::load_from_memory(png)
+            .context("decoding the recorded imagery")?
+            .to_rgb8();
+        let png = self
+            .truth
+            .as_deref()
+            .with_context(|| format!("the recording has no {} picture", paths::MAP_TRUTH))?;
+        let truth_img = image::load_from_memory(png)
+            .context("decoding the recorded truth")?
+            .to_rgba8();
+        if truth_img.dimensions() != imagery.dimensions() {
+            bail!("the recorded imagery and truth pictures differ in size");
+        }
+        let (w, hgt) = (truth_img.width() as usize, truth_img.height() as usize);
+        let mut truth = Grid::new(hgt, w, h, false);
+        for (x, py, p) in truth_img.enumerate_pixels() {
+            truth.set(hgt - 1 - py as usize, x as usize, p[3] > 0);
+        }
+        let prior = crate::map::classify(&imagery, h, &scenario.map.classifier);
+        Ok(Assets {
+            imagery,
+            prior,
+            truth,
+        })
+    }
+
+    /// The recorded summary, parsed.
+    pub fn summary(&self) -> Option<serde_json::Value> {
+        serde_json::from_str(self.summary_json.as_deref()?).ok()
+    }
+}
