@@ -355,4 +355,21 @@ mod tests {
             "run `rhplan generate`"
         );
     }
+
+    #[test]
+    fn written_riverine_pngs_are_byte_identical_to_the_committed_ones() {
+        let dir = std::env::temp_dir().join(format!("rhplan-riverine-{}", std::process::id()));
+        write_riverine(&dir).unwrap();
+        let imagery = std::fs::read(dir.join("imagery.png")).unwrap();
+        let truth = std::fs::read(dir.join("truth.png")).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(
+            imagery == include_bytes!("../assets/riverine/imagery.png"),
+            "imagery.png bytes differ"
+        );
+        assert!(
+            truth == include_bytes!("../assets/riverine/truth.png"),
+            "truth.png bytes differ"
+        );
+    }
 }
