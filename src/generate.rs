@@ -18,6 +18,11 @@
 //! texture comes from an integer hash, so the PNGs are byte-for-byte
 //! reproducible (`rhplan generate` rewrites `assets/riverine/`).
 
+mod layout;
+pub mod random;
+
+pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec, SplitMix64};
+
 use std::path::Path;
 
 use anyhow::Context;
