@@ -33,8 +33,9 @@ pub(crate) enum Look {
     Canopy,
     /// Bare sand or gravel (bars).
     Sand,
-    /// Concrete (bridge piers, quays).
-    Concrete,
+    /// For truth-only land: no trace in the picture (without it, truth-only
+    /// land under the picture's water looks murky, like flooded ground).
+    Unseen,
 }
 
 /// A shape, in meters.
@@ -177,7 +178,7 @@ fn cell_box(
     let r1 = ((n1 / cell).ceil() + 1.0).min(rows as f64);
     let c0 = (e0 / cell).floor().max(0.0);
     let c1 = ((e1 / cell).ceil() + 1.0).min(cols as f64);
-    (r0 < r1 && c0 < c1).then(|| (r0 as usize..r1 as usize, c0 as usize..c1 as usize))
+    (r0 < r1 && c0 < c1).then_some((r0 as usize..r1 as usize, c0 as usize..c1 as usize))
 }
 
 /// Renders the layout.
@@ -193,12 +194,15 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
     let mut truth_land = vec![true; n_cells];
     let mut image_land = vec![true; n_cells];
     let mut look = vec![Look::Canopy; n_cells];
+    // Truth-only land the picture shows as murky water.
+    let mut murky = vec![false; n_cells];
     let mut field = vec![f32::INFINITY; n_cells];
 
     for stroke in &layout.strokes {
         let mut apply = |k: usize| {
             if stroke.layer != Layer::Image {
                 truth_land[k] = !stroke.water;
+                murky[k] = !stroke.water && stroke.look != Look::Unseen;
             }
             if stroke.layer != Layer::Truth {
                 image_land[k] = !stroke.water;
@@ -302,7 +306,38 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
         }
     }
 
-    paint_pictures(layout, &truth_land, &image_land, &look)
+    paint_pictures(layout, &truth_land, &murky, &image_land, &look)
+}
+
+/// A polyline through `line` smoothed by a uniform Catmull-Rom spline,
+/// sampled about every `step` meters; half-widths are interpolated linearly.
+pub(crate) fn smooth(line: &[Vertex], step: f64) -> Vec<Vertex> {
+    if line.len() < 3 {
+        return line.to_vec();
+    }
+    let at = |i: isize| line[i.clamp(0, line.len() as isize - 1) as usize];
+    let mut out = Vec::new();
+    for i in 0..line.len() as isize - 1 {
+        let (p0, p1, p2, p3) = (at(i - 1), at(i), at(i + 1), at(i + 2));
+        let len = ((p2.0 - p1.0).powi(2) + (p2.1 - p1.1).powi(2)).sqrt();
+        let n = (len / step).ceil().max(1.0) as usize;
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            let cr = |a: f64, b: f64, c: f64, d: f64| {
+                0.5 * (2.0 * b
+                    + (c - a) * t
+                    + (2.0 * a - 5.0 * b + 4.0 * c - d) * t * t
+                    + (3.0 * b - a - 3.0 * c + d) * t * t * t)
+            };
+            out.push((
+                cr(p0.0, p1.0, p2.0, p3.0),
+                cr(p0.1, p1.1, p2.1, p3.1),
+                p1.2 + (p2.2 - p1.2) * t,
+            ));
+        }
+    }
+    out.push(line[line.len() - 1]);
+    out
 }
 
 /// 3-4 chamfer distance, in thirds of a cell, from every cell to the
@@ -361,6 +396,7 @@ fn chamfer(land: &[bool], rows: usize, cols: usize, target: bool, cap: u16) -> V
 fn paint_pictures(
     layout: &Layout,
     truth_land: &[bool],
+    murky: &[bool],
     image_land: &[bool],
     look: &[Look],
 ) -> Rendered {
@@ -401,7 +437,7 @@ fn paint_pictures(
             let c = if image_land[k] {
                 let bank = to_water[k] as f64 * third;
                 match look[k] {
-                    Look::Canopy => {
+                    Look::Canopy | Look::Unseen => {
                         let canopy = canopy_n.at(pn, pe);
                         let clearing = clearing_n.at(pn, pe);
                         let mut c = [
@@ -423,17 +459,13 @@ fn paint_pictures(
                         let g = 12.0 * (ripple_n.at(pn, pe) - 0.5) + 10.0 * fine;
                         [178.0 + g, 160.0 + g, 120.0 + 0.6 * g]
                     }
-                    Look::Concrete => {
-                        let g = 8.0 * fine;
-                        [150.0 + g, 150.0 + g, 142.0 + g]
-                    }
                 }
             } else {
                 let depth = (to_land[k] as f64 * third / 30.0).min(1.0);
                 let mut c = mix([78.0, 92.0, 104.0], [30.0, 58.0, 82.0], depth);
                 let b = 14.0 * (ripple_n.at(pn, pe) - 0.5) + 5.0 * (fine - 0.5);
                 c = [c[0] + b, c[1] + b, c[2] + b];
-                if truth_land[k] {
+                if murky[k] {
                     // Flooded ground: murkier and greener, still open water to a camera.
                     c = mix(c, [62.0, 82.0, 88.0], 0.6);
                 }

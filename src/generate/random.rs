@@ -128,7 +128,7 @@ impl RiverSpec {
     /// phantoms, 2–5 unseen obstacles, 0–2 islands; `rows` (400–700) is what
     /// the river needs.
     pub fn random(seed: u64) -> RiverSpec {
-        let mut rng = SplitMix64::new(seed ^ 0x5EED_0F_A11_5EED);
+        let mut rng = SplitMix64::new(seed ^ 0x0005_EED0_FA11_5EED);
         let w = rng.range(65.0, 105.0);
         let width = [(0.85 * w).max(60.0), 1.2 * w];
         let angle = rng.range(45.0, 100.0);
@@ -721,7 +721,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                             angle: p.theta,
                         },
                         Layer::Truth,
-                        Look::Canopy,
+                        Look::Unseen,
                     ));
                     occ.0.push((s - r - 40.0, s + r + 40.0));
                     features.push(Feature {
