@@ -18,9 +18,11 @@
 //! texture comes from an integer hash, so the PNGs are byte-for-byte
 //! reproducible (`rhplan generate` rewrites `assets/riverine/`).
 
+pub mod braided;
 mod layout;
 pub mod random;
 
+pub use braided::braided;
 pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec, SplitMix64};
 
 use std::path::Path;
@@ -131,6 +133,30 @@ pub fn write_riverine(dir: &Path) -> anyhow::Result<()> {
         ("truth.png", pics.truth.save(dir.join("truth.png"))),
     ] {
         res.with_context(|| format!("writing {}", dir.join(name).display()))?;
+    }
+    Ok(())
+}
+
+/// The built-in scenarios whose pictures this module makes.
+pub const BUILTIN_PICTURES: &[&str] = &["riverine", "braided"];
+
+/// Writes the built-in scenario `name`'s `imagery.png` and `truth.png` into
+/// `dir` (`rhplan generate`; the scenario files are written by hand).
+pub fn write_builtin(name: &str, dir: &Path) -> anyhow::Result<()> {
+    let (imagery, truth) = match name {
+        "riverine" => return write_riverine(dir),
+        "braided" => braided(),
+        _ => anyhow::bail!(
+            "no generator for {name:?}; built-in pictures: {}",
+            BUILTIN_PICTURES.join(", ")
+        ),
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (file, res) in [
+        ("imagery.png", imagery.save(dir.join("imagery.png"))),
+        ("truth.png", truth.save(dir.join("truth.png"))),
+    ] {
+        res.with_context(|| format!("writing {}", dir.join(file).display()))?;
     }
     Ok(())
 }
