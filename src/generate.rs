@@ -17,6 +17,17 @@
 //! grayscale mask (255 = land). Nothing here is random at run time: the
 //! texture comes from an integer hash, so the PNGs are byte-for-byte
 //! reproducible (`rhplan generate` rewrites `assets/riverine/`).
+//!
+//! Two more generators share one renderer (`layout`: channels, ellipses and
+//! rectangles painted into the truth, the picture, or both):
+//!
+//! - [`random`]: seeded random rivers for batch runs —
+//!   [`RiverSpec::random`]`(seed)` → [`random_river`] → [`GeneratedRiver`]
+//!   (pictures, start, heading, goal, the placed [`Feature`]s, and
+//!   [`GeneratedRiver::scenario`] for a ready-to-run scenario);
+//! - [`braided()`]: the built-in `braided` scenario's pictures ([`braided` module](mod@braided)).
+//!
+//! [`write_builtin`] writes either built-in scenario's pictures.
 
 pub mod braided;
 mod layout;

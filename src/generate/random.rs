@@ -28,6 +28,9 @@
 //! [`GeneratedRiver::navigable`] reports.
 
 use std::f64::consts::{PI, TAU};
+use std::path::Path;
+
+use anyhow::Context;
 
 use image::{GrayImage, RgbImage};
 
@@ -788,6 +791,27 @@ impl GeneratedRiver {
         Ok((s, assets))
     }
 
+    /// Writes `imagery.png`, `truth.png` and `scenario.toml` into `dir`; the
+    /// scenario (returned) names the two pictures by their paths, so
+    /// `Scenario::from_toml` + `load_assets` reload exactly this river.
+    pub fn write(&self, dir: &Path) -> anyhow::Result<Scenario> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (mut s, _) = self.scenario()?;
+        let (imagery, truth) = (dir.join("imagery.png"), dir.join("truth.png"));
+        self.imagery
+            .save(&imagery)
+            .with_context(|| format!("writing {}", imagery.display()))?;
+        self.truth
+            .save(&truth)
+            .with_context(|| format!("writing {}", truth.display()))?;
+        s.map.imagery = imagery.display().to_string();
+        s.map.truth = truth.display().to_string();
+        let toml = dir.join("scenario.toml");
+        std::fs::write(&toml, s.to_toml())
+            .with_context(|| format!("writing {}", toml.display()))?;
+        Ok(s)
+    }
+
     /// True when a path of water cells at least `clearance` meters from true
     /// land joins the start to the goal.
     pub fn navigable(&self, clearance: f64) -> bool {
@@ -999,6 +1023,21 @@ mod tests {
              {:.0} s",
             t_all.elapsed().as_secs_f64()
         );
+    }
+
+    #[test]
+    fn a_written_river_reloads_as_the_same_scenario_and_maps() {
+        let river = random_river(&RiverSpec::random(3));
+        let dir = std::env::temp_dir().join(format!("rhplan-random-{}", std::process::id()));
+        let written = river.write(&dir).unwrap();
+        let text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+        let again = Scenario::from_toml(&text).unwrap();
+        let loaded = again.load_assets().unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(again, written);
+        let (_, assets) = river.scenario().unwrap();
+        assert_eq!(loaded.prior, assets.prior);
+        assert_eq!(loaded.truth, assets.truth);
     }
 
     /// Writes seeds' pictures to $RHPLAN_DUMP (default /tmp/rhplan-random)
