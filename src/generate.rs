@@ -17,6 +17,24 @@
 //! grayscale mask (255 = land). Nothing here is random at run time: the
 //! texture comes from an integer hash, so the PNGs are byte-for-byte
 //! reproducible (`rhplan generate` rewrites `assets/riverine/`).
+//!
+//! Two more generators share one renderer (`layout`: channels, ellipses and
+//! rectangles painted into the truth, the picture, or both):
+//!
+//! - [`random`]: seeded random rivers for batch runs —
+//!   [`RiverSpec::random`]`(seed)` → [`random_river`] → [`GeneratedRiver`]
+//!   (pictures, start, heading, goal, the placed [`Feature`]s, and
+//!   [`GeneratedRiver::scenario`] for a ready-to-run scenario);
+//! - [`braided()`]: the built-in `braided` scenario's pictures ([`braided` module](mod@braided)).
+//!
+//! [`write_builtin`] writes either built-in scenario's pictures.
+
+pub mod braided;
+mod layout;
+pub mod random;
+
+pub use braided::braided;
+pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec, SplitMix64};
 
 use std::path::Path;
 
@@ -126,6 +144,30 @@ pub fn write_riverine(dir: &Path) -> anyhow::Result<()> {
         ("truth.png", pics.truth.save(dir.join("truth.png"))),
     ] {
         res.with_context(|| format!("writing {}", dir.join(name).display()))?;
+    }
+    Ok(())
+}
+
+/// The built-in scenarios whose pictures this module makes.
+pub const BUILTIN_PICTURES: &[&str] = &["riverine", "braided"];
+
+/// Writes the built-in scenario `name`'s `imagery.png` and `truth.png` into
+/// `dir` (`rhplan generate`; the scenario files are written by hand).
+pub fn write_builtin(name: &str, dir: &Path) -> anyhow::Result<()> {
+    let (imagery, truth) = match name {
+        "riverine" => return write_riverine(dir),
+        "braided" => braided(),
+        _ => anyhow::bail!(
+            "no generator for {name:?}; built-in pictures: {}",
+            BUILTIN_PICTURES.join(", ")
+        ),
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (file, res) in [
+        ("imagery.png", imagery.save(dir.join("imagery.png"))),
+        ("truth.png", truth.save(dir.join("truth.png"))),
+    ] {
+        res.with_context(|| format!("writing {}", dir.join(file).display()))?;
     }
     Ok(())
 }
@@ -353,6 +395,23 @@ mod tests {
         assert!(
             truth.as_raw() == pics.truth.as_raw(),
             "run `rhplan generate`"
+        );
+    }
+
+    #[test]
+    fn written_riverine_pngs_are_byte_identical_to_the_committed_ones() {
+        let dir = std::env::temp_dir().join(format!("rhplan-riverine-{}", std::process::id()));
+        write_riverine(&dir).unwrap();
+        let imagery = std::fs::read(dir.join("imagery.png")).unwrap();
+        let truth = std::fs::read(dir.join("truth.png")).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(
+            imagery == include_bytes!("../assets/riverine/imagery.png"),
+            "imagery.png bytes differ"
+        );
+        assert!(
+            truth == include_bytes!("../assets/riverine/truth.png"),
+            "truth.png bytes differ"
         );
     }
 }
