@@ -24,6 +24,7 @@
 
 use crate::grid::Pos;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use std::ops::ControlFlow;
 
 /// Gains, time constants and speed of the USV model (eqs. 7–8).
 ///
@@ -285,6 +286,43 @@ pub fn rk4_step(p: &VehicleParams, x: &State, u: f64, dt: f64) -> State {
     State::from_vector(&(x0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)))
 }
 
+/// The control-independent part of the linear flow (eq. 7) over a fixed
+/// time `t`: its two exponentials, computed once and shared by every control.
+#[derive(Clone, Copy, Debug)]
+struct Decay {
+    t: f64,
+    decay_beta: f64,
+    decay_r: f64,
+    psi_gain: f64,
+}
+
+impl Decay {
+    /// The decays over time `t` (two `exp` calls).
+    fn new(p: &VehicleParams, t: f64) -> Self {
+        let decay_r = (-t / p.tau_r).exp();
+        Self {
+            t,
+            decay_beta: (-t / p.tau_beta).exp(),
+            decay_r,
+            psi_gain: p.tau_r * (1.0 - decay_r),
+        }
+    }
+
+    /// The flow over this time for control `u` (no `exp`).
+    #[inline]
+    fn with_control(&self, p: &VehicleParams, u: f64) -> LinearFlow {
+        let r_ss = p.steady_yaw_rate(u);
+        LinearFlow {
+            beta_ss: p.steady_side_slip(u),
+            r_ss,
+            decay_beta: self.decay_beta,
+            decay_r: self.decay_r,
+            psi_drift: r_ss * self.t,
+            psi_gain: self.psi_gain,
+        }
+    }
+}
+
 /// The exact flow of the linear part (eq. 7) for a constant control over a
 /// fixed time, with its exponentials precomputed so that it can be applied to
 /// many states.
@@ -299,20 +337,6 @@ struct LinearFlow {
 }
 
 impl LinearFlow {
-    /// The flow over time `t` for control `u` (two `exp` calls).
-    fn new(p: &VehicleParams, u: f64, t: f64) -> Self {
-        let r_ss = p.steady_yaw_rate(u);
-        let decay_r = (-t / p.tau_r).exp();
-        Self {
-            beta_ss: p.steady_side_slip(u),
-            r_ss,
-            decay_beta: (-t / p.tau_beta).exp(),
-            decay_r,
-            psi_drift: r_ss * t,
-            psi_gain: p.tau_r * (1.0 - decay_r),
-        }
-    }
-
     /// `(β, ψ, r)` after the flow time, starting from `(beta, psi, r)`.
     #[inline]
     fn apply(&self, beta: f64, psi: f64, r: f64) -> (f64, f64, f64) {
@@ -341,7 +365,9 @@ impl LinearFlow {
 /// assert!((beta - 0.48).abs() < 1e-12 && (r - 0.72).abs() < 1e-12);
 /// ```
 pub fn linear_exact(p: &VehicleParams, x: &State, u: f64, t: f64) -> (f64, f64, f64) {
-    LinearFlow::new(p, u, t).apply(x.beta, x.psi, x.r)
+    Decay::new(p, t)
+        .with_control(p, u)
+        .apply(x.beta, x.psi, x.r)
 }
 
 /// Propagates one piecewise-constant control segment: control `u` held for
@@ -360,6 +386,8 @@ pub fn linear_exact(p: &VehicleParams, x: &State, u: f64, t: f64) -> (f64, f64, 
 ///
 /// Cost per sub-step: two `sin_cos` (midpoint and end; the start reuses the
 /// previous end), no `exp` (four per call), no allocation beyond `out`'s growth.
+/// The planner runs the same arithmetic through a [`SegmentStepper`] built
+/// once per solve.
 ///
 /// ```
 /// use rhplan::vehicle::{propagate_segment, State, VehicleParams};
@@ -378,30 +406,128 @@ pub fn propagate_segment(
     substeps: usize,
     out: &mut Vec<State>,
 ) -> State {
-    let n = substeps.max(1);
-    let h = duration / n as f64;
-    let half = LinearFlow::new(p, u, 0.5 * h);
-    let full = LinearFlow::new(p, u, h);
-    let k = p.speed * h / 6.0;
-    out.reserve(n);
-    let mut x = *x0;
-    let (mut sin0, mut cos0) = x.course().sin_cos();
-    for _ in 0..n {
-        let (beta_m, psi_m, _) = half.apply(x.beta, x.psi, x.r);
-        let (beta, psi, r) = full.apply(x.beta, x.psi, x.r);
-        let (sin_m, cos_m) = (psi_m + beta_m).sin_cos();
-        let (sin1, cos1) = (psi + beta).sin_cos();
-        x = State {
-            s: x.s + k * (cos0 + 4.0 * cos_m + cos1),
-            e: x.e + k * (sin0 + 4.0 * sin_m + sin1),
-            beta,
-            psi,
-            r,
-        };
-        out.push(x);
-        (sin0, cos0) = (sin1, cos1);
+    let stepper = SegmentStepper::new(p, duration, substeps);
+    out.reserve(stepper.substeps());
+    let end = stepper.propagate(&CourseState::new(*x0), u, |x| {
+        out.push(*x);
+        ControlFlow::Continue(())
+    });
+    match end {
+        ControlFlow::Continue(end) => end.x,
+        ControlFlow::Break(()) => unreachable!("the visitor never stops"),
     }
-    x
+}
+
+/// A state with the sine and cosine of its course angle ψ + β: where a
+/// Simpson sub-step starts (the previous sub-step's end already computed them).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CourseState {
+    /// The state.
+    pub x: State,
+    /// `sin(ψ + β)`.
+    pub sin: f64,
+    /// `cos(ψ + β)`.
+    pub cos: f64,
+}
+
+impl CourseState {
+    /// `x` with its course's sine and cosine (one `sin_cos`).
+    pub fn new(x: State) -> Self {
+        let (sin, cos) = x.course().sin_cos();
+        Self { x, sin, cos }
+    }
+}
+
+/// [`propagate_segment`] for one segment duration and sub-step count, with
+/// the control-independent exponentials computed once: the planner's inner
+/// loop builds one per solve and runs every segment of every rollout with it.
+/// [`propagate_segment`] is this, so both give the same states to the bit.
+///
+/// ```
+/// use std::ops::ControlFlow;
+/// use rhplan::vehicle::{propagate_segment, CourseState, SegmentStepper, State, VehicleParams};
+/// let p = VehicleParams::default();
+/// let stepper = SegmentStepper::new(&p, 6.0, 6);
+/// let x0 = State::default();
+/// let mut seen = Vec::new();
+/// let end = stepper.propagate(&CourseState::new(x0), 0.3, |x| {
+///     seen.push(*x);
+///     ControlFlow::Continue(())
+/// });
+/// let mut out = Vec::new();
+/// let reference = propagate_segment(&p, &x0, 0.3, 6.0, 6, &mut out);
+/// assert_eq!(seen, out);
+/// assert_eq!(end, ControlFlow::Continue(CourseState::new(reference)));
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct SegmentStepper {
+    p: VehicleParams,
+    n: usize,
+    half: Decay,
+    full: Decay,
+    /// `ν·h/6`, Simpson's weight.
+    k: f64,
+}
+
+impl SegmentStepper {
+    /// Segments of `duration` seconds split into `substeps` equal sub-steps
+    /// (0 is treated as 1). Four `exp` calls.
+    pub fn new(p: &VehicleParams, duration: f64, substeps: usize) -> Self {
+        let n = substeps.max(1);
+        let h = duration / n as f64;
+        Self {
+            p: *p,
+            n,
+            half: Decay::new(p, 0.5 * h),
+            full: Decay::new(p, h),
+            k: p.speed * h / 6.0,
+        }
+    }
+
+    /// Sub-steps per segment (≥ 1).
+    pub fn substeps(&self) -> usize {
+        self.n
+    }
+
+    /// Holds control `u` for one segment from `start`, calling `visit` with
+    /// the state at the end of every sub-step. Returns the end of the segment
+    /// (with its course's sine and cosine, for the next segment), or `Break`
+    /// as soon as `visit` does.
+    ///
+    /// Cost per sub-step: two `sin_cos` (midpoint and end), no `exp`.
+    #[inline]
+    pub fn propagate(
+        &self,
+        start: &CourseState,
+        u: f64,
+        mut visit: impl FnMut(&State) -> ControlFlow<()>,
+    ) -> ControlFlow<(), CourseState> {
+        let half = self.half.with_control(&self.p, u);
+        let full = self.full.with_control(&self.p, u);
+        let k = self.k;
+        let mut x = start.x;
+        let (mut sin0, mut cos0) = (start.sin, start.cos);
+        for _ in 0..self.n {
+            let (beta_m, psi_m, _) = half.apply(x.beta, x.psi, x.r);
+            let (beta, psi, r) = full.apply(x.beta, x.psi, x.r);
+            let (sin_m, cos_m) = (psi_m + beta_m).sin_cos();
+            let (sin1, cos1) = (psi + beta).sin_cos();
+            x = State {
+                s: x.s + k * (cos0 + 4.0 * cos_m + cos1),
+                e: x.e + k * (sin0 + 4.0 * sin_m + sin1),
+                beta,
+                psi,
+                r,
+            };
+            visit(&x)?;
+            (sin0, cos0) = (sin1, cos1);
+        }
+        ControlFlow::Continue(CourseState {
+            x,
+            sin: sin0,
+            cos: cos0,
+        })
+    }
 }
 
 /// Propagates a piecewise-constant control sequence: `controls[k]` is held
