@@ -15,6 +15,12 @@
 //! The search stops when `h < min_step` or when `max_evals` evaluations have
 //! been spent, and returns the best point evaluated. All comparisons are strict,
 //! so the result depends only on `f`, `x0` and the box: it is deterministic.
+//!
+//! An exploratory trial is only ever compared with the value of the point it
+//! perturbs, and is dropped unless it is strictly lower. So
+//! [`HookeJeeves::minimize_bounded`] passes that value to the objective as a
+//! bound, and an [`Objective`] that can tell early that `f ≥ bound` may stop
+//! there: same decisions, same result, fewer operations.
 
 /// Settings of the Hooke–Jeeves search.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,6 +65,30 @@ pub struct HjResult {
     pub iterations: usize,
 }
 
+/// An objective that may stop evaluating once it knows the value cannot
+/// beat a bound (for [`HookeJeeves::minimize_bounded`]).
+pub trait Objective {
+    /// `f(x)` exactly when `f(x) < bound`; otherwise any value `≥ bound`
+    /// (for instance a partial sum of non-negative terms that already reached
+    /// it) or NaN. `bound = +∞` asks for `f(x)` itself.
+    fn eval(&mut self, x: &[f64], bound: f64) -> f64;
+}
+
+impl<T: Objective + ?Sized> Objective for &mut T {
+    fn eval(&mut self, x: &[f64], bound: f64) -> f64 {
+        (**self).eval(x, bound)
+    }
+}
+
+/// A plain function as an [`Objective`] that ignores the bound.
+struct Exact<F>(F);
+
+impl<F: FnMut(&[f64]) -> f64> Objective for Exact<F> {
+    fn eval(&mut self, x: &[f64], _bound: f64) -> f64 {
+        (self.0)(x)
+    }
+}
+
 impl HookeJeeves {
     /// Checks the settings: `initial_step` finite and > 0, `0 < shrink < 1`,
     /// `min_step` finite and > 0. These guarantee termination.
@@ -101,6 +131,49 @@ impl HookeJeeves {
     pub fn minimize(
         &self,
         f: impl FnMut(&[f64]) -> f64,
+        x0: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+    ) -> HjResult {
+        self.minimize_bounded(Exact(f), x0, lower, upper)
+    }
+
+    /// [`HookeJeeves::minimize`] for an objective that may stop early: each
+    /// exploratory trial is evaluated with the value it must beat as its
+    /// bound (the first evaluation and pattern points with `+∞`, since their
+    /// values become the reference for the trials after them). The result,
+    /// including `evals` and `iterations`, is the one `minimize` gives for
+    /// the exact `f`, to the bit.
+    ///
+    /// ```
+    /// use rhplan::planner::hooke_jeeves::{HookeJeeves, Objective};
+    /// // Σ (x_i − c_i)²: the partial sums never decrease, so stop once one
+    /// // reaches the bound.
+    /// struct Sum(usize);
+    /// impl Objective for Sum {
+    ///     fn eval(&mut self, x: &[f64], bound: f64) -> f64 {
+    ///         let mut acc = 0.0;
+    ///         for (i, xi) in x.iter().enumerate() {
+    ///             acc += (xi - 0.1 * i as f64).powi(2);
+    ///             self.0 += 1;
+    ///             if acc >= bound {
+    ///                 break;
+    ///             }
+    ///         }
+    ///         acc
+    ///     }
+    /// }
+    /// let hj = HookeJeeves::default();
+    /// let (lo, hi) = ([-1.0; 6], [1.0; 6]);
+    /// let mut terms = Sum(0);
+    /// let bounded = hj.minimize_bounded(&mut terms, &[0.0; 6], &lo, &hi);
+    /// let exact = hj.minimize(|x: &[f64]| Sum(0).eval(x, f64::INFINITY), &[0.0; 6], &lo, &hi);
+    /// assert_eq!(bounded, exact);
+    /// assert!(terms.0 < 6 * exact.evals);
+    /// ```
+    pub fn minimize_bounded(
+        &self,
+        f: impl Objective,
         x0: &[f64],
         lower: &[f64],
         upper: &[f64],
@@ -164,14 +237,17 @@ struct Budget<F> {
     best_f: f64,
 }
 
-impl<F: FnMut(&[f64]) -> f64> Budget<F> {
-    /// `f(x)` (NaN → +∞), or `None` once the budget is spent.
-    fn eval(&mut self, x: &[f64]) -> Option<f64> {
+impl<F: Objective> Budget<F> {
+    /// `f(x)` (NaN → +∞) when it is below `bound`, else some value
+    /// `≥ bound`; `None` once the budget is spent. A value `≥ bound` never
+    /// becomes the best: `bound` is always the value of a point already
+    /// evaluated (or +∞), so `best_f ≤ bound`.
+    fn eval(&mut self, x: &[f64], bound: f64) -> Option<f64> {
         if self.evals >= self.max_evals {
             return None;
         }
         self.evals += 1;
-        let v = (self.f)(x);
+        let v = self.f.eval(x, bound);
         let v = if v.is_nan() { f64::INFINITY } else { v };
         if v < self.best_f {
             self.best_f = v;
@@ -188,11 +264,11 @@ struct Search<'a, F> {
     iterations: usize,
 }
 
-impl<F: FnMut(&[f64]) -> f64> Search<'_, F> {
+impl<F: Objective> Search<'_, F> {
     /// The Hooke–Jeeves iteration from the (clamped) `base`; `None` when the
     /// evaluation budget ran out.
     fn run(&mut self, hj: &HookeJeeves, mut base: Vec<f64>) -> Option<()> {
-        let mut f_base = self.budget.eval(&base)?;
+        let mut f_base = self.budget.eval(&base, f64::INFINITY)?;
         let mut x = base.clone();
         let mut pattern = base.clone();
         let mut step = hj.initial_step;
@@ -217,7 +293,9 @@ impl<F: FnMut(&[f64]) -> f64> Search<'_, F> {
                     // exactly what the outer loop does next.
                     break;
                 }
-                let f_p = self.budget.eval(&pattern)?;
+                // Exact: the exploration around the pattern point compares
+                // its trials with f_p.
+                let f_p = self.budget.eval(&pattern, f64::INFINITY)?;
                 let f_e = self.explore(&mut pattern, f_p, step)?;
                 if f_e < f_base {
                     std::mem::swap(&mut x, &mut pattern);
@@ -242,7 +320,8 @@ impl<F: FnMut(&[f64]) -> f64> Search<'_, F> {
                     continue;
                 }
                 x[i] = trial;
-                let f_t = self.budget.eval(x)?;
+                // Only "is f_t < f_x?" matters: f_x is the bound.
+                let f_t = self.budget.eval(x, f_x)?;
                 if f_t < f_x {
                     f_x = f_t;
                     improved = true;
@@ -429,6 +508,76 @@ mod tests {
         assert_eq!((res.x, res.f, res.evals), (vec![0.5], 0.5, 1));
         let res = hj.minimize(|_: &[f64]| 2.0, &[], &[], &[]);
         assert_eq!((res.f, res.evals, res.iterations), (2.0, 1, 0));
+    }
+
+    /// Honours the [`Objective`] contract as loosely as allowed: below the
+    /// bound the exact value, otherwise the bound itself, a value above it,
+    /// +∞ or NaN, chosen by a counter.
+    struct Adversary<F> {
+        f: F,
+        calls: usize,
+        pruned: usize,
+    }
+
+    impl<F: FnMut(&[f64]) -> f64> Objective for Adversary<F> {
+        fn eval(&mut self, x: &[f64], bound: f64) -> f64 {
+            let v = (self.f)(x);
+            self.calls += 1;
+            if v < bound || bound == f64::INFINITY {
+                return v;
+            }
+            self.pruned += 1;
+            match self.calls % 4 {
+                0 => bound,
+                1 => bound + 1.0,
+                2 => f64::INFINITY,
+                _ => f64::NAN,
+            }
+        }
+    }
+
+    #[test]
+    fn bounded_search_makes_the_same_decisions_as_the_exact_one() {
+        // Rosenbrock-like and NaN-holed objectives from many starts: the
+        // bounded search must return exactly what the exact one does.
+        let mut seed = 0x1234_5678_9abc_def0u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        let f = |x: &[f64]| {
+            let mut acc = 0.0;
+            for w in x.windows(2) {
+                acc += 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2);
+            }
+            if x[0] > 1.5 {
+                f64::NAN
+            } else {
+                acc
+            }
+        };
+        let hj = HookeJeeves {
+            max_evals: 3000,
+            ..HookeJeeves::default()
+        };
+        let mut pruned = 0;
+        for _ in 0..40 {
+            let x0: Vec<f64> = (0..5).map(|_| next()).collect();
+            let (lo, hi) = ([-2.0; 5], [2.0; 5]);
+            let exact = hj.minimize(f, &x0, &lo, &hi);
+            let mut adv = Adversary {
+                f,
+                calls: 0,
+                pruned: 0,
+            };
+            let bounded = hj.minimize_bounded(&mut adv, &x0, &lo, &hi);
+            assert_eq!(exact, bounded);
+            assert_eq!(adv.calls, exact.evals);
+            pruned += adv.pruned;
+        }
+        assert!(pruned > 1000, "the adversary pruned only {pruned} trials");
     }
 
     #[test]
