@@ -8,8 +8,10 @@ use rayon::prelude::*;
 
 use crate::grid::{Grid, Pos};
 use crate::levelset::LevelSet;
-use crate::vehicle::{propagate_segment, State, VehicleParams};
-use hooke_jeeves::HookeJeeves;
+use std::ops::ControlFlow;
+
+use crate::vehicle::{CourseState, SegmentStepper, State, VehicleParams};
+use hooke_jeeves::{HookeJeeves, Objective};
 
 /// One sample of a trajectory: the state at time `t` (seconds from the start
 /// of the optimization interval) under control `u`.
@@ -99,59 +101,217 @@ pub fn rollout(
     out: &mut Vec<Sample>,
 ) -> CostTerms {
     out.clear();
-    let mut states = Vec::with_capacity(seg.substeps);
-    rollout_into(vehicle, seg, inputs, x0, controls, &mut states, |s| {
-        out.push(s)
-    })
+    let roller = Roller::new(vehicle, seg, inputs, x0);
+    let mut ends = vec![Boundary::default(); controls.len()];
+    match roller.run(controls, 0, &mut ends, f64::INFINITY, |s| out.push(s)) {
+        (End::Done(terms), _) => terms,
+        (End::Pruned(_), _) => unreachable!("an unbounded rollout is never pruned"),
+    }
 }
 
-/// The cost of a rollout without keeping its samples: the optimizer's
-/// inner loop. `states` is scratch space reused across calls. Same
-/// arithmetic as [`rollout`], so the same cost to the bit.
+/// The cost of a rollout without keeping its samples. Same arithmetic as
+/// [`rollout`], so the same cost to the bit; the optimizer uses a faster
+/// equivalent (it reuses shared prefixes and stops early, see `PrefixCost`).
 pub fn rollout_cost(
     vehicle: &VehicleParams,
     seg: Segments,
     inputs: &CostInputs,
     x0: &State,
     controls: &[f64],
-    states: &mut Vec<State>,
 ) -> CostTerms {
-    rollout_into(vehicle, seg, inputs, x0, controls, states, |_| {})
+    let roller = Roller::new(vehicle, seg, inputs, x0);
+    let mut ends = vec![Boundary::default(); controls.len()];
+    match roller.run(controls, 0, &mut ends, f64::INFINITY, |_| {}) {
+        (End::Done(terms), _) => terms,
+        (End::Pruned(_), _) => unreachable!("an unbounded rollout is never pruned"),
+    }
 }
 
-fn rollout_into(
-    vehicle: &VehicleParams,
+/// A rollout's progress at the end of a segment: the state (with its
+/// course's sine and cosine) and the running cost so far.
+#[derive(Clone, Copy, Debug, Default)]
+struct Boundary {
+    at: CourseState,
+    running: f64,
+}
+
+/// How a rollout ended.
+#[derive(Clone, Copy, Debug)]
+enum End {
+    /// Rolled out to the horizon or the goal.
+    Done(CostTerms),
+    /// Stopped once the running cost (a lower bound on J, see
+    /// [`Roller::run`]) reached the bound.
+    Pruned(f64),
+}
+
+/// What every rollout of one solve shares: the horizon, the cost inputs,
+/// the start and the segment propagator (its exponentials computed once).
+struct Roller<'a> {
     seg: Segments,
-    inputs: &CostInputs,
-    x0: &State,
-    controls: &[f64],
-    states: &mut Vec<State>,
-    mut emit: impl FnMut(Sample),
-) -> CostTerms {
-    let dt = seg.delta / seg.substeps as f64;
-    let mut x = *x0;
-    let mut running = 0.0;
-    let r2 = inputs.goal_radius * inputs.goal_radius;
-    for (k, &u) in controls.iter().enumerate() {
-        states.clear();
-        x = propagate_segment(vehicle, &x, u, seg.delta, seg.substeps, states);
-        for (j, s) in states.iter().enumerate() {
-            let t = (k * seg.substeps + j + 1) as f64 * dt;
-            running += inputs.q_at(s.position()) * dt;
-            emit(Sample { t, x: *s, u });
-            if (s.position() - inputs.goal).norm_squared() <= r2 {
-                return CostTerms {
-                    running,
-                    terminal: 0.0,
-                    reaches_goal: true,
-                };
-            }
+    inputs: &'a CostInputs<'a>,
+    start: Boundary,
+    stepper: SegmentStepper,
+    dt: f64,
+    r2: f64,
+}
+
+impl<'a> Roller<'a> {
+    fn new(vehicle: &VehicleParams, seg: Segments, inputs: &'a CostInputs<'a>, x0: &State) -> Self {
+        Self {
+            seg,
+            inputs,
+            start: Boundary {
+                at: CourseState::new(*x0),
+                running: 0.0,
+            },
+            stepper: SegmentStepper::new(vehicle, seg.delta, seg.substeps),
+            dt: seg.delta / seg.substeps as f64,
+            r2: inputs.goal_radius * inputs.goal_radius,
         }
     }
-    CostTerms {
-        running,
-        terminal: inputs.level_set.value(x.position()),
-        reaches_goal: false,
+
+    /// Rolls `controls[k0..]` out from the end of segment `k0 − 1`
+    /// (`ends[k0 − 1]`, or the start when `k0 = 0`), writing the end of
+    /// every segment it completes into `ends` and every sample into `emit`.
+    /// Returns how it ended and how many segments from 0 are now complete
+    /// in `ends` (those of the goal and of pruning are not).
+    ///
+    /// With a finite `bound` it stops as soon as the running cost reaches
+    /// it: q ≥ 0 and Q ≥ 0 (the costs are validated positive; Q is a
+    /// non-negative combination of arrival times ≥ 0), and adding a
+    /// non-negative term never lowers a floating-point sum, so then
+    /// J ≥ running ≥ bound.
+    fn run(
+        &self,
+        controls: &[f64],
+        k0: usize,
+        ends: &mut [Boundary],
+        bound: f64,
+        mut emit: impl FnMut(Sample),
+    ) -> (End, usize) {
+        let inputs = self.inputs;
+        let (dt, r2, substeps) = (self.dt, self.r2, self.seg.substeps);
+        let prune = bound < f64::INFINITY;
+        let mut b = if k0 == 0 { self.start } else { ends[k0 - 1] };
+        for (k, &u) in controls.iter().enumerate().skip(k0) {
+            let mut running = b.running;
+            let mut j = 0;
+            let mut end = None;
+            let flow = self.stepper.propagate(&b.at, u, |s| {
+                j += 1;
+                let t = (k * substeps + j) as f64 * dt;
+                running += inputs.q_at(s.position()) * dt;
+                emit(Sample { t, x: *s, u });
+                if (s.position() - inputs.goal).norm_squared() <= r2 {
+                    end = Some(End::Done(CostTerms {
+                        running,
+                        terminal: 0.0,
+                        reaches_goal: true,
+                    }));
+                    return ControlFlow::Break(());
+                }
+                if prune && running >= bound {
+                    end = Some(End::Pruned(running));
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            });
+            match flow {
+                ControlFlow::Continue(at) => {
+                    b = Boundary { at, running };
+                    ends[k] = b;
+                }
+                ControlFlow::Break(()) => return (end.expect("set before breaking"), k),
+            }
+        }
+        let terms = CostTerms {
+            running: b.running,
+            terminal: inputs.level_set.value(b.at.x.position()),
+            reaches_goal: false,
+        };
+        (End::Done(terms), controls.len())
+    }
+}
+
+/// One rollout's segment ends, for the controls they were computed with.
+#[derive(Clone, Debug)]
+struct Prefix {
+    controls: Vec<f64>,
+    ends: Vec<Boundary>,
+    /// `ends[..valid]` (and `controls[..valid]`) hold.
+    valid: usize,
+}
+
+impl Prefix {
+    fn new(count: usize) -> Self {
+        Self {
+            controls: vec![0.0; count],
+            ends: vec![Boundary::default(); count],
+            valid: 0,
+        }
+    }
+
+    /// How many leading segments of `u` this prefix has already rolled out
+    /// (controls compared bit for bit).
+    fn shared(&self, u: &[f64]) -> usize {
+        self.controls[..self.valid]
+            .iter()
+            .zip(u)
+            .take_while(|(a, b)| a.to_bits() == b.to_bits())
+            .count()
+    }
+}
+
+/// The cost J of a control sequence for Hooke–Jeeves: exact below the bound
+/// and bit-identical to [`rollout_cost`], but
+/// - it resumes from the longest prefix of segments it already rolled out
+///   (a trial changes one control, so the segments before it are the same
+///   as its base point's), and
+/// - it stops once the running cost reaches the bound.
+///
+/// It keeps two prefixes: `slots[0]`, the last point that beat its bound
+/// (the point the search explores around), and `slots[1]`, scratch space
+/// where every rollout is written.
+struct PrefixCost<'a> {
+    roller: &'a Roller<'a>,
+    slots: [Prefix; 2],
+}
+
+impl<'a> PrefixCost<'a> {
+    fn new(roller: &'a Roller<'a>) -> Self {
+        let count = roller.seg.count;
+        Self {
+            roller,
+            slots: [Prefix::new(count), Prefix::new(count)],
+        }
+    }
+}
+
+impl Objective for PrefixCost<'_> {
+    fn eval(&mut self, u: &[f64], bound: f64) -> f64 {
+        let [base, scratch] = &mut self.slots;
+        let (from_base, from_scratch) = (base.shared(u), scratch.shared(u));
+        let k0 = if from_base > from_scratch {
+            scratch.ends[..from_base].copy_from_slice(&base.ends[..from_base]);
+            scratch.controls[..from_base].copy_from_slice(&base.controls[..from_base]);
+            from_base
+        } else {
+            from_scratch
+        };
+        let (end, valid) = self.roller.run(u, k0, &mut scratch.ends, bound, |_| {});
+        scratch.controls[k0..valid].copy_from_slice(&u[k0..valid]);
+        scratch.valid = valid;
+        match end {
+            End::Done(terms) => {
+                let v = terms.total();
+                if v < bound {
+                    self.slots.swap(0, 1);
+                }
+                v
+            }
+            End::Pruned(partial) => partial,
+        }
     }
 }
 
@@ -206,11 +366,9 @@ impl LocalPlanner {
         let results: Vec<_> = starts
             .par_iter()
             .map(|x_start| {
-                let mut states = Vec::with_capacity(seg.substeps);
-                let f = |u: &[f64]| {
-                    rollout_cost(&self.vehicle, seg, inputs, x0, u, &mut states).total()
-                };
-                self.search.minimize(f, x_start, &lower, &upper)
+                let roller = Roller::new(&self.vehicle, seg, inputs, x0);
+                self.search
+                    .minimize_bounded(PrefixCost::new(&roller), x_start, &lower, &upper)
             })
             .collect();
         let evals = results.iter().map(|r| r.evals).sum();
@@ -283,6 +441,7 @@ impl SplitMix64 {
 
 #[cfg(test)]
 mod tests {
+    use super::hooke_jeeves::HjResult;
     use super::*;
 
     fn open_water(rows: usize, cols: usize) -> (Grid<f32>, LevelSet, Pos) {
@@ -365,6 +524,155 @@ mod tests {
         assert!(c.reaches_goal && c.terminal == 0.0);
         // 30 m at 1.5 m/s = 20 s; 1 s sub-steps.
         assert_eq!(out.len(), 20);
+    }
+
+    /// The riverine scenario's prior map: its q grid, level set and goal.
+    struct River {
+        scenario: crate::config::Scenario,
+        layers: crate::map::Layers,
+        level_set: LevelSet,
+    }
+
+    impl River {
+        fn new() -> Self {
+            let scenario = crate::config::Scenario::builtin("riverine").unwrap();
+            let assets = scenario.load_assets().unwrap();
+            let layers =
+                crate::map::Layers::new(&assets.prior, scenario.cost).with_goal(scenario.goal());
+            let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
+            Self {
+                scenario,
+                layers,
+                level_set,
+            }
+        }
+
+        fn inputs(&self) -> CostInputs<'_> {
+            CostInputs {
+                q: &self.layers.q,
+                level_set: &self.level_set,
+                goal: self.scenario.goal(),
+                goal_radius: self.scenario.mission.goal_radius,
+                q_outside: self.scenario.cost.land,
+            }
+        }
+
+        /// `n` random states on water (open water and the near-land band),
+        /// a quarter of them within 60 m of the goal.
+        fn states(&self, n: usize, rng: &mut SplitMix64) -> Vec<State> {
+            let q = &self.layers.q;
+            let goal = self.scenario.goal();
+            let mut out = Vec::new();
+            while out.len() < n {
+                let p = if out.len() % 4 == 0 {
+                    goal + Pos::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) * 120.0
+                } else {
+                    let e = q.extent();
+                    Pos::new(rng.next_f64() * e.x, rng.next_f64() * e.y)
+                };
+                if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
+                    out.push(State {
+                        s: p.x,
+                        e: p.y,
+                        beta: (rng.next_f64() - 0.5) * 0.6,
+                        psi: (rng.next_f64() - 0.5) * 4.0 * std::f64::consts::PI,
+                        r: (rng.next_f64() - 0.5) * 1.2,
+                    });
+                }
+            }
+            out
+        }
+    }
+
+    fn riverine_segments() -> Segments {
+        Segments {
+            count: 10,
+            delta: 6.0,
+            substeps: 6,
+        }
+    }
+
+    #[test]
+    fn prefix_cost_is_exact_below_the_bound_and_at_least_the_bound_above_it() {
+        // Hooke–Jeeves-like sequences: one control changed at a time, with
+        // bounds around the exact cost, so every prefix and pruning path runs.
+        let river = River::new();
+        let inputs = river.inputs();
+        let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
+        let mut rng = SplitMix64(11);
+        let (mut pruned, mut resumed) = (0, 0);
+        for x0 in river.states(30, &mut rng) {
+            let roller = Roller::new(&vehicle, seg, &inputs, &x0);
+            let mut cost = PrefixCost::new(&roller);
+            let mut u: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+            for n in 0..300 {
+                if n > 0 {
+                    let i = (rng.next_u64() % seg.count as u64) as usize;
+                    u[i] = (u[i] + (rng.next_f64() - 0.5) * 0.2).clamp(-0.5, 0.5);
+                }
+                let exact = rollout_cost(&vehicle, seg, &inputs, &x0, &u).total();
+                let bound = match n % 5 {
+                    0 => f64::INFINITY,
+                    1 => exact,
+                    2 => exact * (0.5 + rng.next_f64()),
+                    3 => exact + 1.0,
+                    _ => rng.next_f64() * 2000.0,
+                };
+                let shared = cost.slots.iter().map(|s| s.shared(&u)).max().unwrap();
+                resumed += usize::from(shared > 0);
+                let v = cost.eval(&u, bound);
+                if exact < bound {
+                    assert_eq!(v.to_bits(), exact.to_bits(), "{x0:?} {u:?}");
+                } else {
+                    assert!(v >= bound, "{v} < {bound} (exact {exact})");
+                    pruned += usize::from(v != exact);
+                }
+            }
+        }
+        assert!(
+            pruned > 100 && resumed > 5000,
+            "{pruned} pruned, {resumed} resumed"
+        );
+    }
+
+    #[test]
+    fn pruned_search_equals_the_exact_search_on_the_riverine_map() {
+        // The optimizer's result with prefix reuse and pruning is the result
+        // of the plain search over the exact cost, to the bit, evals included.
+        let river = River::new();
+        let inputs = river.inputs();
+        let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
+        let planner = LocalPlanner {
+            vehicle,
+            search: HookeJeeves::default(),
+            starts: 6,
+            seed: 3,
+        };
+        let (lower, upper) = (vec![-0.5; seg.count], vec![0.5; seg.count]);
+        let mut rng = SplitMix64(5);
+        for (n, x0) in river.states(24, &mut rng).into_iter().enumerate() {
+            let warm: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+            let starts = planner.start_points(&warm, seg.count, n as u64);
+            let mut best: Option<(f64, usize, HjResult)> = None;
+            for (k, start) in starts.iter().enumerate() {
+                let f = |u: &[f64]| rollout_cost(&vehicle, seg, &inputs, &x0, u).total();
+                let exact = planner.search.minimize(f, start, &lower, &upper);
+                let roller = Roller::new(&vehicle, seg, &inputs, &x0);
+                let fast = planner.search.minimize_bounded(
+                    PrefixCost::new(&roller),
+                    start,
+                    &lower,
+                    &upper,
+                );
+                assert_eq!(exact, fast, "state {n} start {k}");
+                if best.as_ref().is_none_or(|b| exact.f < b.0) {
+                    best = Some((exact.f, k, exact));
+                }
+            }
+            let plan = planner.solve(&x0, &warm, seg, &inputs, n as u64);
+            let (_, k, best) = best.unwrap();
+            assert_eq!((plan.start_index, &plan.controls), (k, &best.x));
+        }
     }
 
     #[test]
