@@ -42,13 +42,24 @@ pub struct CostInputs<'a> {
 }
 
 impl CostInputs<'_> {
-    /// q at a world position (the cell it lies in).
+    /// q at a world position (the cell it lies in, as [`Grid::cell_of`]
+    /// finds it).
+    ///
+    /// The same cell as `cell_of` without its two `floor` calls (library
+    /// calls on baseline x86-64, an eighth of a solve): for `v ≥ 0`,
+    /// truncation is the floor, and `floor(v) ≥ 0 ⇔ v ≥ 0` (−0.0 and NaN
+    /// included).
     #[inline]
     pub fn q_at(&self, p: Pos) -> f64 {
-        match self.q.cell_of(p) {
-            Some((r, c)) => *self.q.get(r, c) as f64,
-            None => self.q_outside,
+        let h = self.q.cell();
+        let (r, c) = (p.x / h, p.y / h);
+        if r >= 0.0 && c >= 0.0 {
+            let (r, c) = (r as usize, c as usize);
+            if r < self.q.rows() && c < self.q.cols() {
+                return self.q.data()[r * self.q.cols() + c] as f64;
+            }
         }
+        self.q_outside
     }
 }
 
@@ -589,6 +600,55 @@ mod tests {
             count: 10,
             delta: 6.0,
             substeps: 6,
+        }
+    }
+
+    #[test]
+    fn q_at_finds_the_cell_that_cell_of_finds() {
+        let q = Grid::from_vec(3, 5, 0.7, (0..15).map(|v| v as f32).collect()).unwrap();
+        let inputs = CostInputs {
+            q: &q,
+            level_set: &LevelSet::compute(&Grid::new(3, 5, 0.7, 1.0), Pos::new(1.0, 1.0)),
+            goal: Pos::new(1.0, 1.0),
+            goal_radius: 1.0,
+            q_outside: -1.0,
+        };
+        let reference = |p: Pos| match q.cell_of(p) {
+            Some((r, c)) => *q.get(r, c) as f64,
+            None => -1.0,
+        };
+        let edges = [
+            -1.0,
+            -0.7,
+            -0.35,
+            -1e-300,
+            -0.0,
+            0.0,
+            1e-300,
+            0.35,
+            0.7,
+            1.4,
+            2.1 - 1e-15,
+            2.1,
+            2.1 + 1e-15,
+            3.5 - 1e-15,
+            3.5,
+            3.5 + 1e-15,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &x in &edges {
+            for &y in &edges {
+                let (a, b) = (inputs.q_at(Pos::new(x, y)), reference(Pos::new(x, y)));
+                assert_eq!(a.to_bits(), b.to_bits(), "({x}, {y})");
+            }
+        }
+        let mut rng = SplitMix64(7);
+        for _ in 0..10_000 {
+            let p = Pos::new(rng.next_f64() * 3.0 - 0.5, rng.next_f64() * 4.5 - 0.5);
+            assert_eq!(inputs.q_at(p).to_bits(), reference(p).to_bits(), "{p:?}");
         }
     }
 
