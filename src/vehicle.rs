@@ -507,20 +507,38 @@ impl SegmentStepper {
         let k = self.k;
         let mut x = start.x;
         let (mut sin0, mut cos0) = (start.sin, start.cos);
-        for _ in 0..self.n {
-            let (beta_m, psi_m, _) = half.apply(x.beta, x.psi, x.r);
-            let (beta, psi, r) = full.apply(x.beta, x.psi, x.r);
-            let (sin_m, cos_m) = (psi_m + beta_m).sin_cos();
-            let (sin1, cos1) = (psi + beta).sin_cos();
-            x = State {
-                s: x.s + k * (cos0 + 4.0 * cos_m + cos1),
-                e: x.e + k * (sin0 + 4.0 * sin_m + sin1),
-                beta,
-                psi,
-                r,
-            };
-            visit(&x)?;
-            (sin0, cos0) = (sin1, cos1);
+        // In chunks of sub-steps: first the heading states and every
+        // `sin_cos` (library calls, which spill all registers), then the
+        // positions and `visit` in a loop without calls. Same operations on
+        // the same values as one sub-step at a time.
+        let mut left = self.n;
+        while left > 0 {
+            let m = left.min(CHUNK);
+            left -= m;
+            let mut heading = [(0.0, 0.0, 0.0); CHUNK];
+            let mut mid = [(0.0, 0.0); CHUNK];
+            let mut end = [(0.0, 0.0); CHUNK];
+            let (mut beta, mut psi, mut r) = (x.beta, x.psi, x.r);
+            for j in 0..m {
+                let (beta_m, psi_m, _) = half.apply(beta, psi, r);
+                (beta, psi, r) = full.apply(beta, psi, r);
+                heading[j] = (beta, psi, r);
+                mid[j] = (psi_m + beta_m).sin_cos();
+                end[j] = (psi + beta).sin_cos();
+            }
+            for j in 0..m {
+                let ((sin_m, cos_m), (sin1, cos1)) = (mid[j], end[j]);
+                let (beta, psi, r) = heading[j];
+                x = State {
+                    s: x.s + k * (cos0 + 4.0 * cos_m + cos1),
+                    e: x.e + k * (sin0 + 4.0 * sin_m + sin1),
+                    beta,
+                    psi,
+                    r,
+                };
+                visit(&x)?;
+                (sin0, cos0) = (sin1, cos1);
+            }
         }
         ControlFlow::Continue(CourseState {
             x,
@@ -529,6 +547,9 @@ impl SegmentStepper {
         })
     }
 }
+
+/// Sub-steps per chunk in [`SegmentStepper::propagate`].
+const CHUNK: usize = 8;
 
 /// Propagates a piecewise-constant control sequence: `controls[k]` is held
 /// for `segment_duration` seconds, each segment split into `substeps`
