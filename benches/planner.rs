@@ -38,8 +38,16 @@ fn replan(c: &mut Criterion) {
     // Open water, the island ahead, the new shore at the junction.
     for step in [5u64, 14, 80] {
         let sim = at_step(step);
-        let evals = sim.replan().evals;
-        eprintln!("replan at step {step}: {evals} cost evaluations per solve");
+        let plan = sim.replan();
+        let full = plan.evals * plan.segments.count * plan.segments.substeps;
+        eprintln!(
+            "replan at step {step}: {} cost evaluations per solve, {} sub-steps integrated \
+             ({:.0}% of {} full rollouts)",
+            plan.evals,
+            plan.substeps,
+            100.0 * plan.substeps as f64 / full as f64,
+            plan.evals,
+        );
         c.bench_function(&format!("replan/step{step}/1thread"), |b| {
             b.iter(|| one.install(|| sim.replan()))
         });

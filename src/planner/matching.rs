@@ -131,6 +131,7 @@ mod tests {
             cost: CostTerms::default(),
             segments: seg,
             evals: 0,
+            substeps: 0,
             start_index: 0,
         }
     }

@@ -115,8 +115,8 @@ pub fn rollout(
     let roller = Roller::new(vehicle, seg, inputs, x0);
     let mut ends = vec![Boundary::default(); controls.len()];
     match roller.run(controls, 0, &mut ends, f64::INFINITY, |s| out.push(s)) {
-        (End::Done(terms), _) => terms,
-        (End::Pruned(_), _) => unreachable!("an unbounded rollout is never pruned"),
+        (End::Done(terms), _, _) => terms,
+        (End::Pruned(_), _, _) => unreachable!("an unbounded rollout is never pruned"),
     }
 }
 
@@ -133,8 +133,8 @@ pub fn rollout_cost(
     let roller = Roller::new(vehicle, seg, inputs, x0);
     let mut ends = vec![Boundary::default(); controls.len()];
     match roller.run(controls, 0, &mut ends, f64::INFINITY, |_| {}) {
-        (End::Done(terms), _) => terms,
-        (End::Pruned(_), _) => unreachable!("an unbounded rollout is never pruned"),
+        (End::Done(terms), _, _) => terms,
+        (End::Pruned(_), _, _) => unreachable!("an unbounded rollout is never pruned"),
     }
 }
 
@@ -185,8 +185,9 @@ impl<'a> Roller<'a> {
     /// Rolls `controls[k0..]` out from the end of segment `k0 − 1`
     /// (`ends[k0 − 1]`, or the start when `k0 = 0`), writing the end of
     /// every segment it completes into `ends` and every sample into `emit`.
-    /// Returns how it ended and how many segments from 0 are now complete
-    /// in `ends` (those of the goal and of pruning are not).
+    /// Returns how it ended, how many segments from 0 are now complete in
+    /// `ends` (those of the goal and of pruning are not) and how many
+    /// sub-steps it integrated.
     ///
     /// With a finite `bound` it stops as soon as the running cost reaches
     /// it: q ≥ 0 and Q ≥ 0 (the costs are validated positive; Q is a
@@ -200,11 +201,12 @@ impl<'a> Roller<'a> {
         ends: &mut [Boundary],
         bound: f64,
         mut emit: impl FnMut(Sample),
-    ) -> (End, usize) {
+    ) -> (End, usize, usize) {
         let inputs = self.inputs;
         let (dt, r2, substeps) = (self.dt, self.r2, self.seg.substeps);
         let prune = bound < f64::INFINITY;
         let mut b = if k0 == 0 { self.start } else { ends[k0 - 1] };
+        let mut integrated = 0;
         for (k, &u) in controls.iter().enumerate().skip(k0) {
             let mut running = b.running;
             let mut j = 0;
@@ -228,12 +230,15 @@ impl<'a> Roller<'a> {
                 }
                 ControlFlow::Continue(())
             });
+            integrated += j;
             match flow {
                 ControlFlow::Continue(at) => {
                     b = Boundary { at, running };
                     ends[k] = b;
                 }
-                ControlFlow::Break(()) => return (end.expect("set before breaking"), k),
+                ControlFlow::Break(()) => {
+                    return (end.expect("set before breaking"), k, integrated)
+                }
             }
         }
         let terms = CostTerms {
@@ -241,7 +246,7 @@ impl<'a> Roller<'a> {
             terminal: inputs.level_set.value(b.at.x.position()),
             reaches_goal: false,
         };
-        (End::Done(terms), controls.len())
+        (End::Done(terms), controls.len(), integrated)
     }
 }
 
@@ -287,6 +292,8 @@ impl Prefix {
 struct PrefixCost<'a> {
     roller: &'a Roller<'a>,
     slots: [Prefix; 2],
+    /// Sub-steps integrated so far.
+    substeps: usize,
 }
 
 impl<'a> PrefixCost<'a> {
@@ -295,6 +302,7 @@ impl<'a> PrefixCost<'a> {
         Self {
             roller,
             slots: [Prefix::new(count), Prefix::new(count)],
+            substeps: 0,
         }
     }
 }
@@ -310,7 +318,8 @@ impl Objective for PrefixCost<'_> {
         } else {
             from_scratch
         };
-        let (end, valid) = self.roller.run(u, k0, &mut scratch.ends, bound, |_| {});
+        let (end, valid, integrated) = self.roller.run(u, k0, &mut scratch.ends, bound, |_| {});
+        self.substeps += integrated;
         scratch.controls[k0..valid].copy_from_slice(&u[k0..valid]);
         scratch.valid = valid;
         match end {
@@ -339,6 +348,10 @@ pub struct Plan {
     pub segments: Segments,
     /// Cost evaluations spent over all starts.
     pub evals: usize,
+    /// Sub-steps integrated over all starts: the work of the evaluations
+    /// (a full rollout is `count · substeps`; one that reuses a rolled-out
+    /// prefix or stops early integrates fewer).
+    pub substeps: usize,
     /// Which start won (0 = warm start).
     pub start_index: usize,
 }
@@ -378,13 +391,18 @@ impl LocalPlanner {
             .par_iter()
             .map(|x_start| {
                 let roller = Roller::new(&self.vehicle, seg, inputs, x0);
-                self.search
-                    .minimize_bounded(PrefixCost::new(&roller), x_start, &lower, &upper)
+                let mut cost = PrefixCost::new(&roller);
+                let result = self
+                    .search
+                    .minimize_bounded(&mut cost, x_start, &lower, &upper);
+                (result, cost.substeps)
             })
             .collect();
-        let evals = results.iter().map(|r| r.evals).sum();
+        let evals = results.iter().map(|r| r.0.evals).sum();
+        let substeps = results.iter().map(|r| r.1).sum();
         let (start_index, best) = results
             .into_iter()
+            .map(|r| r.0)
             .enumerate()
             .min_by(|a, b| a.1.f.total_cmp(&b.1.f).then(a.0.cmp(&b.0)))
             .expect("at least one start");
@@ -396,6 +414,7 @@ impl LocalPlanner {
             cost,
             segments: seg,
             evals,
+            substeps,
             start_index,
         }
     }
