@@ -29,7 +29,9 @@ pub struct Sample {
 /// current map, the terminal cost Q_i and the goal.
 #[derive(Clone, Copy)]
 pub struct CostInputs<'a> {
-    /// Running cost per second, per cell (current fused map).
+    /// Running cost per second, per cell (current fused map). Must be ≥ 0,
+    /// like `q_outside` and the level set: the optimizer stops a rollout
+    /// once its running cost alone reaches the cost it must beat.
     pub q: &'a Grid<f32>,
     /// Terminal cost W_i(x) = Q_i(Lx).
     pub level_set: &'a LevelSet,
