@@ -8,8 +8,10 @@ use rayon::prelude::*;
 
 use crate::grid::{Grid, Pos};
 use crate::levelset::LevelSet;
-use crate::vehicle::{propagate_segment, State, VehicleParams};
-use hooke_jeeves::HookeJeeves;
+use std::ops::ControlFlow;
+
+use crate::vehicle::{CourseState, SegmentStepper, State, VehicleParams};
+use hooke_jeeves::{HookeJeeves, Objective};
 
 /// One sample of a trajectory: the state at time `t` (seconds from the start
 /// of the optimization interval) under control `u`.
@@ -27,7 +29,9 @@ pub struct Sample {
 /// current map, the terminal cost Q_i and the goal.
 #[derive(Clone, Copy)]
 pub struct CostInputs<'a> {
-    /// Running cost per second, per cell (current fused map).
+    /// Running cost per second, per cell (current fused map). Must be ≥ 0,
+    /// like `q_outside` and the level set: the optimizer stops a rollout
+    /// once its running cost alone reaches the cost it must beat.
     pub q: &'a Grid<f32>,
     /// Terminal cost W_i(x) = Q_i(Lx).
     pub level_set: &'a LevelSet,
@@ -40,13 +44,24 @@ pub struct CostInputs<'a> {
 }
 
 impl CostInputs<'_> {
-    /// q at a world position (the cell it lies in).
+    /// q at a world position (the cell it lies in, as [`Grid::cell_of`]
+    /// finds it).
+    ///
+    /// The same cell as `cell_of` without its two `floor` calls (library
+    /// calls on baseline x86-64, an eighth of a solve): for `v ≥ 0`,
+    /// truncation is the floor, and `floor(v) ≥ 0 ⇔ v ≥ 0` (−0.0 and NaN
+    /// included).
     #[inline]
     pub fn q_at(&self, p: Pos) -> f64 {
-        match self.q.cell_of(p) {
-            Some((r, c)) => *self.q.get(r, c) as f64,
-            None => self.q_outside,
+        let h = self.q.cell();
+        let (r, c) = (p.x / h, p.y / h);
+        if r >= 0.0 && c >= 0.0 {
+            let (r, c) = (r as usize, c as usize);
+            if r < self.q.rows() && c < self.q.cols() {
+                return self.q.data()[r * self.q.cols() + c] as f64;
+            }
         }
+        self.q_outside
     }
 }
 
@@ -99,59 +114,226 @@ pub fn rollout(
     out: &mut Vec<Sample>,
 ) -> CostTerms {
     out.clear();
-    let mut states = Vec::with_capacity(seg.substeps);
-    rollout_into(vehicle, seg, inputs, x0, controls, &mut states, |s| {
-        out.push(s)
-    })
+    let roller = Roller::new(vehicle, seg, inputs, x0);
+    let mut ends = vec![Boundary::default(); controls.len()];
+    match roller.run(controls, 0, &mut ends, f64::INFINITY, |s| out.push(s)) {
+        (End::Done(terms), _, _) => terms,
+        (End::Pruned(_), _, _) => unreachable!("an unbounded rollout is never pruned"),
+    }
 }
 
-/// The cost of a rollout without keeping its samples: the optimizer's
-/// inner loop. `states` is scratch space reused across calls. Same
-/// arithmetic as [`rollout`], so the same cost to the bit.
+/// The cost of a rollout without keeping its samples. Same arithmetic as
+/// [`rollout`], so the same cost to the bit; the optimizer uses a faster
+/// equivalent (it reuses shared prefixes and stops early, see `PrefixCost`).
 pub fn rollout_cost(
     vehicle: &VehicleParams,
     seg: Segments,
     inputs: &CostInputs,
     x0: &State,
     controls: &[f64],
-    states: &mut Vec<State>,
 ) -> CostTerms {
-    rollout_into(vehicle, seg, inputs, x0, controls, states, |_| {})
+    let roller = Roller::new(vehicle, seg, inputs, x0);
+    let mut ends = vec![Boundary::default(); controls.len()];
+    match roller.run(controls, 0, &mut ends, f64::INFINITY, |_| {}) {
+        (End::Done(terms), _, _) => terms,
+        (End::Pruned(_), _, _) => unreachable!("an unbounded rollout is never pruned"),
+    }
 }
 
-fn rollout_into(
-    vehicle: &VehicleParams,
+/// A rollout's progress at the end of a segment: the state (with its
+/// course's sine and cosine) and the running cost so far.
+#[derive(Clone, Copy, Debug, Default)]
+struct Boundary {
+    at: CourseState,
+    running: f64,
+}
+
+/// How a rollout ended.
+#[derive(Clone, Copy, Debug)]
+enum End {
+    /// Rolled out to the horizon or the goal.
+    Done(CostTerms),
+    /// Stopped once the running cost (a lower bound on J, see
+    /// [`Roller::run`]) reached the bound.
+    Pruned(f64),
+}
+
+/// What every rollout of one solve shares: the horizon, the cost inputs,
+/// the start and the segment propagator (its exponentials computed once).
+struct Roller<'a> {
     seg: Segments,
-    inputs: &CostInputs,
-    x0: &State,
-    controls: &[f64],
-    states: &mut Vec<State>,
-    mut emit: impl FnMut(Sample),
-) -> CostTerms {
-    let dt = seg.delta / seg.substeps as f64;
-    let mut x = *x0;
-    let mut running = 0.0;
-    let r2 = inputs.goal_radius * inputs.goal_radius;
-    for (k, &u) in controls.iter().enumerate() {
-        states.clear();
-        x = propagate_segment(vehicle, &x, u, seg.delta, seg.substeps, states);
-        for (j, s) in states.iter().enumerate() {
-            let t = (k * seg.substeps + j + 1) as f64 * dt;
-            running += inputs.q_at(s.position()) * dt;
-            emit(Sample { t, x: *s, u });
-            if (s.position() - inputs.goal).norm_squared() <= r2 {
-                return CostTerms {
-                    running,
-                    terminal: 0.0,
-                    reaches_goal: true,
-                };
-            }
+    inputs: &'a CostInputs<'a>,
+    start: Boundary,
+    stepper: SegmentStepper,
+    dt: f64,
+    r2: f64,
+}
+
+impl<'a> Roller<'a> {
+    fn new(vehicle: &VehicleParams, seg: Segments, inputs: &'a CostInputs<'a>, x0: &State) -> Self {
+        Self {
+            seg,
+            inputs,
+            start: Boundary {
+                at: CourseState::new(*x0),
+                running: 0.0,
+            },
+            stepper: SegmentStepper::new(vehicle, seg.delta, seg.substeps),
+            dt: seg.delta / seg.substeps as f64,
+            r2: inputs.goal_radius * inputs.goal_radius,
         }
     }
-    CostTerms {
-        running,
-        terminal: inputs.level_set.value(x.position()),
-        reaches_goal: false,
+
+    /// Rolls `controls[k0..]` out from the end of segment `k0 − 1`
+    /// (`ends[k0 − 1]`, or the start when `k0 = 0`), writing the end of
+    /// every segment it completes into `ends` and every sample into `emit`.
+    /// Returns how it ended, how many segments from 0 are now complete in
+    /// `ends` (those of the goal and of pruning are not) and how many
+    /// sub-steps it integrated.
+    ///
+    /// With a finite `bound` it stops as soon as the running cost reaches
+    /// it: q ≥ 0 and Q ≥ 0 (the costs are validated positive; Q is a
+    /// non-negative combination of arrival times ≥ 0), and adding a
+    /// non-negative term never lowers a floating-point sum, so then
+    /// J ≥ running ≥ bound.
+    fn run(
+        &self,
+        controls: &[f64],
+        k0: usize,
+        ends: &mut [Boundary],
+        bound: f64,
+        mut emit: impl FnMut(Sample),
+    ) -> (End, usize, usize) {
+        let inputs = self.inputs;
+        let (dt, r2, substeps) = (self.dt, self.r2, self.seg.substeps);
+        let prune = bound < f64::INFINITY;
+        let mut b = if k0 == 0 { self.start } else { ends[k0 - 1] };
+        let mut integrated = 0;
+        for (k, &u) in controls.iter().enumerate().skip(k0) {
+            let mut running = b.running;
+            let mut j = 0;
+            let mut end = None;
+            let flow = self.stepper.propagate(&b.at, u, |s| {
+                j += 1;
+                let t = (k * substeps + j) as f64 * dt;
+                running += inputs.q_at(s.position()) * dt;
+                emit(Sample { t, x: *s, u });
+                if (s.position() - inputs.goal).norm_squared() <= r2 {
+                    end = Some(End::Done(CostTerms {
+                        running,
+                        terminal: 0.0,
+                        reaches_goal: true,
+                    }));
+                    return ControlFlow::Break(());
+                }
+                if prune && running >= bound {
+                    end = Some(End::Pruned(running));
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            });
+            integrated += j;
+            match flow {
+                ControlFlow::Continue(at) => {
+                    b = Boundary { at, running };
+                    ends[k] = b;
+                }
+                ControlFlow::Break(()) => {
+                    return (end.expect("set before breaking"), k, integrated)
+                }
+            }
+        }
+        let terms = CostTerms {
+            running: b.running,
+            terminal: inputs.level_set.value(b.at.x.position()),
+            reaches_goal: false,
+        };
+        (End::Done(terms), controls.len(), integrated)
+    }
+}
+
+/// One rollout's segment ends, for the controls they were computed with.
+#[derive(Clone, Debug)]
+struct Prefix {
+    controls: Vec<f64>,
+    ends: Vec<Boundary>,
+    /// `ends[..valid]` (and `controls[..valid]`) hold.
+    valid: usize,
+}
+
+impl Prefix {
+    fn new(count: usize) -> Self {
+        Self {
+            controls: vec![0.0; count],
+            ends: vec![Boundary::default(); count],
+            valid: 0,
+        }
+    }
+
+    /// How many leading segments of `u` this prefix has already rolled out
+    /// (controls compared bit for bit).
+    fn shared(&self, u: &[f64]) -> usize {
+        self.controls[..self.valid]
+            .iter()
+            .zip(u)
+            .take_while(|(a, b)| a.to_bits() == b.to_bits())
+            .count()
+    }
+}
+
+/// The cost J of a control sequence for Hooke–Jeeves: exact below the bound
+/// and bit-identical to [`rollout_cost`], but
+/// - it resumes from the longest prefix of segments it already rolled out
+///   (a trial changes one control, so the segments before it are the same
+///   as its base point's), and
+/// - it stops once the running cost reaches the bound.
+///
+/// It keeps two prefixes: `slots[0]`, the last point that beat its bound
+/// (the point the search explores around), and `slots[1]`, scratch space
+/// where every rollout is written.
+struct PrefixCost<'a> {
+    roller: &'a Roller<'a>,
+    slots: [Prefix; 2],
+    /// Sub-steps integrated so far.
+    substeps: usize,
+}
+
+impl<'a> PrefixCost<'a> {
+    fn new(roller: &'a Roller<'a>) -> Self {
+        let count = roller.seg.count;
+        Self {
+            roller,
+            slots: [Prefix::new(count), Prefix::new(count)],
+            substeps: 0,
+        }
+    }
+}
+
+impl Objective for PrefixCost<'_> {
+    fn eval(&mut self, u: &[f64], bound: f64) -> f64 {
+        let [base, scratch] = &mut self.slots;
+        let (from_base, from_scratch) = (base.shared(u), scratch.shared(u));
+        let k0 = if from_base > from_scratch {
+            scratch.ends[..from_base].copy_from_slice(&base.ends[..from_base]);
+            scratch.controls[..from_base].copy_from_slice(&base.controls[..from_base]);
+            from_base
+        } else {
+            from_scratch
+        };
+        let (end, valid, integrated) = self.roller.run(u, k0, &mut scratch.ends, bound, |_| {});
+        self.substeps += integrated;
+        scratch.controls[k0..valid].copy_from_slice(&u[k0..valid]);
+        scratch.valid = valid;
+        match end {
+            End::Done(terms) => {
+                let v = terms.total();
+                if v < bound {
+                    self.slots.swap(0, 1);
+                }
+                v
+            }
+            End::Pruned(partial) => partial,
+        }
     }
 }
 
@@ -168,6 +350,10 @@ pub struct Plan {
     pub segments: Segments,
     /// Cost evaluations spent over all starts.
     pub evals: usize,
+    /// Sub-steps integrated over all starts: the work of the evaluations
+    /// (a full rollout is `count · substeps`; one that reuses a rolled-out
+    /// prefix or stops early integrates fewer).
+    pub substeps: usize,
     /// Which start won (0 = warm start).
     pub start_index: usize,
 }
@@ -206,16 +392,19 @@ impl LocalPlanner {
         let results: Vec<_> = starts
             .par_iter()
             .map(|x_start| {
-                let mut states = Vec::with_capacity(seg.substeps);
-                let f = |u: &[f64]| {
-                    rollout_cost(&self.vehicle, seg, inputs, x0, u, &mut states).total()
-                };
-                self.search.minimize(f, x_start, &lower, &upper)
+                let roller = Roller::new(&self.vehicle, seg, inputs, x0);
+                let mut cost = PrefixCost::new(&roller);
+                let result = self
+                    .search
+                    .minimize_bounded(&mut cost, x_start, &lower, &upper);
+                (result, cost.substeps)
             })
             .collect();
-        let evals = results.iter().map(|r| r.evals).sum();
+        let evals = results.iter().map(|r| r.0.evals).sum();
+        let substeps = results.iter().map(|r| r.1).sum();
         let (start_index, best) = results
             .into_iter()
+            .map(|r| r.0)
             .enumerate()
             .min_by(|a, b| a.1.f.total_cmp(&b.1.f).then(a.0.cmp(&b.0)))
             .expect("at least one start");
@@ -227,6 +416,7 @@ impl LocalPlanner {
             cost,
             segments: seg,
             evals,
+            substeps,
             start_index,
         }
     }
@@ -283,6 +473,7 @@ impl SplitMix64 {
 
 #[cfg(test)]
 mod tests {
+    use super::hooke_jeeves::HjResult;
     use super::*;
 
     fn open_water(rows: usize, cols: usize) -> (Grid<f32>, LevelSet, Pos) {
@@ -365,6 +556,204 @@ mod tests {
         assert!(c.reaches_goal && c.terminal == 0.0);
         // 30 m at 1.5 m/s = 20 s; 1 s sub-steps.
         assert_eq!(out.len(), 20);
+    }
+
+    /// The riverine scenario's prior map: its q grid, level set and goal.
+    struct River {
+        scenario: crate::config::Scenario,
+        layers: crate::map::Layers,
+        level_set: LevelSet,
+    }
+
+    impl River {
+        fn new() -> Self {
+            let scenario = crate::config::Scenario::builtin("riverine").unwrap();
+            let assets = scenario.load_assets().unwrap();
+            let layers =
+                crate::map::Layers::new(&assets.prior, scenario.cost).with_goal(scenario.goal());
+            let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
+            Self {
+                scenario,
+                layers,
+                level_set,
+            }
+        }
+
+        fn inputs(&self) -> CostInputs<'_> {
+            CostInputs {
+                q: &self.layers.q,
+                level_set: &self.level_set,
+                goal: self.scenario.goal(),
+                goal_radius: self.scenario.mission.goal_radius,
+                q_outside: self.scenario.cost.land,
+            }
+        }
+
+        /// `n` random states on water (open water and the near-land band),
+        /// a quarter of them within 60 m of the goal.
+        fn states(&self, n: usize, rng: &mut SplitMix64) -> Vec<State> {
+            let q = &self.layers.q;
+            let goal = self.scenario.goal();
+            let mut out = Vec::new();
+            while out.len() < n {
+                let p = if out.len() % 4 == 0 {
+                    goal + Pos::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) * 120.0
+                } else {
+                    let e = q.extent();
+                    Pos::new(rng.next_f64() * e.x, rng.next_f64() * e.y)
+                };
+                if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
+                    out.push(State {
+                        s: p.x,
+                        e: p.y,
+                        beta: (rng.next_f64() - 0.5) * 0.6,
+                        psi: (rng.next_f64() - 0.5) * 4.0 * std::f64::consts::PI,
+                        r: (rng.next_f64() - 0.5) * 1.2,
+                    });
+                }
+            }
+            out
+        }
+    }
+
+    fn riverine_segments() -> Segments {
+        Segments {
+            count: 10,
+            delta: 6.0,
+            substeps: 6,
+        }
+    }
+
+    #[test]
+    fn q_at_finds_the_cell_that_cell_of_finds() {
+        let q = Grid::from_vec(3, 5, 0.7, (0..15).map(|v| v as f32).collect()).unwrap();
+        let inputs = CostInputs {
+            q: &q,
+            level_set: &LevelSet::compute(&Grid::new(3, 5, 0.7, 1.0), Pos::new(1.0, 1.0)),
+            goal: Pos::new(1.0, 1.0),
+            goal_radius: 1.0,
+            q_outside: -1.0,
+        };
+        let reference = |p: Pos| match q.cell_of(p) {
+            Some((r, c)) => *q.get(r, c) as f64,
+            None => -1.0,
+        };
+        let edges = [
+            -1.0,
+            -0.7,
+            -0.35,
+            -1e-300,
+            -0.0,
+            0.0,
+            1e-300,
+            0.35,
+            0.7,
+            1.4,
+            2.1 - 1e-15,
+            2.1,
+            2.1 + 1e-15,
+            3.5 - 1e-15,
+            3.5,
+            3.5 + 1e-15,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &x in &edges {
+            for &y in &edges {
+                let (a, b) = (inputs.q_at(Pos::new(x, y)), reference(Pos::new(x, y)));
+                assert_eq!(a.to_bits(), b.to_bits(), "({x}, {y})");
+            }
+        }
+        let mut rng = SplitMix64(7);
+        for _ in 0..10_000 {
+            let p = Pos::new(rng.next_f64() * 3.0 - 0.5, rng.next_f64() * 4.5 - 0.5);
+            assert_eq!(inputs.q_at(p).to_bits(), reference(p).to_bits(), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn prefix_cost_is_exact_below_the_bound_and_at_least_the_bound_above_it() {
+        // Hooke–Jeeves-like sequences: one control changed at a time, with
+        // bounds around the exact cost, so every prefix and pruning path runs.
+        let river = River::new();
+        let inputs = river.inputs();
+        let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
+        let mut rng = SplitMix64(11);
+        let (mut pruned, mut resumed) = (0, 0);
+        for x0 in river.states(30, &mut rng) {
+            let roller = Roller::new(&vehicle, seg, &inputs, &x0);
+            let mut cost = PrefixCost::new(&roller);
+            let mut u: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+            for n in 0..300 {
+                if n > 0 {
+                    let i = (rng.next_u64() % seg.count as u64) as usize;
+                    u[i] = (u[i] + (rng.next_f64() - 0.5) * 0.2).clamp(-0.5, 0.5);
+                }
+                let exact = rollout_cost(&vehicle, seg, &inputs, &x0, &u).total();
+                let bound = match n % 5 {
+                    0 => f64::INFINITY,
+                    1 => exact,
+                    2 => exact * (0.5 + rng.next_f64()),
+                    3 => exact + 1.0,
+                    _ => rng.next_f64() * 2000.0,
+                };
+                let shared = cost.slots.iter().map(|s| s.shared(&u)).max().unwrap();
+                resumed += usize::from(shared > 0);
+                let v = cost.eval(&u, bound);
+                if exact < bound {
+                    assert_eq!(v.to_bits(), exact.to_bits(), "{x0:?} {u:?}");
+                } else {
+                    assert!(v >= bound, "{v} < {bound} (exact {exact})");
+                    pruned += usize::from(v != exact);
+                }
+            }
+        }
+        assert!(
+            pruned > 100 && resumed > 5000,
+            "{pruned} pruned, {resumed} resumed"
+        );
+    }
+
+    #[test]
+    fn pruned_search_equals_the_exact_search_on_the_riverine_map() {
+        // The optimizer's result with prefix reuse and pruning is the result
+        // of the plain search over the exact cost, to the bit, evals included.
+        let river = River::new();
+        let inputs = river.inputs();
+        let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
+        let planner = LocalPlanner {
+            vehicle,
+            search: HookeJeeves::default(),
+            starts: 6,
+            seed: 3,
+        };
+        let (lower, upper) = (vec![-0.5; seg.count], vec![0.5; seg.count]);
+        let mut rng = SplitMix64(5);
+        for (n, x0) in river.states(24, &mut rng).into_iter().enumerate() {
+            let warm: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+            let starts = planner.start_points(&warm, seg.count, n as u64);
+            let mut best: Option<(f64, usize, HjResult)> = None;
+            for (k, start) in starts.iter().enumerate() {
+                let f = |u: &[f64]| rollout_cost(&vehicle, seg, &inputs, &x0, u).total();
+                let exact = planner.search.minimize(f, start, &lower, &upper);
+                let roller = Roller::new(&vehicle, seg, &inputs, &x0);
+                let fast = planner.search.minimize_bounded(
+                    PrefixCost::new(&roller),
+                    start,
+                    &lower,
+                    &upper,
+                );
+                assert_eq!(exact, fast, "state {n} start {k}");
+                if best.as_ref().is_none_or(|b| exact.f < b.0) {
+                    best = Some((exact.f, k, exact));
+                }
+            }
+            let plan = planner.solve(&x0, &warm, seg, &inputs, n as u64);
+            let (_, k, best) = best.unwrap();
+            assert_eq!((plan.start_index, &plan.controls), (k, &best.x));
+        }
     }
 
     #[test]
