@@ -31,6 +31,9 @@ pub enum Command {
     /// Run the four replanning policies (matching, every-step, periodic=1,
     /// never) on one scenario: a table and one recording per policy.
     Compare(CompareArgs),
+    /// Run many scenarios in parallel — generated rivers (random-SEED), or
+    /// one scenario with many seeds — one CSV row each, and the aggregate.
+    Batch(BatchArgs),
     /// Re-run the scenario a recording holds and say whether the executed
     /// track matches the recorded one, bit for bit.
     Replay {
@@ -58,11 +61,19 @@ pub enum Command {
         #[command(subcommand)]
         what: ScenarioCommand,
     },
-    /// Regenerate the built-in scenario pictures (assets/riverine/*.png).
+    /// Regenerate the built-in scenarios' pictures (assets/NAME/*.png), or
+    /// write a generated river (`--river SEED`) as a scenario to start from.
     Generate {
-        /// Output directory.
-        #[arg(long, default_value = "assets/riverine")]
-        out: PathBuf,
+        /// Output directory (default assets/NAME for the built-ins,
+        /// random-SEED for `--river`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Only this built-in scenario (default: all).
+        #[arg(long, conflicts_with = "river")]
+        scenario: Option<String>,
+        /// Write the random river of this seed (pictures + scenario.toml).
+        #[arg(long, value_name = "SEED")]
+        river: Option<u64>,
     },
 }
 
@@ -101,6 +112,36 @@ pub struct ScenarioArgs {
     /// How to recompute it: full or incremental (default: the scenario's).
     #[arg(long, value_name = "full|incremental")]
     pub level_set_update: Option<String>,
+}
+
+/// `rhplan batch`.
+#[derive(Debug, clap::Args)]
+pub struct BatchArgs {
+    /// Number of runs.
+    #[arg(long, value_name = "N")]
+    pub count: usize,
+    /// First seed: run k uses seed S + k (the river's and the optimizer's).
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+    /// Run this scenario (built-in name or .toml) with seeds S… instead of
+    /// generated rivers.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override a scenario key in every run (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Replanning policy of every run (default: the scenario's).
+    #[arg(long, value_name = "POLICY")]
+    pub policy: Option<String>,
+    /// Runs in parallel (default: the number of cores).
+    #[arg(long, value_name = "J")]
+    pub jobs: Option<usize>,
+    /// Write one row per run to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub csv: PathBuf,
+    /// Also write the aggregate as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<PathBuf>,
 }
 
 /// `rhplan compare`.

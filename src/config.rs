@@ -16,12 +16,25 @@ use crate::sensor::LaserScanner;
 use crate::vehicle::VehicleParams;
 
 /// The built-in scenarios: (name, TOML, imagery PNG, truth PNG).
-const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[(
-    "riverine",
-    include_str!("../assets/riverine/scenario.toml"),
-    include_bytes!("../assets/riverine/imagery.png"),
-    include_bytes!("../assets/riverine/truth.png"),
-)];
+const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[
+    (
+        "riverine",
+        include_str!("../assets/riverine/scenario.toml"),
+        include_bytes!("../assets/riverine/imagery.png"),
+        include_bytes!("../assets/riverine/truth.png"),
+    ),
+    (
+        "braided",
+        include_str!("../assets/braided/scenario.toml"),
+        include_bytes!("../assets/braided/imagery.png"),
+        include_bytes!("../assets/braided/truth.png"),
+    ),
+];
+
+/// The seed of a generated river's name, `random-SEED`.
+pub fn random_river_seed(name: &str) -> Option<u64> {
+    name.strip_prefix("random-")?.parse().ok()
+}
 
 /// Names of the built-in scenarios.
 pub fn builtin_names() -> Vec<&'static str> {
@@ -462,6 +475,8 @@ impl Scenario {
     pub fn resolve(spec: &str, sets: &[String]) -> anyhow::Result<Self> {
         let mut s = if BUILTIN.iter().any(|b| b.0 == spec) {
             Self::builtin(spec)?
+        } else if let Some(seed) = random_river_seed(spec) {
+            Self::random_river(seed)?
         } else {
             let path = std::path::Path::new(spec);
             let is_path = spec.ends_with(".toml") || spec.contains(std::path::MAIN_SEPARATOR);
@@ -476,6 +491,17 @@ impl Scenario {
         for set in sets {
             s = s.with_set(set)?;
         }
+        Ok(s)
+    }
+
+    /// The generated river `random-SEED` ([`crate::generate::random_river`]):
+    /// its pictures are `generated:random-SEED/…` sources, drawn again
+    /// whenever the scenario is loaded.
+    pub fn random_river(seed: u64) -> anyhow::Result<Self> {
+        let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
+        let (mut s, _) = river.scenario()?;
+        s.seed = seed;
+        s.validate()?;
         Ok(s)
     }
 
@@ -886,6 +912,18 @@ impl Scenario {
 }
 
 fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
+    if let Some(rest) = src.strip_prefix("generated:") {
+        let (name, file) = rest.split_once('/').unwrap_or((rest, ""));
+        let seed = random_river_seed(name).with_context(|| {
+            format!("no generated picture {src:?}: expected generated:random-SEED/imagery.png")
+        })?;
+        let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
+        return match file {
+            "imagery.png" => Ok(image::DynamicImage::ImageRgb8(river.imagery)),
+            "truth.png" => Ok(image::DynamicImage::ImageLuma8(river.truth)),
+            _ => bail!("no generated picture {src:?}"),
+        };
+    }
     let bytes: Vec<u8> = if let Some(rest) = src.strip_prefix("builtin:") {
         let (scen, file) = rest.split_once('/').unwrap_or((rest, ""));
         let b = BUILTIN

@@ -10,6 +10,7 @@
 //! talks to Rerun.
 #![warn(missing_docs)]
 
+pub mod batch;
 pub mod cli;
 pub mod config;
 pub mod generate;

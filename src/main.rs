@@ -8,7 +8,8 @@ use anyhow::{bail, Context};
 use clap::Parser;
 
 use rhplan::cli::{
-    Cli, Command, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, ScenarioCommand, SinkArgs,
+    BatchArgs, Cli, Command, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, ScenarioCommand,
+    SinkArgs,
 };
 use rhplan::config::{self, LevelSetUpdate, Policy, Scenario};
 use rhplan::sim::{
@@ -29,6 +30,7 @@ fn main() -> ExitCode {
         Command::Figures { out, scenario } => figures(&out, &scenario),
         Command::Levelset(args) => levelset(args),
         Command::Compare(args) => compare(args),
+        Command::Batch(args) => batch(args),
         Command::Replay { recording, save } => replay(&recording, save.as_deref()),
         Command::Inspect { recording } => inspect(&recording),
         Command::Scenarios => {
@@ -50,12 +52,11 @@ fn main() -> ExitCode {
                 Ok(ExitCode::SUCCESS)
             }
         },
-        Command::Generate { out } => rhplan::generate::write_riverine(&out)
-            .map(|_| {
-                println!("wrote {}/imagery.png and truth.png", out.display());
-                ExitCode::SUCCESS
-            })
-            .map_err(Failure::Runtime),
+        Command::Generate {
+            out,
+            scenario,
+            river,
+        } => generate(out, scenario, river),
     };
     match res {
         Ok(code) => code,
@@ -68,6 +69,48 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// `rhplan generate`.
+fn generate(
+    out: Option<PathBuf>,
+    scenario: Option<String>,
+    river: Option<u64>,
+) -> Result<ExitCode, Failure> {
+    use rhplan::generate;
+    if let Some(seed) = river {
+        let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
+        let r = generate::random_river(&generate::RiverSpec::random(seed));
+        r.write(&dir).map_err(Failure::Runtime)?;
+        println!(
+            "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
+            dir.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let names: Vec<&str> = match &scenario {
+        Some(n) if generate::BUILTIN_PICTURES.contains(&n.as_str()) => vec![n.as_str()],
+        Some(n) => {
+            return Err(Failure::Input(anyhow::anyhow!(
+                "--scenario {n}: no generator; built-in pictures: {}",
+                generate::BUILTIN_PICTURES.join(", ")
+            )))
+        }
+        None => generate::BUILTIN_PICTURES.to_vec(),
+    };
+    if out.is_some() && names.len() > 1 {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--out needs --scenario NAME (one scenario per directory)"
+        )));
+    }
+    for name in names {
+        let dir = out
+            .clone()
+            .unwrap_or_else(|| Path::new("assets").join(name));
+        generate::write_builtin(name, &dir).map_err(Failure::Runtime)?;
+        println!("wrote {}/imagery.png and truth.png", dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The error and its causes on one line.
@@ -480,6 +523,107 @@ fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
     print!("\n{}", compare_table(&rows));
     if let Some(path) = &a.summary_json {
         write_json(path, &rows)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rhplan batch`.
+fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
+    use rhplan::batch::{self, Aggregate};
+    let input = || -> anyhow::Result<Vec<anyhow::Result<Scenario>>> {
+        if a.count == 0 || a.count > 100_000 {
+            bail!("--count {}: must be between 1 and 100000", a.count);
+        }
+        if a.jobs == Some(0) {
+            bail!("--jobs 0: must be at least 1");
+        }
+        check_output_file("--csv", &a.csv)?;
+        if let Some(p) = &a.summary_json {
+            check_output_file("--summary-json", p)?;
+        }
+        let policy = a
+            .policy
+            .as_deref()
+            .map(|p| {
+                p.parse::<Policy>()
+                    .map_err(|e| anyhow::anyhow!("--policy {p}: {e}"))
+            })
+            .transpose()?;
+        let make = |k: u64| -> anyhow::Result<Scenario> {
+            let seed = a.seed.checked_add(k).context("--seed: seeds overflow")?;
+            let mut s = match &a.scenario {
+                Some(name) => Scenario::resolve(name, &a.sets)?,
+                None => Scenario::resolve(&format!("random-{seed}"), &a.sets)?,
+            };
+            s.seed = seed;
+            if let Some(p) = policy {
+                s.replanning.policy = p;
+            }
+            Ok(s)
+        };
+        // Bad flags or a bad scenario file fail at once, not in every row.
+        make(0)?;
+        Ok((0..a.count as u64).map(make).collect())
+    };
+    let scenarios = input().map_err(Failure::Input)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()
+        .context("starting the thread pool")
+        .map_err(Failure::Runtime)?;
+    let n = scenarios.len();
+    let bar = {
+        use std::io::IsTerminal;
+        std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(n as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "[{elapsed_precise}] {bar:40} {pos}/{len} runs · eta {eta} · {msg}",
+                )
+                .expect("the template is valid"),
+            );
+            bar
+        })
+    };
+    let finished = std::sync::atomic::AtomicUsize::new(0);
+    let failures = std::sync::atomic::AtomicUsize::new(0);
+    let done = |row: &batch::Row| {
+        use std::sync::atomic::Ordering::Relaxed;
+        let k = finished.fetch_add(1, Relaxed) + 1;
+        let s = &row.summary;
+        let bad = !row.error.is_empty() || s.collisions > 0 || s.result != Outcome::Reached;
+        let fails = failures.fetch_add(usize::from(bad), Relaxed) + usize::from(bad);
+        let line = if row.error.is_empty() {
+            format!(
+                "[{k}/{n}] {} seed {} {}: {:?} in {} steps, {} updates, {} collisions, path {:.0} m ({:.2}× shortest)",
+                s.scenario, s.seed, s.policy, s.result, s.steps, s.level_set_updates,
+                s.collisions, s.path_length_m, row.path_ratio
+            )
+        } else {
+            format!("[{k}/{n}] run {}: error: {}", row.index, row.error)
+        };
+        match &bar {
+            Some(b) => {
+                if bad {
+                    b.println(&line);
+                }
+                b.set_message(format!("{fails} not reached"));
+                b.inc(1);
+            }
+            None => println!("{line}"),
+        }
+    };
+    let rows = pool.install(|| batch::run_all(scenarios, &done));
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    std::fs::write(&a.csv, batch::csv(&rows))
+        .with_context(|| format!("writing {}", a.csv.display()))
+        .map_err(Failure::Runtime)?;
+    let agg = Aggregate::of(&rows);
+    println!("\n{}\nrows: {}", agg.table(), a.csv.display());
+    if let Some(p) = &a.summary_json {
+        write_json(p, &agg)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -253,6 +253,33 @@ pub struct Summary {
     pub final_distance_to_goal_m: f64,
 }
 
+impl Summary {
+    /// A summary of nothing (a run that did not start).
+    pub fn empty() -> Summary {
+        Summary {
+            scenario: String::new(),
+            seed: 0,
+            policy: String::new(),
+            result: Outcome::Interrupted,
+            sim_time_s: 0.0,
+            steps: 0,
+            level_set_updates: 0,
+            matching_failures: 0,
+            path_length_m: 0.0,
+            min_clearance_m: 0.0,
+            collisions: 0,
+            wall_time_s: 0.0,
+            replan_ms_median: 0.0,
+            replan_ms_p99: 0.0,
+            level_set_ms_median: 0.0,
+            level_set_update_ms_total: 0.0,
+            evals_per_step_median: 0.0,
+            recording: String::new(),
+            final_distance_to_goal_m: 0.0,
+        }
+    }
+}
+
 /// Receives everything the simulation computes. Every method has a no-op
 /// default; [`NoopObserver`] implements none of them.
 pub trait Observer {

@@ -314,3 +314,77 @@ fn a_recording_reproduces_itself_and_inspect_reads_it() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn batch_runs_seeds_in_parallel_with_a_row_each_and_the_aggregate() {
+    let dir = scratch("batch");
+    let csv = dir.join("rows.csv");
+    let agg = dir.join("agg.json");
+    // One scenario, three optimizer seeds, two at a time.
+    let (code, out, err) = call(&[
+        "batch",
+        "--count",
+        "3",
+        "--seed",
+        "40",
+        "--scenario",
+        SMALL,
+        "--policy",
+        "every-step",
+        "--jobs",
+        "2",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--summary-json",
+        agg.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "{text}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for (k, line) in lines[1..].iter().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{line}");
+        assert_eq!(cells[col("index")], k.to_string());
+        assert_eq!(cells[col("seed")], (40 + k).to_string());
+        assert_eq!(cells[col("scenario")], "small");
+        assert_eq!(cells[col("policy")], "every-step");
+        assert_eq!(cells[col("result")], "reached");
+        let ratio: f64 = cells[col("path_ratio")].parse().unwrap();
+        assert!((1.0..1.3).contains(&ratio), "{line}");
+    }
+    let a = json(&agg);
+    assert_eq!(a["runs"], 3);
+    assert_eq!(a["reached"], 3);
+    assert_eq!(a["collisions"], 0);
+    assert!(out.contains("success rate 100.0%"), "{out}");
+    // Plain progress lines when not on a terminal, one per run.
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with('[')).count(),
+        3,
+        "{out}"
+    );
+
+    // Generated rivers: random-SEED, the same river for the same seed.
+    let (code, out, err) = call(&[
+        "batch",
+        "--count",
+        "2",
+        "--seed",
+        "3",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.contains("\n0,random-3,3,matching,") && text.contains("\n1,random-4,4,matching,"),
+        "{text}"
+    );
+    let (code, _, err) = call(&["batch", "--count", "0", "--csv", csv.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--count 0"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
