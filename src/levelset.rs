@@ -553,7 +553,9 @@ impl<'a> Marcher<'a> {
                 // An obstacle keeps +∞, which the stencil reads as "not
                 // accepted" as well (it is never a first neighbour).
                 if passable(f) {
-                    *v = -(f * h);
+                    // `+ 0.0` turns −0 (a slowness of −0) into +0, so that
+                    // the cell reads as not accepted (−F h ≤ −0).
+                    *v = -(f * h + 0.0);
                     *s = FAR;
                     passable_cells += 1;
                 }
@@ -629,7 +631,8 @@ impl<'a> Marcher<'a> {
                         && dist <= SOURCE_INIT_RADIUS
                         && self.box_uniform((si, sj), (i, j), fs)
                     {
-                        self.accept(self.pidx(i, j), fs * dist * h);
+                        // `+ 0.0`: never −0 (which reads as not accepted).
+                        self.accept(self.pidx(i, j), fs * dist * h + 0.0);
                     }
                 }
             }
@@ -1813,5 +1816,65 @@ mod tests {
         let g = ls.gradient(Pos::new(19.9, 30.0));
         assert!((g.norm() - 1.0).abs() < 0.05, "{g:?}");
         assert!(g.y < -0.9, "{g:?}");
+    }
+
+    /// A random map for the tests: `rows × cols` cells of one of a
+    /// few kinds (uniform, obstacles, slowness levels, smooth, zeros).
+    fn random_map(rng: &mut Lcg, rows: usize, cols: usize, h: f64) -> Grid<f64> {
+        let kind = rng.below(6);
+        let levels = [1.0, 2.0, 1e3 + 1.0, 1e6 + 1.0];
+        let (fi, fj) = (0.05 + 0.3 * rng.unit(), 0.05 + 0.3 * rng.unit());
+        let mut g = Grid::new(rows, cols, h, 1.0);
+        for i in 0..rows {
+            for j in 0..cols {
+                let u = rng.unit();
+                let v = match kind {
+                    0 => 1.0,
+                    1 if u < 0.2 => f64::INFINITY,
+                    2 => levels[rng.below(4)],
+                    3 => 1.5 + (fi * i as f64).sin() * (fj * j as f64).cos(),
+                    4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][rng.below(3)],
+                    4 if u < 0.13 => 0.0,
+                    5 if u < 0.3 => 1e6 + 1.0,
+                    _ => 1.0,
+                };
+                g.set(i, j, v);
+            }
+        }
+        g
+    }
+
+    fn same_bits(a: &Grid<f64>, b: &Grid<f64>) -> bool {
+        a.data()
+            .iter()
+            .zip(b.data())
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    #[test]
+    fn negative_zero_slowness_marches_as_zero() {
+        // A slowness of −0 once stored a Far cell as +0, which the stencil
+        // read as accepted at Q = 0; and a −0 source disc read as not
+        // accepted. Now both march exactly as +0.
+        let mut rng = Lcg(99);
+        for case in 0..50 {
+            let (rows, cols) = (1 + rng.below(30), 1 + rng.below(30));
+            let mut plus = random_map(&mut rng, rows, cols, 1.0);
+            let mut minus = plus.clone();
+            for k in 0..plus.len() {
+                if rng.below(3) == 0 || case % 5 == 0 {
+                    plus.data_mut()[k] = 0.0;
+                    minus.data_mut()[k] = -0.0;
+                }
+            }
+            let src = (rng.below(rows), rng.below(cols));
+            for order in [Order::First, Order::Second] {
+                let (a, b) = (
+                    fast_marching(&plus, src, order),
+                    fast_marching(&minus, src, order),
+                );
+                assert!(same_bits(&a, &b), "case {case} {order:?}");
+            }
+        }
     }
 }
