@@ -524,6 +524,13 @@ struct Marcher<'a> {
     /// Number of passable cells accepted so far (all of them, unless
     /// obstacles cut some off).
     reached: usize,
+    /// The last entry accepted by [`Marcher::run`].
+    last: BandKey,
+    /// True while every cell [`Marcher::run`] accepted came after the one
+    /// before it in (Q, index) order: then a cell is accepted before another
+    /// exactly when its key is smaller, which [`fast_marching_repair`]
+    /// relies on.
+    monotone: bool,
 }
 
 impl<'a> Marcher<'a> {
@@ -574,6 +581,8 @@ impl<'a> Marcher<'a> {
             passable: passable_cells,
             reached: 0,
             band: Band::default(),
+            last: BandKey(0),
+            monotone: true,
         }
     }
 
@@ -675,6 +684,8 @@ impl<'a> Marcher<'a> {
             if !live(key) {
                 continue;
             }
+            self.monotone &= self.last < key;
+            self.last = key;
             self.accept(k, key.q());
             self.relax_neighbours(k);
         }
@@ -834,21 +845,485 @@ impl<'a> Marcher<'a> {
 /// assert!((q.get(30, 30) - 50f64.sqrt()).abs() < 0.2);
 /// ```
 pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order) -> Grid<f64> {
+    march(slowness, source, order).0
+}
+
+/// [`fast_marching`], and whether the march accepted its cells in
+/// increasing (Q, index) order (see [`Marcher::monotone`]); `false` for the
+/// degenerate grids that are not marched.
+fn march(slowness: &Grid<f64>, source: (usize, usize), order: Order) -> (Grid<f64>, bool) {
     let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
     if slowness.is_empty() {
-        return Grid::new(rows, cols, h, f64::INFINITY);
+        return (Grid::new(rows, cols, h, f64::INFINITY), false);
     }
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     if !(h.is_finite() && h >= 0.0) {
         let mut q = Grid::new(rows, cols, h, f64::INFINITY);
         q.set(source.0, source.1, 0.0);
-        return q;
+        return (q, false);
     }
     let mut marcher = Marcher::new(slowness, order);
     marcher.init_source(source);
     marcher.run();
-    Grid::from_vec(rows, cols, h, marcher.into_values())
-        .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY))
+    let monotone = marcher.monotone;
+    let q = Grid::from_vec(rows, cols, h, marcher.into_values())
+        .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
+    (q, monotone)
+}
+
+/// Why [`LevelSet::update`] fell back to a full recompute (the values of
+/// [`UpdateStats::full_recompute`]).
+pub mod fallback {
+    /// The level set was not made by [`super::LevelSet::compute`] (or by an
+    /// update of one), so the march it came from is unknown.
+    pub const NOT_MARCHED: &str = "the level set was not computed by LevelSet::compute";
+    /// The grids differ in rows, columns or cell size.
+    pub const SHAPE: &str = "the slowness grids differ in size or cell size from the level set";
+    /// `old_slowness` is not the map the level set was computed on (checked
+    /// against the level set's `f32` copy of it).
+    pub const OLD_MAP: &str = "old_slowness is not the map the level set was computed on";
+    /// The previous march did not accept its cells in increasing (Q, index)
+    /// order (a tentative value fell below the last accepted one, which
+    /// ties at slowness 0 can cause), so acceptance times are not known from
+    /// Q alone.
+    pub const OLD_ORDER: &str =
+        "the previous march did not accept cells in increasing (Q, index) order";
+    /// A change near the source alters the disc of cells the source
+    /// initialization sets to their exact distance.
+    pub const SOURCE_DISC: &str = "a change alters the source initialization disc";
+    /// The new march would not accept its cells in increasing (Q, index)
+    /// order.
+    pub const NEW_ORDER: &str =
+        "the new march would not accept cells in increasing (Q, index) order";
+    /// A recomputed value came out NaN (never seen; a guard).
+    pub const NAN: &str = "a recomputed value is NaN";
+}
+
+/// What [`LevelSet::update`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct UpdateStats {
+    /// Cells whose slowness differs (bit for bit) between the two maps.
+    pub changed_cells: usize,
+    /// Cells whose Q was recomputed: the repair region, or every cell when
+    /// the update fell back to a full recompute.
+    pub recomputed_cells: usize,
+    /// Cells whose Q differs (bit for bit) from the previous level set's.
+    pub changed_q_cells: usize,
+    /// Why the update fell back to a full recompute; `None` when it
+    /// repaired.
+    pub full_recompute: Option<&'static str>,
+}
+
+/// Repair flag: the cell is in the repair region R.
+const IN_R: u8 = 1;
+/// Repair flag: the cell (of R) has been accepted by the repair.
+const DONE: u8 = 2;
+/// Repair flag: an event entry has been pushed for the cell.
+const EVENT: u8 = 4;
+/// Repair flag: the cell is set by the source initialization.
+const DISC: u8 = 8;
+/// Kind of a repair band entry (in the push bits of its key): the
+/// tentative value of a cell of R. At equal (Q, index), a cell's own entry
+/// pops before its sentinel.
+const CELL_ENTRY: u8 = 0;
+/// Kind of a repair band entry: a cell outside R is accepted (at its old
+/// key), which relaxes its neighbours in R.
+const EVENT_ENTRY: u8 = 1;
+/// Kind of a repair band entry: the old key of a cell of R has come.
+const SENTINEL_ENTRY: u8 = 2;
+/// Acceptance time of the cells the source initialization sets.
+const INIT: u128 = 0;
+/// Just after the source initialization, before the first pop.
+const AFTER_INIT: u128 = 1;
+/// Acceptance time of a cell of R not accepted yet.
+const NEVER: u128 = u128::MAX;
+
+/// The acceptance time of the cell `idx` accepted at `q`: its band key
+/// (kind bits zero). Every such time is above [`AFTER_INIT`].
+#[inline]
+fn time(q: f64, idx: usize) -> u128 {
+    BandKey::new(q, idx, 0).0
+}
+
+/// The exact repair of a monotone march (see [`fast_marching_repair`]).
+struct Repair<'a> {
+    rows: usize,
+    cols: usize,
+    /// Cell size, as [`Marcher`] has it.
+    h: f64,
+    order: Order,
+    /// The new slowness.
+    slowness: &'a [f64],
+    /// Old Q outside R and at cells of R not accepted yet; new Q at
+    /// accepted cells of R.
+    q: Vec<f64>,
+    /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`].
+    flags: Vec<u8>,
+    /// Per cell of R: the tentative value of its last relaxation (`+∞`
+    /// before the first).
+    tent: Vec<f64>,
+    /// The cells of R, in the order they joined it.
+    region: Vec<usize>,
+    band: Band,
+}
+
+/// True when the repair band entry `key` is still to be processed.
+#[inline]
+fn repair_live(flags: &[u8], tent: &[f64], key: BandKey) -> bool {
+    let (k, f) = (key.idx(), flags[key.idx()]);
+    match key.pushes() {
+        CELL_ENTRY => f & (IN_R | DONE) == IN_R && tent[k].to_bits() == key.q().to_bits(),
+        EVENT_ENTRY => f & IN_R == 0,
+        _ => f & (IN_R | DONE) == IN_R,
+    }
+}
+
+impl<'a> Repair<'a> {
+    /// The cells at distance `d` along the axes of `k`: south, north, west,
+    /// east (`None` outside the grid).
+    #[inline]
+    fn at(&self, k: usize, d: usize) -> [Option<usize>; 4] {
+        let (i, j) = (k / self.cols, k % self.cols);
+        [
+            (i >= d).then(|| k - d * self.cols),
+            (i + d < self.rows).then(|| k + d * self.cols),
+            (j >= d).then(|| k - d),
+            (j + d < self.cols).then(|| k + d),
+        ]
+    }
+
+    /// When cell `z` is accepted in the new march, as far as known now:
+    /// [`INIT`] for the source initialization, its new key for an accepted
+    /// cell of R, [`NEVER`] for the other cells of R, its old key elsewhere
+    /// (`+∞` keys for cells never reached, which no finite time reaches).
+    #[inline]
+    fn time_of(&self, z: usize) -> u128 {
+        let f = self.flags[z];
+        if f & (IN_R | DONE) == IN_R {
+            NEVER
+        } else if f & DISC != 0 {
+            INIT
+        } else {
+            time(self.q[z], z)
+        }
+    }
+
+    /// Upwind data along one axis (as [`Marcher::axis_upwind`]) of cell `k`
+    /// at coordinate `pos` of `len` with flat step `stride`, counting as
+    /// accepted the cells accepted at time `r` or before.
+    #[inline]
+    fn axis(&self, k: usize, pos: usize, len: usize, stride: usize, r: u128) -> (f64, f64) {
+        let acc = |z: usize| self.time_of(z) <= r;
+        let minus = pos >= 1 && acc(k - stride);
+        let plus = pos + 1 < len && acc(k + stride);
+        let q_minus = if minus {
+            self.q[k - stride]
+        } else {
+            f64::INFINITY
+        };
+        let q_plus = if plus {
+            self.q[k + stride]
+        } else {
+            f64::INFINITY
+        };
+        if q_minus <= q_plus {
+            let behind = minus && pos >= 2 && acc(k - 2 * stride);
+            (
+                q_minus,
+                if behind {
+                    self.q[k - 2 * stride]
+                } else {
+                    f64::INFINITY
+                },
+            )
+        } else {
+            let behind = plus && pos + 2 < len && acc(k + 2 * stride);
+            (
+                q_plus,
+                if behind {
+                    self.q[k + 2 * stride]
+                } else {
+                    f64::INFINITY
+                },
+            )
+        }
+    }
+
+    /// [`Marcher::candidate`] of cell `k` (which has an accepted
+    /// 4-neighbour) relaxed at time `r`: its stencil reads the cells
+    /// accepted at `r` or before. The same arithmetic in the same order
+    /// (the one-neighbour shortcut there gives what the two-axis code gives
+    /// here), so the same bits.
+    fn candidate(&self, k: usize, r: u128) -> f64 {
+        let (i, j) = (k / self.cols, k % self.cols);
+        let (n1, n2) = self.axis(k, i, self.rows, self.cols, r);
+        let (e1, e2) = self.axis(k, j, self.cols, 1, r);
+        let fh = self.slowness[k] * self.h + 0.0;
+        let fho = FhOver::new(fh);
+        let second = match self.order {
+            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fho),
+            Order::First => None,
+        };
+        let lo = n1.min(e1);
+        let hi = if n1 == f64::INFINITY {
+            e1
+        } else if e1 == f64::INFINITY {
+            n1
+        } else {
+            n1.max(e1)
+        };
+        let value = second
+            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fho))
+            .unwrap_or(lo + fh);
+        value.max(hi)
+    }
+
+    /// Relaxes the passable cell `k` of R at time `r` (its tentative value
+    /// becomes its candidate at `r`) and pushes it, at the current time
+    /// `now`. An error when the new march would be non-monotone there.
+    fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), &'static str> {
+        let c = self.candidate(k, r);
+        self.tent[k] = c;
+        if c < f64::INFINITY {
+            let key = BandKey::new(c, k, CELL_ENTRY);
+            if key.0 <= now {
+                return Err(fallback::NEW_ORDER);
+            }
+            self.band.push(key, c);
+        } else if c.is_nan() {
+            return Err(fallback::NAN);
+        }
+        // A value of +∞ is never accepted at a finite time: the cell ends at
+        // +∞ as in the full march, and its older entries are stale.
+        Ok(())
+    }
+
+    /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
+    fn relax_around(&mut self, x: usize, t: u128) -> Result<(), &'static str> {
+        for w in self.at(x, 1).into_iter().flatten() {
+            if self.flags[w] & (IN_R | DONE) == IN_R && passable(self.slowness[w]) {
+                self.relax(w, t, t)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds `d` to R.
+    fn enter(&mut self, d: usize) {
+        self.flags[d] |= IN_R;
+        self.tent[d] = f64::INFINITY;
+        self.region.push(d);
+    }
+
+    /// Sets up the cell `d` that joined R at time `t` (before anything
+    /// happens at `t`): its tentative value as the full march has it just
+    /// before `t` (its candidate at the latest time one of its 4-neighbours
+    /// was accepted), the sentinel at its old key, and event entries for
+    /// its 4-neighbours outside R not accepted yet.
+    fn seed(&mut self, d: usize, t: u128) -> Result<(), &'static str> {
+        if passable(self.slowness[d]) {
+            let nbrs = self.at(d, 1);
+            let last = nbrs
+                .iter()
+                .flatten()
+                .map(|&x| self.time_of(x))
+                .filter(|&tx| tx < t)
+                .max();
+            if let Some(r) = last {
+                self.relax(d, r, t)?;
+            }
+            for x in nbrs.into_iter().flatten() {
+                let qx = self.q[x];
+                if self.flags[x] & (IN_R | DISC | EVENT) == 0
+                    && qx < f64::INFINITY
+                    && time(qx, x) > t
+                {
+                    self.flags[x] |= EVENT;
+                    self.band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
+                }
+            }
+        }
+        let q_old = self.q[d];
+        if q_old < f64::INFINITY {
+            self.band
+                .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
+        }
+        Ok(())
+    }
+
+    /// The key of `z` has changed and that is known at time `t`: every cell
+    /// whose stencil reads `z` (4 at distance 1 and 4 at distance 2 along
+    /// the axes) and which was accepted after `t` in the old march joins R.
+    fn grow(&mut self, z: usize, t: u128) -> Result<(), &'static str> {
+        let mut joined = [0usize; 8];
+        let mut n = 0;
+        for d in [1, 2] {
+            for y in self.at(z, d).into_iter().flatten() {
+                if self.flags[y] & (IN_R | DISC) == 0
+                    && passable(self.slowness[y])
+                    && time(self.q[y], y) > t
+                {
+                    self.enter(y);
+                    joined[n] = y;
+                    n += 1;
+                }
+            }
+        }
+        for &y in &joined[..n] {
+            self.seed(y, t)?;
+        }
+        Ok(())
+    }
+
+    /// Pops the repair band until it is empty.
+    fn run(&mut self) -> Result<(), &'static str> {
+        loop {
+            let (flags, tent) = (&self.flags, &self.tent);
+            let Some(key) = self.band.pop(|k| repair_live(flags, tent, k)) else {
+                return Ok(());
+            };
+            if !repair_live(flags, tent, key) {
+                continue;
+            }
+            let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
+            match key.pushes() {
+                CELL_ENTRY => {
+                    let t_old = time(self.q[k], k);
+                    self.q[k] = key.q();
+                    self.flags[k] |= DONE;
+                    if t < t_old {
+                        self.grow(k, t)?;
+                    }
+                    self.relax_around(k, t)?;
+                }
+                EVENT_ENTRY => self.relax_around(k, t)?,
+                _ => self.grow(k, t)?,
+            }
+        }
+    }
+}
+
+/// The cells [`Marcher::init_source`] sets for `source` (in the grid):
+/// the source, and the disc cells whose box to the source has the source's
+/// slowness, in row-major order.
+fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
+    let (rows, cols) = (slowness.rows(), slowness.cols());
+    let r = SOURCE_INIT_RADIUS as usize;
+    let fs = *slowness.get(si, sj);
+    let mut disc = Vec::new();
+    for i in si.saturating_sub(r)..(si + r + 1).min(rows) {
+        for j in sj.saturating_sub(r)..(sj + r + 1).min(cols) {
+            let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
+            let dist = (di * di + dj * dj).sqrt();
+            let uniform = (i.min(si)..=i.max(si))
+                .all(|a| (j.min(sj)..=j.max(sj)).all(|b| *slowness.get(a, b) == fs));
+            if (i, j) == (si, sj)
+                || (passable(fs) && dist > 0.0 && dist <= SOURCE_INIT_RADIUS && uniform)
+            {
+                disc.push(i * cols + j);
+            }
+        }
+    }
+    disc
+}
+
+/// Repairs `q_old = fast_marching(old slowness, source, order)` for a new
+/// slowness that differs from the old one at the cells `changed` (sorted
+/// or not, no duplicates): returns the new Q, equal bit for bit to
+/// `fast_marching(new_slowness, source, order)`, and the repair region R
+/// (every cell whose Q was recomputed).
+///
+/// Preconditions: the grids have the same shape, a valid cell size and at
+/// least one cell, and the old march was monotone ([`Marcher::monotone`]),
+/// so a cell was accepted before another exactly when its (Q, index) key is
+/// smaller (the source initialization's cells before all).
+///
+/// The repair replays the new march restricted to R with every other cell
+/// frozen at its old value and old acceptance time, in the spirit of the
+/// dynamic repairs of D*/E* (Philippsen & Siegwart, "An interpolated
+/// dynamic navigation function", ICRA 2005) and the local level-set
+/// recomputation of Xu, Stilwell & Kurdila, but replicating this FMM's
+/// arithmetic and acceptance order exactly. A cell outside R keeps its old
+/// value as long as every cell its stencil reads (the 8 cells at distance
+/// 1 and 2 along the axes) is accepted at the same key in both marches, or
+/// after it in both. R starts as the changed cells and grows when that
+/// fails, at the moment it is first known to fail:
+/// - a cell of R accepted at a new key below its old one: every dependent
+///   with an old key above the new one joins R;
+/// - a cell of R not accepted when its old key comes (its sentinel pops):
+///   every dependent with an old key above it joins R.
+///
+/// A cell joining R at time t gets the tentative value the full march has
+/// for it just before t. Events (cells outside R accepted at their old keys)
+/// relax their neighbours in R, as the march would. Errors (the caller
+/// recomputes in full): a change inside the source initialization box, or
+/// a push below the current time (the new march would not be monotone).
+fn fast_marching_repair(
+    q_old: &Grid<f64>,
+    old_slowness: &Grid<f64>,
+    new_slowness: &Grid<f64>,
+    source: (usize, usize),
+    order: Order,
+    changed: &[usize],
+) -> Result<(Vec<f64>, Vec<usize>), &'static str> {
+    let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
+    let source = (source.0.min(rows - 1), source.1.min(cols - 1));
+    let r = SOURCE_INIT_RADIUS as usize;
+    let in_box = |k: usize| {
+        let (i, j) = (k / cols, k % cols);
+        i.abs_diff(source.0) <= r && j.abs_diff(source.1) <= r
+    };
+    // The cells `Marcher::init_source` sets: the same in both marches unless
+    // a change in the box alters the disc.
+    // (Their values are `F_source · distance`: the same when the source's
+    // slowness is.)
+    let disc = source_disc(new_slowness, source);
+    let same_source = {
+        let k = source.0 * cols + source.1;
+        old_slowness.data()[k].to_bits() == new_slowness.data()[k].to_bits()
+    };
+    if changed.iter().any(|&k| in_box(k))
+        && (disc != source_disc(old_slowness, source) || (disc.len() > 1 && !same_source))
+    {
+        return Err(fallback::SOURCE_DISC);
+    }
+    let n = rows * cols;
+    let mut rep = Repair {
+        rows,
+        cols,
+        h: new_slowness.cell() + 0.0,
+        order,
+        slowness: new_slowness.data(),
+        q: q_old.data().to_vec(),
+        flags: vec![0; n],
+        tent: vec![0.0; n],
+        region: Vec::with_capacity(changed.len() * 4),
+        band: Band::default(),
+    };
+    for &k in &disc {
+        rep.flags[k] |= DISC;
+    }
+    // A changed cell of the box outside the disc is marched as any other;
+    // the source itself (when its change leaves the disc as it was) is set
+    // at 0 in both marches.
+    let changed: Vec<usize> = changed
+        .iter()
+        .copied()
+        .filter(|&k| rep.flags[k] & DISC == 0)
+        .collect();
+    for &k in &changed {
+        rep.enter(k);
+    }
+    for &k in &changed {
+        rep.seed(k, AFTER_INIT)?;
+    }
+    rep.run()?;
+    for &k in &rep.region {
+        if rep.flags[k] & DONE == 0 {
+            rep.q[k] = f64::INFINITY;
+        }
+    }
+    Ok((rep.q, rep.region))
 }
 
 /// The cell containing `p`, clamped into a non-empty grid.
@@ -907,6 +1382,16 @@ fn upwind_derivative(q: &[f64], idx: usize, pos: usize, len: usize, stride: usiz
     }
 }
 
+/// Number of cells where `a` and `b` differ bit for bit (all of them when
+/// their sizes differ).
+fn changed_q_cells(a: &Grid<f64>, b: &Grid<f64>) -> usize {
+    if a.len() != b.len() {
+        return b.len();
+    }
+    let same = |(x, y): (&f64, &f64)| x.to_bits() == y.to_bits();
+    a.data().iter().zip(b.data()).filter(|&p| !same(p)).count()
+}
+
 /// The per-cell upwind gradient grids `(∂Q/∂s, ∂Q/∂e)` of `q`.
 fn upwind_gradients(q: &Grid<f64>) -> (Grid<f64>, Grid<f64>) {
     let (rows, cols, h) = (q.rows(), q.cols(), q.cell());
@@ -938,6 +1423,19 @@ pub struct LevelSet {
     /// the corners of its own cell's slowness, so a land neighbour's huge
     /// gradient does not bend −∇Q next to a shore.
     slowness: Option<Vec<f32>>,
+    /// How Q was marched, when [`LevelSet::compute`] (or an update) made it.
+    march: Option<MarchInfo>,
+}
+
+/// How a [`LevelSet`]'s Q was marched, for [`LevelSet::update`].
+#[derive(Clone, Copy, Debug)]
+struct MarchInfo {
+    /// The goal [`LevelSet::compute`] was given.
+    goal: Pos,
+    /// The source cell.
+    cell: (usize, usize),
+    /// Whether the march accepted its cells in increasing (Q, index) order.
+    monotone: bool,
 }
 
 impl LevelSet {
@@ -967,10 +1465,174 @@ impl LevelSet {
             );
         }
         let (i, j) = clamped_cell(slowness, goal);
-        let q = fast_marching(slowness, (i, j), Order::Second);
+        let (q, monotone) = march(slowness, (i, j), Order::Second);
         let mut ls = Self::from_parts(q, slowness.center(i, j));
         ls.slowness = Some(slowness.data().iter().map(|&f| f as f32).collect());
+        ls.march = Some(MarchInfo {
+            goal,
+            cell: (i, j),
+            monotone,
+        });
         ls
+    }
+
+    /// The level set of `new_slowness` for the same goal, from this one
+    /// (computed on `old_slowness`): equal to
+    /// `LevelSet::compute(new_slowness, goal)` bit for bit — Q, gradient
+    /// grids and everything sampled from them — but only the cells whose
+    /// value can change are recomputed, and the gradients only around the
+    /// cells whose Q changed.
+    ///
+    /// The repair replays the fast march restricted to a region R with
+    /// every other cell frozen at its old value and acceptance time (an
+    /// exact, E*-style repair, after Philippsen & Siegwart's dynamic
+    /// navigation functions and Xu, Stilwell & Kurdila's local level-set
+    /// recomputation). R starts as the cells whose slowness changed and
+    /// grows, as the replay goes, by every cell whose stencil (the cells at
+    /// distance 1 and 2 along the axes) reads a cell whose (Q, index) key
+    /// changed and that was accepted after the moment the change became
+    /// known. Its cost is about that of marching R, plus a few linear passes
+    /// (comparing the maps, copying the grids).
+    ///
+    /// It recomputes in full instead, and says why in
+    /// [`UpdateStats::full_recompute`] (see [`fallback`]), when the level
+    /// set did not come from [`LevelSet::compute`], the grids do not match,
+    /// a change lies within 5 cells (the exactly initialized disc's box) of
+    /// the source, or the old or new march does not accept its cells in
+    /// increasing (Q, index) order (ties at slowness 0 can do that).
+    /// `old_slowness` must be the map this level set was computed on; that
+    /// is checked against its `f32` copy of the map.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let old = Grid::new(60, 60, 1.0, 1.0);
+    /// let goal = Pos::new(10.5, 10.5);
+    /// let ls = LevelSet::compute(&old, goal);
+    /// // A 5×5 island.
+    /// let mut new = old.clone();
+    /// for i in 30..35 {
+    ///     for j in 40..45 {
+    ///         new.set(i, j, f64::INFINITY);
+    ///     }
+    /// }
+    /// let (updated, stats) = ls.update(&old, &new);
+    /// assert_eq!(stats.full_recompute, None);
+    /// assert_eq!(stats.changed_cells, 25);
+    /// assert!(stats.recomputed_cells < 3600);
+    /// assert_eq!(updated.q(), LevelSet::compute(&new, goal).q());
+    /// ```
+    pub fn update(
+        &self,
+        old_slowness: &Grid<f64>,
+        new_slowness: &Grid<f64>,
+    ) -> (LevelSet, UpdateStats) {
+        let goal = self.march.map_or(self.source, |m| m.goal);
+        let full = |reason: &'static str, changed: usize| {
+            let ls = LevelSet::compute(new_slowness, goal);
+            let stats = UpdateStats {
+                changed_cells: changed,
+                recomputed_cells: new_slowness.len(),
+                changed_q_cells: changed_q_cells(&self.q, &ls.q),
+                full_recompute: Some(reason),
+            };
+            (ls, stats)
+        };
+        let same_shape = |g: &Grid<f64>| {
+            g.rows() == self.q.rows()
+                && g.cols() == self.q.cols()
+                && g.cell().to_bits() == self.q.cell().to_bits()
+        };
+        let n = new_slowness.len();
+        if !(same_shape(old_slowness) && same_shape(new_slowness)) {
+            return full(fallback::SHAPE, n);
+        }
+        let (Some(info), Some(copy)) = (self.march, &self.slowness) else {
+            return full(fallback::NOT_MARCHED, n);
+        };
+        let h = self.q.cell();
+        if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
+            return full(fallback::NOT_MARCHED, n);
+        }
+        let mut changed = Vec::new();
+        let mut same_old = true;
+        let cells = old_slowness
+            .data()
+            .iter()
+            .zip(new_slowness.data())
+            .zip(copy);
+        for (k, ((&a, &b), &c)) in cells.enumerate() {
+            same_old &= (a as f32).to_bits() == c.to_bits();
+            if a.to_bits() != b.to_bits() {
+                changed.push(k);
+            }
+        }
+        if !same_old {
+            return full(fallback::OLD_MAP, changed.len());
+        }
+        if changed.is_empty() {
+            return (self.clone(), UpdateStats::default());
+        }
+        if !info.monotone {
+            return full(fallback::OLD_ORDER, changed.len());
+        }
+        let (q, region) = match fast_marching_repair(
+            &self.q,
+            old_slowness,
+            new_slowness,
+            info.cell,
+            Order::Second,
+            &changed,
+        ) {
+            Ok(r) => r,
+            Err(reason) => return full(reason, changed.len()),
+        };
+        let (rows, cols) = (self.q.rows(), self.q.cols());
+        let (mut gs, mut ge) = (self.grad_s.clone(), self.grad_e.clone());
+        let mut changed_q = 0;
+        for &k in &region {
+            if q[k].to_bits() == self.q.data()[k].to_bits() {
+                continue;
+            }
+            changed_q += 1;
+            // Upwind gradients read one neighbour each way.
+            let (i, j) = (k / cols, k % cols);
+            let around = [
+                Some(k),
+                (i >= 1).then(|| k - cols),
+                (i + 1 < rows).then(|| k + cols),
+                (j >= 1).then(|| k - 1),
+                (j + 1 < cols).then(|| k + 1),
+            ];
+            for c in around.into_iter().flatten() {
+                let (ci, cj) = (c / cols, c % cols);
+                gs.data_mut()[c] = upwind_derivative(&q, c, ci, rows, cols, h);
+                ge.data_mut()[c] = upwind_derivative(&q, c, cj, cols, 1, h);
+            }
+        }
+        let mut copy = copy.clone();
+        for &k in &changed {
+            copy[k] = new_slowness.data()[k] as f32;
+        }
+        let stats = UpdateStats {
+            changed_cells: changed.len(),
+            recomputed_cells: region.len(),
+            changed_q_cells: changed_q,
+            full_recompute: None,
+        };
+        let ls = LevelSet {
+            q: Grid::from_vec(rows, cols, h, q).expect("the repair keeps the grid's size"),
+            grad_s: gs,
+            grad_e: ge,
+            source: self.source,
+            slowness: Some(copy),
+            // The repair checked that the new march is monotone.
+            march: Some(MarchInfo {
+                monotone: true,
+                ..info
+            }),
+        };
+        (ls, stats)
     }
 
     /// Wraps an already computed Q and builds its gradient grids; the source
@@ -1014,6 +1676,7 @@ impl LevelSet {
             grad_e,
             source,
             slowness: None,
+            march: None,
         }
     }
 
@@ -1844,11 +2507,99 @@ mod tests {
         g
     }
 
+    /// A random local edit of `g`: a disc or rectangle of new values (an
+    /// obstacle, water, land, scaled slowness, one ulp more, zero), placed
+    /// anywhere (near the source and on the border included), or the whole
+    /// grid scaled.
+    fn random_edit(rng: &mut Lcg, g: &Grid<f64>, src: (usize, usize)) -> Grid<f64> {
+        let (rows, cols) = (g.rows(), g.cols());
+        let mut out = g.clone();
+        let (ci, cj) = match rng.below(4) {
+            0 => (src.0.min(rows - 1), src.1.min(cols - 1)),
+            1 => ([0, rows - 1][rng.below(2)], rng.below(cols)),
+            _ => (rng.below(rows), rng.below(cols)),
+        };
+        let rad = [0.0, 1.0, 2.5, 4.0, 8.0, 1e9][rng.below(6)];
+        let what = rng.below(8);
+        let level = [1.0, 2.0, 1e6 + 1.0, 0.5][rng.below(4)];
+        for i in 0..rows {
+            for j in 0..cols {
+                let (di, dj) = (i as f64 - ci as f64, j as f64 - cj as f64);
+                if di * di + dj * dj > rad * rad {
+                    continue;
+                }
+                let f = *g.get(i, j);
+                let v = match what {
+                    0 => f64::INFINITY,
+                    1 => 1.0,
+                    2 => level,
+                    3 => f * 2.0,
+                    4 => f * 0.5,
+                    5 => f64::from_bits(f.to_bits() + 1),
+                    6 if rng.below(4) == 0 => 0.0,
+                    _ => level * (0.5 + rng.unit()),
+                };
+                out.set(i, j, v);
+            }
+        }
+        out
+    }
+
     fn same_bits(a: &Grid<f64>, b: &Grid<f64>) -> bool {
         a.data()
             .iter()
             .zip(b.data())
             .all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    #[test]
+    fn repair_matches_the_full_march_bit_for_bit() {
+        // Both orders, random maps and edits, chains of up to three edits;
+        // the repair must give the full march's Q exactly, and it must
+        // actually repair (not fall back) most of the time.
+        let mut rng = Lcg(2024);
+        let (mut repaired, mut fell_back, mut smaller) = (0, 0, 0);
+        let mut reasons = std::collections::BTreeMap::new();
+        for case in 0..600 {
+            let rows = 1 + rng.below(if case % 10 == 0 { 4 } else { 40 });
+            let cols = 1 + rng.below(if case % 7 == 0 { 4 } else { 40 });
+            let h = [1.0, 0.5, 2.0, 0.1][rng.below(4)];
+            let mut g = random_map(&mut rng, rows, cols, h);
+            let src = (rng.below(rows), rng.below(cols));
+            let order = [Order::First, Order::Second][case % 2];
+            let (mut q, mut monotone) = march(&g, src, order);
+            for step in 0..1 + rng.below(3) {
+                let new = random_edit(&mut rng, &g, src);
+                let changed: Vec<usize> = (0..g.len())
+                    .filter(|&k| g.data()[k].to_bits() != new.data()[k].to_bits())
+                    .collect();
+                let (full, full_monotone) = march(&new, src, order);
+                if monotone && !changed.is_empty() {
+                    match fast_marching_repair(&q, &g, &new, src, order, &changed) {
+                        Ok((rq, region)) => {
+                            let rq = Grid::from_vec(rows, cols, h, rq).unwrap();
+                            assert!(
+                                same_bits(&rq, &full),
+                                "case {case} step {step}: {rows}×{cols} {src:?} {order:?}"
+                            );
+                            assert!(full_monotone, "case {case} step {step}");
+                            repaired += 1;
+                            smaller += usize::from(region.len() < g.len());
+                        }
+                        Err(why) => {
+                            fell_back += 1;
+                            *reasons.entry(why).or_insert(0) += 1;
+                        }
+                    }
+                }
+                (g, q, monotone) = (new, full, full_monotone);
+            }
+        }
+        println!("repaired {repaired}, fell back {fell_back} {reasons:?}, region smaller than the grid {smaller}");
+        // Measured: 534 repaired, 391 fallbacks for the source disc (edits
+        // at the source or of the whole grid), 42 for the order (zeros).
+        assert!(repaired >= 450, "{repaired} {fell_back}");
+        assert!(smaller > repaired / 2, "{smaller} of {repaired}");
     }
 
     #[test]
@@ -1876,5 +2627,100 @@ mod tests {
                 assert!(same_bits(&a, &b), "case {case} {order:?}");
             }
         }
+    }
+
+    /// `ls.update(old, new)` against `LevelSet::compute(new, goal)`: Q and
+    /// gradient grids bit for bit; returns the stats.
+    fn check_update(ls: &LevelSet, old: &Grid<f64>, new: &Grid<f64>, goal: Pos) -> UpdateStats {
+        let (up, stats) = ls.update(old, new);
+        let full = LevelSet::compute(new, goal);
+        assert!(same_bits(up.q(), full.q()), "{stats:?}");
+        assert!(same_bits(&up.grad_s, &full.grad_s), "{stats:?}");
+        assert!(same_bits(&up.grad_e, &full.grad_e), "{stats:?}");
+        assert_eq!(up.slowness, full.slowness);
+        assert_eq!(up.source, full.source);
+        stats
+    }
+
+    #[test]
+    fn update_falls_back_and_says_why() {
+        let goal = Pos::new(20.5, 20.5);
+        let water = uniform(40, 50, 1.0, 1.0);
+        let ls = LevelSet::compute(&water, goal);
+        let mut island = water.clone();
+        island.set(30, 40, f64::INFINITY);
+        // A local edit is repaired.
+        let stats = check_update(&ls, &water, &island, goal);
+        assert_eq!(stats.full_recompute, None);
+        assert_eq!(stats.changed_cells, 1);
+        assert!(stats.recomputed_cells < water.len() / 2, "{stats:?}");
+        assert!(stats.changed_q_cells <= stats.recomputed_cells);
+        // Nothing changed: nothing recomputed.
+        assert_eq!(
+            check_update(&ls, &water, &water, goal),
+            UpdateStats::default()
+        );
+        let reason = |ls: &LevelSet, old: &Grid<f64>, new: &Grid<f64>| {
+            check_update(ls, old, new, goal).full_recompute
+        };
+        // A level set from `from_q` does not know its march.
+        let bare = LevelSet::from_q(ls.q().clone());
+        assert_eq!(reason(&bare, &water, &island), Some(fallback::NOT_MARCHED));
+        // Grids of another size or cell size.
+        let small = uniform(40, 49, 1.0, 1.0);
+        assert_eq!(reason(&ls, &small, &small), Some(fallback::SHAPE));
+        let coarse = uniform(40, 50, 2.0, 1.0);
+        assert_eq!(reason(&ls, &water, &coarse), Some(fallback::SHAPE));
+        // `old` is not the map `ls` was computed on.
+        assert_eq!(reason(&ls, &island, &water), Some(fallback::OLD_MAP));
+        // An obstacle 4 cells from the source cuts the exact disc.
+        let mut near = water.clone();
+        near.set(24, 20, f64::INFINITY);
+        assert_eq!(reason(&ls, &water, &near), Some(fallback::SOURCE_DISC));
+        // A change in the source's box that leaves the disc as it is (the
+        // box corner, 7.07 cells away) is repaired.
+        let mut corner = water.clone();
+        corner.set(25, 25, 3.0);
+        assert_eq!(reason(&ls, &water, &corner), None);
+        // Zeros tie Q, so cells are accepted by index, below the previous
+        // one: the new march is not monotone...
+        let mut zeros = water.clone();
+        for i in 30..36 {
+            for j in 30..36 {
+                zeros.set(i, j, 0.0);
+            }
+        }
+        assert_eq!(reason(&ls, &water, &zeros), Some(fallback::NEW_ORDER));
+        // ... and then the old one is not, when that map is changed again.
+        let ls_zeros = LevelSet::compute(&zeros, goal);
+        assert!(!ls_zeros.march.unwrap().monotone);
+        assert_eq!(reason(&ls_zeros, &zeros, &water), Some(fallback::OLD_ORDER));
+    }
+
+    #[test]
+    fn updates_chain() {
+        // Each update's result can be updated again: islands appear one by
+        // one, then go; every step is repaired and exact.
+        let goal = Pos::new(5.5, 60.5);
+        let mut map = uniform(70, 80, 0.5, 1.0);
+        let mut ls = LevelSet::compute(&map, goal);
+        let spots = [(40, 20), (20, 50), (60, 70), (35, 35)];
+        let mut steps: Vec<(usize, usize, f64)> = spots.iter().map(|&(i, j)| (i, j, 1e6)).collect();
+        steps.extend(spots.iter().map(|&(i, j)| (i, j, 1.0)));
+        for (i0, j0, v) in steps {
+            let mut next = map.clone();
+            for i in i0..i0 + 4 {
+                for j in j0..j0 + 3 {
+                    next.set(i, j, v);
+                }
+            }
+            let stats = check_update(&ls, &map, &next, goal);
+            assert_eq!(stats.full_recompute, None, "{i0},{j0}");
+            ls = ls.update(&map, &next).0;
+            map = next;
+        }
+        // Back to open water: the level set is the original, bit for bit.
+        let first = LevelSet::compute(&uniform(70, 80, 0.5, 1.0), goal);
+        assert!(same_bits(ls.q(), first.q()));
     }
 }
