@@ -5,4 +5,5 @@ mod cli;
 mod decode;
 mod e2e;
 mod figures;
+mod levelset_incr;
 mod sim;
