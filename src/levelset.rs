@@ -956,7 +956,7 @@ struct Repair<'a> {
     slowness: &'a [f64],
     /// Old Q outside R and at cells of R not accepted yet; new Q at
     /// accepted cells of R.
-    q: Vec<f64>,
+    q: &'a mut [f64],
     /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`].
     flags: Vec<u8>,
     /// Per cell of R: the tentative value of its last relaxation (`+∞`
@@ -964,6 +964,8 @@ struct Repair<'a> {
     tent: Vec<f64>,
     /// The cells of R, in the order they joined it.
     region: Vec<usize>,
+    /// The cells whose Q has changed so far, with their old Q.
+    changed_q: Vec<(usize, f64)>,
     band: Band,
 }
 
@@ -1120,17 +1122,21 @@ impl<'a> Repair<'a> {
     /// before `t` (its candidate at the latest time one of its 4-neighbours
     /// was accepted), the sentinel at its old key, and event entries for
     /// its 4-neighbours outside R not accepted yet.
-    fn seed(&mut self, d: usize, t: u128) -> Result<(), &'static str> {
+    /// (`relaxed_now`: the cell is relaxed at `t` right after, which
+    /// replaces that tentative value, so it is not computed.)
+    fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), &'static str> {
         if passable(self.slowness[d]) {
             let nbrs = self.at(d, 1);
-            let last = nbrs
-                .iter()
-                .flatten()
-                .map(|&x| self.time_of(x))
-                .filter(|&tx| tx < t)
-                .max();
-            if let Some(r) = last {
-                self.relax(d, r, t)?;
+            if !relaxed_now {
+                let last = nbrs
+                    .iter()
+                    .flatten()
+                    .map(|&x| self.time_of(x))
+                    .filter(|&tx| tx < t)
+                    .max();
+                if let Some(r) = last {
+                    self.relax(d, r, t)?;
+                }
             }
             for x in nbrs.into_iter().flatten() {
                 let qx = self.q[x];
@@ -1154,8 +1160,10 @@ impl<'a> Repair<'a> {
     /// The key of `z` has changed and that is known at time `t`: every cell
     /// whose stencil reads `z` (4 at distance 1 and 4 at distance 2 along
     /// the axes) and which was accepted after `t` in the old march joins R.
-    fn grow(&mut self, z: usize, t: u128) -> Result<(), &'static str> {
-        let mut joined = [0usize; 8];
+    /// (`accepted`: `z` was accepted at `t` and relaxes its 4-neighbours
+    /// next.)
+    fn grow(&mut self, z: usize, t: u128, accepted: bool) -> Result<(), &'static str> {
+        let mut joined = [(0usize, false); 8];
         let mut n = 0;
         for d in [1, 2] {
             for y in self.at(z, d).into_iter().flatten() {
@@ -1164,13 +1172,13 @@ impl<'a> Repair<'a> {
                     && time(self.q[y], y) > t
                 {
                     self.enter(y);
-                    joined[n] = y;
+                    joined[n] = (y, accepted && d == 1);
                     n += 1;
                 }
             }
         }
-        for &y in &joined[..n] {
-            self.seed(y, t)?;
+        for &(y, relaxed_now) in &joined[..n] {
+            self.seed(y, t, relaxed_now)?;
         }
         Ok(())
     }
@@ -1188,16 +1196,20 @@ impl<'a> Repair<'a> {
             let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
             match key.pushes() {
                 CELL_ENTRY => {
-                    let t_old = time(self.q[k], k);
+                    let q_old = self.q[k];
+                    let t_old = time(q_old, k);
+                    if q_old.to_bits() != key.q().to_bits() {
+                        self.changed_q.push((k, q_old));
+                    }
                     self.q[k] = key.q();
                     self.flags[k] |= DONE;
                     if t < t_old {
-                        self.grow(k, t)?;
+                        self.grow(k, t, true)?;
                     }
                     self.relax_around(k, t)?;
                 }
                 EVENT_ENTRY => self.relax_around(k, t)?,
-                _ => self.grow(k, t)?,
+                _ => self.grow(k, t, false)?,
             }
         }
     }
@@ -1227,11 +1239,12 @@ fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
     disc
 }
 
-/// Repairs `q_old = fast_marching(old slowness, source, order)` for a new
-/// slowness that differs from the old one at the cells `changed` (sorted
-/// or not, no duplicates): returns the new Q, equal bit for bit to
-/// `fast_marching(new_slowness, source, order)`, and the repair region R
-/// (every cell whose Q was recomputed).
+/// Repairs `q = fast_marching(old_slowness, source, order)` (row-major)
+/// in place for a new slowness that differs from the old one at the cells
+/// `changed` (sorted or not, no duplicates): `q` becomes
+/// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
+/// size of the repair region R (the cells whose Q was recomputed) and the
+/// cells whose Q changed; on an error `q` is left as it was.
 ///
 /// Preconditions: the grids have the same shape, a valid cell size and at
 /// least one cell, and the old march was monotone ([`Marcher::monotone`]),
@@ -1259,13 +1272,13 @@ fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
 /// recomputes in full): a change inside the source initialization box, or
 /// a push below the current time (the new march would not be monotone).
 fn fast_marching_repair(
-    q_old: &Grid<f64>,
+    q: &mut [f64],
     old_slowness: &Grid<f64>,
     new_slowness: &Grid<f64>,
     source: (usize, usize),
     order: Order,
     changed: &[usize],
-) -> Result<(Vec<f64>, Vec<usize>), &'static str> {
+) -> Result<(usize, Vec<usize>), &'static str> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     let r = SOURCE_INIT_RADIUS as usize;
@@ -1294,10 +1307,11 @@ fn fast_marching_repair(
         h: new_slowness.cell() + 0.0,
         order,
         slowness: new_slowness.data(),
-        q: q_old.data().to_vec(),
+        q,
         flags: vec![0; n],
         tent: vec![0.0; n],
         region: Vec::with_capacity(changed.len() * 4),
+        changed_q: Vec::new(),
         band: Band::default(),
     };
     for &k in &disc {
@@ -1314,16 +1328,30 @@ fn fast_marching_repair(
     for &k in &changed {
         rep.enter(k);
     }
-    for &k in &changed {
-        rep.seed(k, AFTER_INIT)?;
+    let mut done = changed
+        .iter()
+        .try_for_each(|&k| rep.seed(k, AFTER_INIT, false));
+    if done.is_ok() {
+        done = rep.run();
     }
-    rep.run()?;
+    if let Err(why) = done {
+        for &(k, v) in &rep.changed_q {
+            rep.q[k] = v;
+        }
+        return Err(why);
+    }
     for &k in &rep.region {
         if rep.flags[k] & DONE == 0 {
-            rep.q[k] = f64::INFINITY;
+            let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
+            if v.to_bits() != f64::INFINITY.to_bits() {
+                rep.changed_q.push((k, v));
+            }
         }
     }
-    Ok((rep.q, rep.region))
+    Ok((
+        rep.region.len(),
+        rep.changed_q.iter().map(|&(k, _)| k).collect(),
+    ))
 }
 
 /// The cell containing `p`, clamped into a non-empty grid.
@@ -1380,6 +1408,38 @@ fn upwind_derivative(q: &[f64], idx: usize, pos: usize, len: usize, stride: usiz
     } else {
         0.0
     }
+}
+
+/// The cells where the slowness `old` and `new` differ bit for bit, and
+/// whether `old` matches `copy` (its `f32` copy). Compared by blocks, which
+/// vectorizes; only the blocks that differ are searched cell by cell.
+fn changed_cells(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, bool) {
+    const BLOCK: usize = 256;
+    let mut changed = Vec::new();
+    let mut same_old = old.len() == copy.len() && old.len() == new.len();
+    let blocks = old
+        .chunks(BLOCK)
+        .zip(new.chunks(BLOCK))
+        .zip(copy.chunks(BLOCK));
+    for (b, ((o, n), c)) in blocks.enumerate() {
+        let same_copy = o.iter().zip(c).fold(true, |acc, (&x, &y)| {
+            acc & ((x as f32).to_bits() == y.to_bits())
+        });
+        same_old &= same_copy;
+        let differ = o
+            .iter()
+            .zip(n)
+            .fold(false, |acc, (x, y)| acc | (x.to_bits() != y.to_bits()));
+        if differ {
+            let cells = o.iter().zip(n).enumerate();
+            changed.extend(
+                cells
+                    .filter(|(_, (x, y))| x.to_bits() != y.to_bits())
+                    .map(|(k, _)| b * BLOCK + k),
+            );
+        }
+    }
+    (changed, same_old)
 }
 
 /// Number of cells where `a` and `b` differ bit for bit (all of them when
@@ -1527,16 +1587,42 @@ impl LevelSet {
         old_slowness: &Grid<f64>,
         new_slowness: &Grid<f64>,
     ) -> (LevelSet, UpdateStats) {
-        let goal = self.march.map_or(self.source, |m| m.goal);
-        let full = |reason: &'static str, changed: usize| {
-            let ls = LevelSet::compute(new_slowness, goal);
+        let mut ls = self.clone();
+        let stats = ls.update_in_place(old_slowness, new_slowness);
+        (ls, stats)
+    }
+
+    /// [`LevelSet::update`] in place: the same result, without copying the
+    /// grids (on a small repair, copying them is most of the work).
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let old = Grid::new(60, 60, 1.0, 1.0);
+    /// let goal = Pos::new(10.5, 10.5);
+    /// let mut ls = LevelSet::compute(&old, goal);
+    /// let mut new = old.clone();
+    /// new.set(40, 40, 1e6);
+    /// let stats = ls.update_in_place(&old, &new);
+    /// assert_eq!(stats.full_recompute, None);
+    /// assert_eq!(ls.q(), LevelSet::compute(&new, goal).q());
+    /// ```
+    pub fn update_in_place(
+        &mut self,
+        old_slowness: &Grid<f64>,
+        new_slowness: &Grid<f64>,
+    ) -> UpdateStats {
+        let full = |ls: &mut LevelSet, reason: &'static str, changed: usize| {
+            let goal = ls.march.map_or(ls.source, |m| m.goal);
+            let new = LevelSet::compute(new_slowness, goal);
             let stats = UpdateStats {
                 changed_cells: changed,
                 recomputed_cells: new_slowness.len(),
-                changed_q_cells: changed_q_cells(&self.q, &ls.q),
+                changed_q_cells: changed_q_cells(&ls.q, &new.q),
                 full_recompute: Some(reason),
             };
-            (ls, stats)
+            *ls = new;
+            stats
         };
         let same_shape = |g: &Grid<f64>| {
             g.rows() == self.q.rows()
@@ -1545,57 +1631,44 @@ impl LevelSet {
         };
         let n = new_slowness.len();
         if !(same_shape(old_slowness) && same_shape(new_slowness)) {
-            return full(fallback::SHAPE, n);
+            return full(self, fallback::SHAPE, n);
         }
         let (Some(info), Some(copy)) = (self.march, &self.slowness) else {
-            return full(fallback::NOT_MARCHED, n);
+            return full(self, fallback::NOT_MARCHED, n);
         };
         let h = self.q.cell();
         if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
-            return full(fallback::NOT_MARCHED, n);
+            return full(self, fallback::NOT_MARCHED, n);
         }
-        let mut changed = Vec::new();
-        let mut same_old = true;
-        let cells = old_slowness
-            .data()
-            .iter()
-            .zip(new_slowness.data())
-            .zip(copy);
-        for (k, ((&a, &b), &c)) in cells.enumerate() {
-            same_old &= (a as f32).to_bits() == c.to_bits();
-            if a.to_bits() != b.to_bits() {
-                changed.push(k);
-            }
-        }
+        let (changed, same_old) = changed_cells(old_slowness.data(), new_slowness.data(), copy);
         if !same_old {
-            return full(fallback::OLD_MAP, changed.len());
+            return full(self, fallback::OLD_MAP, changed.len());
         }
         if changed.is_empty() {
-            return (self.clone(), UpdateStats::default());
+            return UpdateStats::default();
         }
         if !info.monotone {
-            return full(fallback::OLD_ORDER, changed.len());
+            return full(self, fallback::OLD_ORDER, changed.len());
         }
-        let (q, region) = match fast_marching_repair(
-            &self.q,
+        let repaired = fast_marching_repair(
+            self.q.data_mut(),
             old_slowness,
             new_slowness,
             info.cell,
             Order::Second,
             &changed,
-        ) {
+        );
+        let (region, changed_q) = match repaired {
             Ok(r) => r,
-            Err(reason) => return full(reason, changed.len()),
+            Err(reason) => return full(self, reason, changed.len()),
         };
         let (rows, cols) = (self.q.rows(), self.q.cols());
-        let (mut gs, mut ge) = (self.grad_s.clone(), self.grad_e.clone());
-        let mut changed_q = 0;
-        for &k in &region {
-            if q[k].to_bits() == self.q.data()[k].to_bits() {
-                continue;
-            }
-            changed_q += 1;
-            // Upwind gradients read one neighbour each way.
+        let q = self.q.data();
+        let (gs, ge) = (self.grad_s.data_mut(), self.grad_e.data_mut());
+        // Upwind gradients read one neighbour each way: recompute them at
+        // each changed cell and its 4-neighbours, once each.
+        let mut marked = vec![0u64; n.div_ceil(64)];
+        for &k in &changed_q {
             let (i, j) = (k / cols, k % cols);
             let around = [
                 Some(k),
@@ -1605,34 +1678,32 @@ impl LevelSet {
                 (j + 1 < cols).then(|| k + 1),
             ];
             for c in around.into_iter().flatten() {
+                let (word, bit) = (c / 64, 1u64 << (c % 64));
+                if marked[word] & bit != 0 {
+                    continue;
+                }
+                marked[word] |= bit;
                 let (ci, cj) = (c / cols, c % cols);
-                gs.data_mut()[c] = upwind_derivative(&q, c, ci, rows, cols, h);
-                ge.data_mut()[c] = upwind_derivative(&q, c, cj, cols, 1, h);
+                gs[c] = upwind_derivative(q, c, ci, rows, cols, h);
+                ge[c] = upwind_derivative(q, c, cj, cols, 1, h);
             }
         }
-        let mut copy = copy.clone();
-        for &k in &changed {
-            copy[k] = new_slowness.data()[k] as f32;
+        if let Some(copy) = &mut self.slowness {
+            for &k in &changed {
+                copy[k] = new_slowness.data()[k] as f32;
+            }
         }
-        let stats = UpdateStats {
+        // The repair checked that the new march is monotone.
+        self.march = Some(MarchInfo {
+            monotone: true,
+            ..info
+        });
+        UpdateStats {
             changed_cells: changed.len(),
-            recomputed_cells: region.len(),
-            changed_q_cells: changed_q,
+            recomputed_cells: region,
+            changed_q_cells: changed_q.len(),
             full_recompute: None,
-        };
-        let ls = LevelSet {
-            q: Grid::from_vec(rows, cols, h, q).expect("the repair keeps the grid's size"),
-            grad_s: gs,
-            grad_e: ge,
-            source: self.source,
-            slowness: Some(copy),
-            // The repair checked that the new march is monotone.
-            march: Some(MarchInfo {
-                monotone: true,
-                ..info
-            }),
-        };
-        (ls, stats)
+        }
     }
 
     /// Wraps an already computed Q and builds its gradient grids; the source
@@ -2575,18 +2646,30 @@ mod tests {
                     .collect();
                 let (full, full_monotone) = march(&new, src, order);
                 if monotone && !changed.is_empty() {
-                    match fast_marching_repair(&q, &g, &new, src, order, &changed) {
-                        Ok((rq, region)) => {
-                            let rq = Grid::from_vec(rows, cols, h, rq).unwrap();
+                    let mut rq = q.clone();
+                    match fast_marching_repair(rq.data_mut(), &g, &new, src, order, &changed) {
+                        Ok((region, changed_q)) => {
                             assert!(
                                 same_bits(&rq, &full),
                                 "case {case} step {step}: {rows}×{cols} {src:?} {order:?}"
                             );
                             assert!(full_monotone, "case {case} step {step}");
+                            let differ = (0..g.len())
+                                .filter(|&k| q.data()[k].to_bits() != full.data()[k].to_bits());
+                            assert!(
+                                differ.eq(changed_q.iter().copied()) || {
+                                    let mut c = changed_q.clone();
+                                    c.sort_unstable();
+                                    c.iter().copied().eq((0..g.len()).filter(|&k| {
+                                        q.data()[k].to_bits() != full.data()[k].to_bits()
+                                    }))
+                                }
+                            );
                             repaired += 1;
-                            smaller += usize::from(region.len() < g.len());
+                            smaller += usize::from(region < g.len());
                         }
                         Err(why) => {
+                            assert!(same_bits(&rq, &q), "case {case}: not restored");
                             fell_back += 1;
                             *reasons.entry(why).or_insert(0) += 1;
                         }
