@@ -301,6 +301,57 @@ impl Band {
         }
     }
 
+    /// The smallest entry, left in the band: the next [`Band::pop`] returns
+    /// it, unless a smaller one is pushed first. Like `pop`, it drops stale
+    /// entries on the way but may return one.
+    fn peek(&mut self, live: impl Fn(BandKey) -> bool) -> Option<BandKey> {
+        loop {
+            match (self.near.last(), self.below.peek()) {
+                (Some(&a), Some(&Reverse(b))) => return Some(a.min(b)),
+                (Some(&a), None) | (None, Some(&Reverse(a))) => return Some(a),
+                (None, None) => {}
+            }
+            if !self.advance(&live) {
+                return None;
+            }
+        }
+    }
+
+    /// With `near` and `below` empty: moves the next bucket into `near`
+    /// (building a new window when this one is used up); false when no live
+    /// entry is left.
+    #[inline]
+    fn advance(&mut self, live: &impl Fn(BandKey) -> bool) -> bool {
+        while (self.cursor as usize) < BUCKETS && self.buckets[self.cursor as usize].is_empty() {
+            self.cursor += 1;
+        }
+        if let Some(bucket) = self.buckets.get_mut(self.cursor as usize) {
+            self.cursor += 1;
+            bucket.retain(|&k| live(k));
+            if bucket.len() > SPLIT && spans_values(bucket) {
+                // Too coarse a window: refine it over this bucket.
+                let items = std::mem::take(bucket);
+                self.refine(items);
+            } else {
+                self.near.append(bucket);
+                self.near.sort_unstable_by(|a, b| b.cmp(a));
+            }
+            return true;
+        }
+        self.overflow.retain(|&k| live(k));
+        if self.overflow.is_empty() {
+            self.far.retain(|&k| live(k));
+            if self.far.is_empty() {
+                return false;
+            }
+            std::mem::swap(&mut self.overflow, &mut self.far);
+            self.t_far = f64::INFINITY;
+        }
+        let items = std::mem::replace(&mut self.overflow, std::mem::take(&mut self.spare));
+        self.window(items);
+        true
+    }
+
     /// Rebuilds the window over `items`, entries below every other entry of
     /// the band (`near` is empty): the rest of the window moves to
     /// `overflow`, and what of `overflow` lies above the new `t_far` to
@@ -897,6 +948,10 @@ pub mod fallback {
         "the new march would not accept cells in increasing (Q, index) order";
     /// A recomputed value came out NaN (never seen; a guard).
     pub const NAN: &str = "a recomputed value is NaN";
+    /// The repair region grew past half of a large grid (65,536 cells or
+    /// more), where a full recompute costs less than the rest of the
+    /// repair.
+    pub const LARGE: &str = "the repair region grew past half of the grid";
 }
 
 /// What [`LevelSet::update`] did.
@@ -922,6 +977,8 @@ const DONE: u8 = 2;
 const EVENT: u8 = 4;
 /// Repair flag: the cell is set by the source initialization.
 const DISC: u8 = 8;
+/// Repair flag: the cell is an obstacle in the new map (never accepted).
+const WALL: u8 = 16;
 /// Kind of a repair band entry (in the push bits of its key): the
 /// tentative value of a cell of R. At equal (Q, index), a cell's own entry
 /// pops before its sentinel.
@@ -957,7 +1014,7 @@ struct Repair<'a> {
     /// Old Q outside R and at cells of R not accepted yet; new Q at
     /// accepted cells of R.
     q: &'a mut [f64],
-    /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`].
+    /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`], [`WALL`].
     flags: Vec<u8>,
     /// Per cell of R: the tentative value of its last relaxation (`+∞`
     /// before the first).
@@ -966,7 +1023,13 @@ struct Repair<'a> {
     region: Vec<usize>,
     /// The cells whose Q has changed so far, with their old Q.
     changed_q: Vec<(usize, f64)>,
+    /// The tentative values of the cells of R ([`CELL_ENTRY`]).
     band: Band,
+    /// Event and sentinel entries, at old keys: a band of their own, as
+    /// they follow the old front while `band` follows the new one.
+    old_band: Band,
+    /// The repair gives up when R grows larger than this.
+    limit: usize,
 }
 
 /// True when the repair band entry `key` is still to be processed.
@@ -1103,7 +1166,7 @@ impl<'a> Repair<'a> {
     /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
     fn relax_around(&mut self, x: usize, t: u128) -> Result<(), &'static str> {
         for w in self.at(x, 1).into_iter().flatten() {
-            if self.flags[w] & (IN_R | DONE) == IN_R && passable(self.slowness[w]) {
+            if self.flags[w] & (IN_R | DONE | WALL) == IN_R {
                 self.relax(w, t, t)?;
             }
         }
@@ -1125,7 +1188,10 @@ impl<'a> Repair<'a> {
     /// (`relaxed_now`: the cell is relaxed at `t` right after, which
     /// replaces that tentative value, so it is not computed.)
     fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), &'static str> {
-        if passable(self.slowness[d]) {
+        if self.region.len() > self.limit {
+            return Err(fallback::LARGE);
+        }
+        if self.flags[d] & WALL == 0 {
             let nbrs = self.at(d, 1);
             if !relaxed_now {
                 let last = nbrs
@@ -1145,13 +1211,13 @@ impl<'a> Repair<'a> {
                     && time(qx, x) > t
                 {
                     self.flags[x] |= EVENT;
-                    self.band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
+                    self.old_band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
                 }
             }
         }
         let q_old = self.q[d];
         if q_old < f64::INFINITY {
-            self.band
+            self.old_band
                 .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
         }
         Ok(())
@@ -1167,10 +1233,7 @@ impl<'a> Repair<'a> {
         let mut n = 0;
         for d in [1, 2] {
             for y in self.at(z, d).into_iter().flatten() {
-                if self.flags[y] & (IN_R | DISC) == 0
-                    && passable(self.slowness[y])
-                    && time(self.q[y], y) > t
-                {
+                if self.flags[y] & (IN_R | DISC | WALL) == 0 && time(self.q[y], y) > t {
                     self.enter(y);
                     joined[n] = (y, accepted && d == 1);
                     n += 1;
@@ -1183,16 +1246,20 @@ impl<'a> Repair<'a> {
         Ok(())
     }
 
-    /// Pops the repair band until it is empty.
+    /// Pops the repair bands, smallest entry first, until they are empty.
     fn run(&mut self) -> Result<(), &'static str> {
         loop {
             let (flags, tent) = (&self.flags, &self.tent);
-            let Some(key) = self.band.pop(|k| repair_live(flags, tent, k)) else {
-                return Ok(());
+            let live = |k| repair_live(flags, tent, k);
+            let next = match (self.band.peek(live), self.old_band.peek(live)) {
+                (None, None) => return Ok(()),
+                (Some(a), Some(b)) if b < a => self.old_band.pop(live),
+                (Some(_), _) => self.band.pop(live),
+                (None, Some(_)) => self.old_band.pop(live),
             };
-            if !repair_live(flags, tent, key) {
+            let Some(key) = next.filter(|&k| live(k)) else {
                 continue;
-            }
+            };
             let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
             match key.pushes() {
                 CELL_ENTRY => {
@@ -1241,7 +1308,8 @@ fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
 
 /// Repairs `q = fast_marching(old_slowness, source, order)` (row-major)
 /// in place for a new slowness that differs from the old one at the cells
-/// `changed` (sorted or not, no duplicates): `q` becomes
+/// `changed` (sorted or not, no duplicates; `flags` has [`WALL`] on the
+/// obstacles of the new map and nothing else): `q` becomes
 /// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
 /// size of the repair region R (the cells whose Q was recomputed) and the
 /// cells whose Q changed; on an error `q` is left as it was.
@@ -1278,6 +1346,7 @@ fn fast_marching_repair(
     source: (usize, usize),
     order: Order,
     changed: &[usize],
+    flags: Vec<u8>,
 ) -> Result<(usize, Vec<usize>), &'static str> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
@@ -1308,11 +1377,13 @@ fn fast_marching_repair(
         order,
         slowness: new_slowness.data(),
         q,
-        flags: vec![0; n],
+        flags,
         tent: vec![0.0; n],
         region: Vec::with_capacity(changed.len() * 4),
         changed_q: Vec::new(),
         band: Band::default(),
+        old_band: Band::default(),
+        limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
     };
     for &k in &disc {
         rep.flags[k] |= DISC;
@@ -1410,12 +1481,14 @@ fn upwind_derivative(q: &[f64], idx: usize, pos: usize, len: usize, stride: usiz
     }
 }
 
-/// The cells where the slowness `old` and `new` differ bit for bit, and
+/// The cells where the slowness `old` and `new` differ bit for bit, the
+/// repair's initial flags ([`WALL`] on the obstacles of `new`), and
 /// whether `old` matches `copy` (its `f32` copy). Compared by blocks, which
 /// vectorizes; only the blocks that differ are searched cell by cell.
-fn changed_cells(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, bool) {
+fn scan_maps(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, Vec<u8>, bool) {
     const BLOCK: usize = 256;
     let mut changed = Vec::new();
+    let mut flags = Vec::with_capacity(new.len());
     let mut same_old = old.len() == copy.len() && old.len() == new.len();
     let blocks = old
         .chunks(BLOCK)
@@ -1426,6 +1499,7 @@ fn changed_cells(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, bool) {
             acc & ((x as f32).to_bits() == y.to_bits())
         });
         same_old &= same_copy;
+        flags.extend(n.iter().map(|&f| if passable(f) { 0 } else { WALL }));
         let differ = o
             .iter()
             .zip(n)
@@ -1439,7 +1513,16 @@ fn changed_cells(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, bool) {
             );
         }
     }
-    (changed, same_old)
+    (changed, flags, same_old)
+}
+
+/// The repair's initial flags for the new slowness `new` (see
+/// [`scan_maps`]).
+#[cfg(test)]
+fn wall_flags(new: &[f64]) -> Vec<u8> {
+    new.iter()
+        .map(|&f| if passable(f) { 0 } else { WALL })
+        .collect()
 }
 
 /// Number of cells where `a` and `b` differ bit for bit (all of them when
@@ -1640,7 +1723,7 @@ impl LevelSet {
         if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
             return full(self, fallback::NOT_MARCHED, n);
         }
-        let (changed, same_old) = changed_cells(old_slowness.data(), new_slowness.data(), copy);
+        let (changed, flags, same_old) = scan_maps(old_slowness.data(), new_slowness.data(), copy);
         if !same_old {
             return full(self, fallback::OLD_MAP, changed.len());
         }
@@ -1657,6 +1740,7 @@ impl LevelSet {
             info.cell,
             Order::Second,
             &changed,
+            flags,
         );
         let (region, changed_q) = match repaired {
             Ok(r) => r,
@@ -1665,27 +1749,27 @@ impl LevelSet {
         let (rows, cols) = (self.q.rows(), self.q.cols());
         let q = self.q.data();
         let (gs, ge) = (self.grad_s.data_mut(), self.grad_e.data_mut());
-        // Upwind gradients read one neighbour each way: recompute them at
-        // each changed cell and its 4-neighbours, once each.
-        let mut marked = vec![0u64; n.div_ceil(64)];
+        // Upwind gradients read one neighbour each way: recompute them over
+        // each row's span of changed cells and their 4-neighbours, in order.
+        let mut spans = vec![(usize::MAX, 0usize); rows];
         for &k in &changed_q {
             let (i, j) = (k / cols, k % cols);
-            let around = [
-                Some(k),
-                (i >= 1).then(|| k - cols),
-                (i + 1 < rows).then(|| k + cols),
-                (j >= 1).then(|| k - 1),
-                (j + 1 < cols).then(|| k + 1),
-            ];
-            for c in around.into_iter().flatten() {
-                let (word, bit) = (c / 64, 1u64 << (c % 64));
-                if marked[word] & bit != 0 {
-                    continue;
-                }
-                marked[word] |= bit;
-                let (ci, cj) = (c / cols, c % cols);
-                gs[c] = upwind_derivative(q, c, ci, rows, cols, h);
-                ge[c] = upwind_derivative(q, c, cj, cols, 1, h);
+            let widen = |s: &mut (usize, usize), lo: usize, hi: usize| {
+                *s = (s.0.min(lo), s.1.max(hi));
+            };
+            widen(&mut spans[i], j.saturating_sub(1), (j + 1).min(cols - 1));
+            if i >= 1 {
+                widen(&mut spans[i - 1], j, j);
+            }
+            if i + 1 < rows {
+                widen(&mut spans[i + 1], j, j);
+            }
+        }
+        for (i, &(lo, hi)) in spans.iter().enumerate() {
+            for j in lo..=hi.min(cols - 1) {
+                let c = i * cols + j;
+                gs[c] = upwind_derivative(q, c, i, rows, cols, h);
+                ge[c] = upwind_derivative(q, c, j, cols, 1, h);
             }
         }
         if let Some(copy) = &mut self.slowness {
@@ -2647,7 +2731,15 @@ mod tests {
                 let (full, full_monotone) = march(&new, src, order);
                 if monotone && !changed.is_empty() {
                     let mut rq = q.clone();
-                    match fast_marching_repair(rq.data_mut(), &g, &new, src, order, &changed) {
+                    match fast_marching_repair(
+                        rq.data_mut(),
+                        &g,
+                        &new,
+                        src,
+                        order,
+                        &changed,
+                        wall_flags(new.data()),
+                    ) {
                         Ok((region, changed_q)) => {
                             assert!(
                                 same_bits(&rq, &full),
@@ -2778,6 +2870,21 @@ mod tests {
         let ls_zeros = LevelSet::compute(&zeros, goal);
         assert!(!ls_zeros.march.unwrap().monotone);
         assert_eq!(reason(&ls_zeros, &zeros, &water), Some(fallback::OLD_ORDER));
+        // On a large grid, a change of Q on most of it gives up at half.
+        let goal = Pos::new(128.5, 128.5);
+        let open = uniform(256, 256, 1.0, 1.0);
+        let ls = LevelSet::compute(&open, goal);
+        let mut slower = open.clone();
+        for i in 0..256usize {
+            for j in 0..256usize {
+                if i.abs_diff(128) > 8 || j.abs_diff(128) > 8 {
+                    slower.set(i, j, 2.0);
+                }
+            }
+        }
+        let stats = check_update(&ls, &open, &slower, goal);
+        assert_eq!(stats.full_recompute, Some(fallback::LARGE));
+        assert_eq!(stats.recomputed_cells, 256 * 256);
     }
 
     #[test]

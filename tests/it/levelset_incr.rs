@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
-use rhplan::levelset::{LevelSet, UpdateStats};
+use rhplan::levelset::{fallback, LevelSet, UpdateStats};
 use rhplan::map::Layers;
 
 /// Slowness of land at the default level-set risk (`1 + 1e6`).
@@ -362,7 +362,11 @@ fn riverine_island_edit_is_exact() {
 
 #[test]
 fn riverine_whole_truth_is_exact() {
+    // Prior → truth changes Q on 94% of the cells: the repair gives up at
+    // half of the grid and recomputes in full. (Without that limit it
+    // repaired exactly too: 962,020 cells recomputed.)
     let (goal, layers, _, truth) = riverine();
     let stats = riverine_update(goal, &layers, &truth);
-    assert_eq!(stats.full_recompute, None);
+    assert_eq!(stats.full_recompute, Some(fallback::LARGE));
+    assert!(stats.changed_q_cells > 900_000, "{stats:?}");
 }
