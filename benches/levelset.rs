@@ -1,15 +1,27 @@
 //! Fast-marching benchmarks: second-order solves on uniform grids and on a
 //! river-like map (a meandering water channel in land), plus building a
-//! [`LevelSet`] (solve + gradient grids) on the river.
+//! [`LevelSet`] (solve + gradient grids) on the river; and the incremental
+//! [`LevelSet::update`] against a full [`LevelSet::compute`] of the same new
+//! map, side by side:
+//! - `incr_island`: a new 15 m island 250 m from the goal on 1024² of open
+//!   water;
+//! - `incr_riverine_junction`: the built-in riverine scenario, the prior
+//!   with the true land within 100 m of where the vehicle first fails its
+//!   matching check (step 71) — the base of the peninsula, closing the
+//!   prior's shortcut;
+//! - `incr_riverine_truth`: the same, prior → whole truth.
 //!
-//! Run with `cargo bench --bench levelset`; `benches/compare_fmm.py` times
-//! the same solver against scikit-fmm.
+//! Each prints its repair statistics (changed, recomputed and changed-Q
+//! cells) once. Run with `cargo bench --bench levelset`;
+//! `benches/compare_fmm.py` times the solver against scikit-fmm.
 use std::f64::consts::PI;
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
 use rhplan::levelset::{fast_marching, LevelSet, Order};
+use rhplan::map::Layers;
 
 /// Slowness of water (cost per meter).
 const WATER: f64 = 1.0;
@@ -75,9 +87,103 @@ fn river_center_col(g: &Grid<f64>, i: usize) -> usize {
     water.get(water.len() / 2).copied().unwrap_or(g.cols() / 2)
 }
 
+/// Benches `LevelSet::compute(new)`, `ls.update(old, new)` and
+/// `ls.update_in_place(old, new)` (with `ls` computed on `old`; the clone
+/// it works on is made outside the timing) as `{name}/full`,
+/// `{name}/update` and `{name}/update_in_place`, after printing what the
+/// update does.
+fn full_vs_update(c: &mut Criterion, name: &str, old: &Grid<f64>, new: &Grid<f64>, goal: Pos) {
+    let ls = LevelSet::compute(old, goal);
+    let (up, stats) = ls.update(old, new);
+    let full = LevelSet::compute(new, goal);
+    let same = up
+        .q()
+        .data()
+        .iter()
+        .zip(full.q().data())
+        .all(|(a, b)| a.to_bits() == b.to_bits());
+    assert!(same, "{name}: the update differs from the full compute");
+    let n = new.len() as f64;
+    println!(
+        "{name}: {} cells, {} changed, {} recomputed ({:.2}%), {} changed Q ({:.2}%), fallback {:?}",
+        new.len(),
+        stats.changed_cells,
+        stats.recomputed_cells,
+        100.0 * stats.recomputed_cells as f64 / n,
+        stats.changed_q_cells,
+        100.0 * stats.changed_q_cells as f64 / n,
+        stats.full_recompute
+    );
+    let mut group = c.benchmark_group(name);
+    group.bench_function("full", |b| {
+        b.iter(|| LevelSet::compute(black_box(new), goal))
+    });
+    group.bench_function("update", |b| {
+        b.iter(|| ls.update(black_box(old), black_box(new)))
+    });
+    group.bench_function("update_in_place", |b| {
+        b.iter_batched(
+            || ls.clone(),
+            |mut l| {
+                l.update_in_place(black_box(old), black_box(new));
+                l
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.finish();
+}
+
+fn incremental(c: &mut Criterion) {
+    // (a) A 15 m island (a disc of diameter 15 cells) 250 m north of the
+    // goal, on open water.
+    let n = 1024;
+    let old = Grid::new(n, n, 1.0, WATER);
+    let goal = Pos::new(400.5, 500.5);
+    let mut new = old.clone();
+    let center = Pos::new(650.5, 500.5);
+    for i in 0..n {
+        for j in 0..n {
+            if (new.center(i, j) - center).norm() <= 7.5 {
+                new.set(i, j, LAND);
+            }
+        }
+    }
+    full_vs_update(c, "incr_island_1024", &old, &new, goal);
+
+    // (b) The riverine scenario's first update: the base of the peninsula.
+    let s = Scenario::builtin("riverine").unwrap();
+    let assets = s.load_assets().unwrap();
+    let slowness = |land: &Grid<bool>| Layers::new(land, s.cost).with_goal(s.goal()).slowness();
+    let prior = slowness(&assets.prior);
+    // Where the vehicle is at its first failed check (step 71).
+    let junction = Pos::new(329.2, 545.1);
+    let mut land = assets.prior.clone();
+    for (k, v) in land.data_mut().iter_mut().enumerate() {
+        let (r, c) = assets.prior.rc(k);
+        if (assets.prior.center(r, c) - junction).norm() <= 100.0 {
+            *v = *assets.truth.get(r, c);
+        }
+    }
+    full_vs_update(
+        c,
+        "incr_riverine_junction",
+        &prior,
+        &slowness(&land),
+        s.goal(),
+    );
+    full_vs_update(
+        c,
+        "incr_riverine_truth",
+        &prior,
+        &slowness(&assets.truth),
+        s.goal(),
+    );
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = uniform, river_map
+    targets = uniform, river_map, incremental
 }
 criterion_main!(benches);

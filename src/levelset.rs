@@ -12,6 +12,10 @@
 //!   same result bit for bit (see `Marcher` and `Band` in the source).
 //! - [`LevelSet`] holds Q together with per-cell upwind gradients, samples
 //!   both bilinearly and follows `−∇Q` to produce the global path.
+//! - [`LevelSet::update`] (and [`LevelSet::update_in_place`]) bring a level
+//!   set to a changed map exactly — the same bits as a full
+//!   [`LevelSet::compute`] — recomputing only the cells whose value can
+//!   change ([`UpdateStats`] says how many, or why it recomputed in full).
 //!
 //! Slowness conventions: finite non-negative values are costs per meter;
 //! `f64::INFINITY` (and any NaN or negative value) marks an obstacle, a cell
@@ -319,7 +323,9 @@ impl Band {
 
     /// With `near` and `below` empty: moves the next bucket into `near`
     /// (building a new window when this one is used up); false when no live
-    /// entry is left.
+    /// entry is left. The same steps as the slow path of [`Band::pop`],
+    /// which keeps its own copy inline, untouched: it is the full march's
+    /// hot loop.
     #[inline]
     fn advance(&mut self, live: &impl Fn(BandKey) -> bool) -> bool {
         while (self.cursor as usize) < BUCKETS && self.buckets[self.cursor as usize].is_empty() {
@@ -1323,22 +1329,30 @@ fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
 /// frozen at its old value and old acceptance time, in the spirit of the
 /// dynamic repairs of D*/E* (Philippsen & Siegwart, "An interpolated
 /// dynamic navigation function", ICRA 2005) and the local level-set
-/// recomputation of Xu, Stilwell & Kurdila, but replicating this FMM's
-/// arithmetic and acceptance order exactly. A cell outside R keeps its old
-/// value as long as every cell its stencil reads (the 8 cells at distance
-/// 1 and 2 along the axes) is accepted at the same key in both marches, or
-/// after it in both. R starts as the changed cells and grows when that
-/// fails, at the moment it is first known to fail:
+/// recomputation of Xu, Stilwell & Kurdila ("Efficient computation of
+/// level sets for path planning", IROS 2009), but replicating this FMM's
+/// arithmetic and acceptance order exactly. Times are (Q, index) keys; the
+/// source initialization's cells come at time 0, before all.
+///
+/// A cell's value is the candidate of its last relaxation, which reads its
+/// 4-neighbours and second neighbours accepted by then. So a cell outside R
+/// keeps its old value and key as long as every cell of its stencil (the 8
+/// cells at distance 1 and 2 along the axes) is accepted at the same key in
+/// both marches, or after it in both. R starts as the changed cells and
+/// grows, at the moment that is first known to fail:
 /// - a cell of R accepted at a new key below its old one: every dependent
 ///   with an old key above the new one joins R;
 /// - a cell of R not accepted when its old key comes (its sentinel pops):
 ///   every dependent with an old key above it joins R.
 ///
 /// A cell joining R at time t gets the tentative value the full march has
-/// for it just before t. Events (cells outside R accepted at their old keys)
-/// relax their neighbours in R, as the march would. Errors (the caller
-/// recomputes in full): a change inside the source initialization box, or
-/// a push below the current time (the new march would not be monotone).
+/// for it just before t: its candidate at the latest time one of its
+/// 4-neighbours was accepted, reading the cells accepted by then. Events
+/// (cells outside R, accepted at their old keys) relax their neighbours in
+/// R, as the march would. Errors (the caller recomputes in full): a change
+/// that alters the source initialization disc, a push at or below the
+/// current time (the new march would not be monotone), or R passing half
+/// of a large grid.
 fn fast_marching_repair(
     q: &mut [f64],
     old_slowness: &Grid<f64>,
