@@ -1210,11 +1210,17 @@ impl<'a> Repair<'a> {
                     self.relax(d, r, t)?;
                 }
             }
+            // An event for a neighbour x accepted after `d` in the old march
+            // is never needed: by then `d` is either accepted, or known to
+            // have changed (accepted early, or not at its old key), and that
+            // brings x into R.
+            let t_d = time(self.q[d], d);
             for x in nbrs.into_iter().flatten() {
                 let qx = self.q[x];
                 if self.flags[x] & (IN_R | DISC | EVENT) == 0
                     && qx < f64::INFINITY
                     && time(qx, x) > t
+                    && time(qx, x) < t_d
                 {
                     self.flags[x] |= EVENT;
                     self.old_band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
