@@ -3,8 +3,8 @@
 //! [`LevelSet`] (solve + gradient grids) on the river; and the incremental
 //! [`LevelSet::update`] against a full [`LevelSet::compute`] of the same new
 //! map, side by side:
-//! - `incr_island`: a new 15 m island 250 m from the goal on 1024² of open
-//!   water;
+//! - `incr_island_1024`: a new 15 m island 250 m from the goal on 1024² of
+//!   open water;
 //! - `incr_riverine_junction`: the built-in riverine scenario, the prior
 //!   with the true land within 100 m of where the vehicle first fails its
 //!   matching check (step 71) — the base of the peninsula, closing the
@@ -14,6 +14,13 @@
 //! Each prints its repair statistics (changed, recomputed and changed-Q
 //! cells) once. Run with `cargo bench --bench levelset`;
 //! `benches/compare_fmm.py` times the solver against scikit-fmm.
+//!
+//! Measured 2026-12-12 (2 shared cores, medians; update / in place as a
+//! fraction of full): island 8.9% of the cells recomputed, 0.48 / 0.31;
+//! junction 34.0%, 0.99 / 0.77; truth 94% change Q, so the repair gives up
+//! at half the grid and recomputes: 2.49 / 2.34. An exact repair costs
+//! about 2.5–3× a full march per recomputed cell, and Q changes (in its
+//! last bits at least) on every cell downstream of an edit.
 use std::f64::consts::PI;
 use std::hint::black_box;
 
