@@ -5,5 +5,6 @@ mod cli;
 mod decode;
 mod e2e;
 mod figures;
+mod levelset_incr;
 mod sim;
 mod workflow;
