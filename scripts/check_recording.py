@@ -39,6 +39,8 @@ REQUIRED = [
     "plots/matching/margin",
     "plots/matching/angle_deg",
     "meta/scenario",
+    "meta/summary",
+    "meta/track",
 ]
 REQUIRED_PREFIXES = ["plots/timing/", "plots/cost/"]
 

@@ -204,7 +204,7 @@ impl Default for Replanning {
     fn default() -> Self {
         Self {
             policy: Policy::Matching,
-            level_set_update: LevelSetUpdate::Full,
+            level_set_update: LevelSetUpdate::Incremental,
             stall_steps: 6,
             stall_fraction: 0.2,
         }

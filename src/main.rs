@@ -869,8 +869,19 @@ impl Observer for Console {
         } else {
             "recomputed"
         };
+        let how = match (reason, sim.last_update()) {
+            (UpdateReason::Initial, _) | (_, None) => String::new(),
+            (_, Some(u)) => match u.full_recompute {
+                None => format!(
+                    ", repaired {} of {} cells",
+                    u.recomputed_cells,
+                    sim.level_set().q().len()
+                ),
+                Some(why) => format!(", full: {why}"),
+            },
+        };
         self.say(&format!(
-            "  t={:6.0}s level set {what} at north {:.0} m, east {:.0} m ({ms:.0} ms)",
+            "  t={:6.0}s level set {what} at north {:.0} m, east {:.0} m ({ms:.0} ms{how})",
             sim.time(),
             p.x,
             p.y

@@ -12,9 +12,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::config::{Assets, Policy, Scenario};
+use crate::config::{Assets, LevelSetUpdate, Policy, Scenario};
 use crate::grid::{Grid, Pos};
-use crate::levelset::LevelSet;
+use crate::levelset::{LevelSet, UpdateStats};
 use crate::map::belief::{Belief, FusionParams};
 use crate::map::Layers;
 use crate::planner::matching::{self, MatchingCheck};
@@ -348,6 +348,11 @@ pub struct Simulation {
     belief: Belief,
     layers: Layers,
     level_set: LevelSet,
+    /// The slowness grid the level set was computed on (the incremental
+    /// update repairs from it).
+    level_set_slowness: Grid<f64>,
+    /// What the latest level-set update recomputed.
+    last_update: Option<UpdateStats>,
     /// Bumped each time the belief's land/water classes change.
     map_version: u64,
     /// The map version the level set was computed on.
@@ -393,7 +398,8 @@ impl Simulation {
         };
         let count = (scenario.horizon.t / scenario.horizon.delta).round() as usize;
         let t0 = Instant::now();
-        let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
+        let level_set_slowness = layers.slowness();
+        let level_set = LevelSet::compute(&level_set_slowness, scenario.goal());
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
             min_clearance: clearance(&assets.truth, start, CLEARANCE_CAP),
@@ -408,6 +414,8 @@ impl Simulation {
             belief,
             layers,
             level_set,
+            level_set_slowness,
+            last_update: None,
             map_version: 0,
             level_set_version: 0,
             level_set_t: 0.0,
@@ -448,6 +456,11 @@ impl Simulation {
     /// The current level set Q_i.
     pub fn level_set(&self) -> &LevelSet {
         &self.level_set
+    }
+    /// What the latest incremental level-set update recomputed (`None`
+    /// before the first one and with full updates).
+    pub fn last_update(&self) -> Option<&UpdateStats> {
+        self.last_update.as_ref()
     }
     /// The vehicle state.
     pub fn state(&self) -> &State {
@@ -517,7 +530,20 @@ impl Simulation {
     /// Recomputes Q on the current map.
     fn update_level_set(&mut self, obs: &mut dyn Observer, reason: UpdateReason) -> f64 {
         let t0 = Instant::now();
-        self.level_set = LevelSet::compute(&self.layers.slowness(), self.scenario.goal());
+        let slowness = self.layers.slowness();
+        match self.scenario.replanning.level_set_update {
+            LevelSetUpdate::Full => {
+                self.level_set = LevelSet::compute(&slowness, self.scenario.goal());
+                self.last_update = None;
+            }
+            LevelSetUpdate::Incremental => {
+                let stats = self
+                    .level_set
+                    .update_in_place(&self.level_set_slowness, &slowness);
+                self.last_update = Some(stats);
+            }
+        }
+        self.level_set_slowness = slowness;
         let took = ms(t0.elapsed());
         self.level_set_version = self.map_version;
         self.level_set_t = self.t;

@@ -95,3 +95,31 @@ fn same_scenario_and_seed_give_the_same_trajectory_whatever_the_thread_count() {
     assert!(one.len() > 100 * 7);
     assert_eq!(one, run(4));
 }
+
+/// The incremental level-set update is exact: the riverine run with it and
+/// with full recomputes executes the same track, bit for bit, and repairs
+/// only part of the grid.
+#[test]
+fn incremental_and_full_level_set_updates_give_the_same_run() {
+    use rhplan::config::LevelSetUpdate;
+    let run = |mode: LevelSetUpdate| {
+        let mut s = Scenario::builtin("riverine").unwrap();
+        s.replanning.level_set_update = mode;
+        let assets = s.load_assets().unwrap();
+        let mut sim = Simulation::new(s, assets).unwrap();
+        let summary = sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
+        (summary, sim.track_csv(), sim.last_update().cloned())
+    };
+    let (full, full_track, none) = run(LevelSetUpdate::Full);
+    let (inc, inc_track, last) = run(LevelSetUpdate::Incremental);
+    assert!(full.level_set_updates >= 1);
+    assert!(none.is_none());
+    let last = last.expect("an incremental update ran");
+    assert_eq!(last.full_recompute, None, "{last:?}");
+    assert!(
+        last.recomputed_cells > 0 && last.recomputed_cells < 1_020_000 / 2,
+        "{last:?}"
+    );
+    assert_eq!(inc.level_set_updates, full.level_set_updates);
+    assert!(full_track == inc_track, "the tracks differ");
+}

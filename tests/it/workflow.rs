@@ -388,3 +388,33 @@ fn batch_runs_seeds_in_parallel_with_a_row_each_and_the_aggregate() {
     assert!(err.contains("--count 0"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_track_csv_is_byte_identical_with_one_or_two_threads() {
+    let dir = scratch("threads");
+    let track = |threads: &str| {
+        let file = dir.join(format!("track-{threads}.csv"));
+        let out = rhplan()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["run", "--scenario", SMALL, "--save"])
+            .arg(dir.join(format!("r-{threads}.rrd")))
+            .arg("--track-csv")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read(&file).unwrap()
+    };
+    let one = track("1");
+    assert!(one.len() > 10_000);
+    assert!(
+        one == track("2"),
+        "the tracks differ between 1 and 2 threads"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
