@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use clap::Parser;
@@ -13,7 +13,7 @@ use rhplan::cli::{
 };
 use rhplan::config::{self, LevelSetUpdate, Policy, Scenario};
 use rhplan::sim::{
-    self, Action, Both, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
+    self, Action, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
 };
 use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
 
@@ -268,22 +268,45 @@ fn proxy_uri(url: &str) -> anyhow::Result<rerun::external::re_uri::ProxyUri> {
     }
 }
 
-fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<String>)> {
+/// The recording streams of a run: the saved file (or stdout), whose
+/// failure is the run's, and the live viewers, whose failure (a viewer
+/// closed mid-run) is only a warning. Both carry the same recording id.
+struct Streams {
+    primary: Option<rerun::RecordingStream>,
+    live: Option<rerun::RecordingStream>,
+    names: Vec<String>,
+}
+
+fn open_stream(sinks: &Sinks) -> anyhow::Result<Streams> {
     use rerun::sink::{FileSink, GrpcSink, LogSink};
-    let builder = rerun::RecordingStreamBuilder::new("rhplan").with_blueprint(blueprint());
+    let id = format!(
+        "rhplan-{:x}",
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    );
+    let builder = || {
+        rerun::RecordingStreamBuilder::new("rhplan")
+            .recording_id(id.clone())
+            .with_blueprint(blueprint())
+    };
     if sinks.stdout {
-        return Ok((builder.stdout()?, vec!["stdout".into()]));
+        return Ok(Streams {
+            primary: Some(builder().stdout()?),
+            live: None,
+            names: vec!["stdout".into()],
+        });
     }
-    let mut out: Vec<Box<dyn LogSink>> = Vec::new();
     let mut names = Vec::new();
+    let mut primary = None;
     if let Some(path) = &sinks.save {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let tmp = partial_path(path);
-        out.push(Box::new(
-            FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?,
-        ));
+        let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
+        primary = Some(builder().set_sinks((sink,))?);
         names.push(path.display().to_string());
     }
     let mut urls = Vec::new();
@@ -296,11 +319,50 @@ fn open_stream(sinks: &Sinks) -> anyhow::Result<(rerun::RecordingStream, Vec<Str
             Err(e) => eprintln!("rhplan: warning: could not start the viewer ({e}); saving only"),
         }
     }
+    let mut out: Vec<Box<dyn LogSink>> = Vec::new();
     for url in urls {
         out.push(Box::new(GrpcSink::new(proxy_uri(&url)?)));
         names.push(url);
     }
-    Ok((builder.set_sinks(out)?, names))
+    let live = if out.is_empty() {
+        None
+    } else {
+        Some(builder().set_sinks(out)?)
+    };
+    Ok(Streams {
+        primary,
+        live,
+        names,
+    })
+}
+
+/// Observers called in order.
+struct Each<'a>(Vec<&'a mut dyn Observer>);
+
+impl Observer for Each<'_> {
+    fn start(&mut self, sim: &Simulation) {
+        self.0.iter_mut().for_each(|o| o.start(sim));
+    }
+    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
+        self.0.iter_mut().for_each(|o| o.level_set(sim, reason, ms));
+    }
+    fn sensed(
+        &mut self,
+        sim: &Simulation,
+        scan: &rhplan::sensor::Scan,
+        changed: &[(usize, usize)],
+    ) {
+        self.0.iter_mut().for_each(|o| o.sensed(sim, scan, changed));
+    }
+    fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
+        self.0.iter_mut().for_each(|o| o.matching(sim, ev));
+    }
+    fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
+        self.0.iter_mut().for_each(|o| o.step(sim, rep));
+    }
+    fn finish(&mut self, sim: &Simulation, summary: &sim::Summary) {
+        self.0.iter_mut().for_each(|o| o.finish(sim, summary));
+    }
 }
 
 fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
@@ -399,9 +461,46 @@ fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// SIGINT and SIGTERM: the first one asks the run to stop at the next step
+/// boundary (the recording and summary are then completed as usual); a
+/// second one ends the process at once.
+struct Signals {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    which: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Signals {
+    fn install() -> anyhow::Result<Self> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        use signal_hook::flag;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let which = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        for sig in [SIGINT, SIGTERM] {
+            // Registered first, so it sees the flag as it was: set means
+            // this is the second signal.
+            flag::register_conditional_shutdown(sig, 128 + sig, std::sync::Arc::clone(&stop))?;
+            flag::register_usize(sig, std::sync::Arc::clone(&which), sig as usize)?;
+            flag::register(sig, std::sync::Arc::clone(&stop))?;
+        }
+        Ok(Self { stop, which })
+    }
+
+    /// The exit code of a run that ended `interrupted`: 128 + the signal,
+    /// or 130 when it was stopped by `--max-steps`.
+    fn exit_code(&self) -> u8 {
+        match self.which.load(std::sync::atomic::Ordering::Relaxed) {
+            0 => 130,
+            sig => (128 + sig).min(255) as u8,
+        }
+    }
+}
+
 fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     let cfg = RunConfig::from_cli(args).map_err(Failure::Input)?;
     let assets = cfg.scenario.load_assets().map_err(Failure::Input)?;
+    let signals = Signals::install()
+        .context("installing the signal handlers")
+        .map_err(Failure::Runtime)?;
     let console = Console::new(cfg.sinks.stdout, true);
     let summary = recorded_run(
         cfg.scenario.clone(),
@@ -409,7 +508,7 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         &cfg.sinks,
         RunOptions {
             pace: cfg.pace,
-            stop: None,
+            stop: Some(&signals.stop),
             max_steps: cfg.max_steps,
         },
         console,
@@ -420,7 +519,7 @@ fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     }
     Ok(match summary.result {
         Outcome::Reached => ExitCode::SUCCESS,
-        Outcome::Interrupted => ExitCode::from(130),
+        Outcome::Interrupted => ExitCode::from(signals.exit_code()),
         Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
     })
 }
@@ -445,11 +544,36 @@ fn recorded_run(
 ) -> Result<sim::Summary, Failure> {
     let wall0 = Instant::now();
     let mut sim = Simulation::new(scenario, assets).map_err(Failure::Input)?;
-    let (rec, names) = open_stream(sinks).map_err(Failure::Runtime)?;
-    let mut obs = RerunObserver::new(rec);
-    let mut summary = sim::run(&mut sim, &mut Both(&mut obs, &mut console), opts);
-    let log_error = obs.error().map(|e| e.to_string());
-    drop(obs); // closes the file sink and writes its footer
+    let streams = open_stream(sinks).map_err(Failure::Runtime)?;
+    let names = streams.names;
+    let mut primary = streams.primary.map(RerunObserver::new);
+    let mut live = streams
+        .live
+        .map(|s| RerunObserver::new(s).with_flush_timeout(Duration::from_secs(2)));
+    let mut summary = {
+        let mut all: Vec<&mut dyn Observer> = Vec::new();
+        if let Some(o) = primary.as_mut() {
+            all.push(o);
+        }
+        if let Some(o) = live.as_mut() {
+            all.push(o);
+        }
+        all.push(&mut console);
+        sim::run(&mut sim, &mut Each(all), opts)
+    };
+    let log_error = primary.as_ref().and_then(|o| o.error()).map(str::to_owned);
+    if let Some(e) = live.as_ref().and_then(|o| o.error()) {
+        console.say(&format!(
+            "rhplan: warning: the live viewer stream failed ({e}); the run went on{}",
+            if sinks.save.is_some() {
+                " and the saved recording is complete"
+            } else {
+                ""
+            }
+        ));
+    }
+    drop(live);
+    drop(primary); // closes the file sink and writes its footer
     if let Some(path) = track_csv {
         std::fs::write(path, sim.track_csv())
             .with_context(|| format!("writing {}", path.display()))

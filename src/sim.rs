@@ -870,8 +870,12 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
         }
         sim.step(obs);
         if let Some(Ok(due)) = opts.pace.map(|p| Duration::try_from_secs_f64(sim.t / p)) {
-            if let Some(wait) = due.checked_sub(wall0.elapsed()) {
-                std::thread::sleep(wait);
+            // In slices, so that a stop request is seen within 50 ms.
+            while let Some(wait) = due.checked_sub(wall0.elapsed()) {
+                if wait.is_zero() || opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                    break;
+                }
+                std::thread::sleep(wait.min(Duration::from_millis(50)));
             }
         }
     }

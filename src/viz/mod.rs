@@ -129,6 +129,9 @@ pub struct RerunObserver {
     belief_logged: Option<u64>,
     /// Logging failures are reported once, not per call.
     error: Option<String>,
+    /// How long the final flush may wait (a live viewer that went away
+    /// must not hold the run up); `None` waits until done (files).
+    flush_timeout: Option<std::time::Duration>,
 }
 
 impl RerunObserver {
@@ -147,7 +150,15 @@ impl RerunObserver {
             belief_dirty: false,
             belief_logged: None,
             error: None,
+            flush_timeout: None,
         }
+    }
+
+    /// The same, with the final flush bounded by `timeout` (for a live
+    /// viewer's stream).
+    pub fn with_flush_timeout(mut self, timeout: std::time::Duration) -> Self {
+        self.flush_timeout = Some(timeout);
+        self
     }
 
     /// The same, drawn with `style`.
@@ -653,7 +664,11 @@ impl RerunObserver {
             paths::EVENTS_RUN,
             &rerun::TextLog::new(note).with_level(rerun::TextLogLevel::INFO),
         );
-        if let Err(e) = self.rec.flush_blocking() {
+        let flushed = match self.flush_timeout {
+            Some(t) => self.rec.flush_with_timeout(t),
+            None => self.rec.flush_blocking(),
+        };
+        if let Err(e) = flushed {
             self.error.get_or_insert(e.to_string());
         }
     }

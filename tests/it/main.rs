@@ -6,5 +6,8 @@ mod decode;
 mod e2e;
 mod figures;
 mod levelset_incr;
+mod properties;
+mod reliability;
 mod sim;
+mod sweep;
 mod workflow;

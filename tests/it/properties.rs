@@ -1,0 +1,141 @@
+//! Issue 6's properties, over random inputs (proptest): the level set, the
+//! Dempster–Shafer fusion and the dynamics' exact linear part.
+
+use nalgebra::{Matrix4, Vector4};
+use proptest::prelude::*;
+use rhplan::grid::{Grid, Pos};
+use rhplan::levelset::LevelSet;
+use rhplan::map::belief::{combine, Mass};
+use rhplan::vehicle::{linear_exact, State, VehicleParams};
+
+/// A random slowness map: smooth variation in [1, 3] plus obstacle blobs
+/// (slowness 1e6, as the planner's land) and a goal cell on free water.
+fn slowness_map() -> impl Strategy<Value = (Grid<f64>, Pos)> {
+    (
+        20usize..70,
+        20usize..70,
+        prop::collection::vec((0.0f64..1.0, 0.0f64..1.0, 1.0f64..6.0), 0..6),
+        (0.02f64..0.3, 0.02f64..0.3, 0.0f64..2.0),
+        (0.0f64..1.0, 0.0f64..1.0),
+    )
+        .prop_map(|(rows, cols, blobs, (a, b, amp), (gr, gc))| {
+            let mut g = Grid::new(rows, cols, 1.0, 1.0);
+            let goal = Pos::new(gr * rows as f64, gc * cols as f64);
+            for r in 0..rows {
+                for c in 0..cols {
+                    let p = g.center(r, c);
+                    let mut f = 1.0 + amp * (0.5 + 0.5 * (a * p.x).sin() * (b * p.y).cos());
+                    for &(br, bc, rad) in &blobs {
+                        let centre = Pos::new(br * rows as f64, bc * cols as f64);
+                        if (p - centre).norm() < rad && (goal - centre).norm() > rad + 3.0 {
+                            f = 1e6;
+                        }
+                    }
+                    g.set(r, c, f);
+                }
+            }
+            (g, goal)
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Q ≥ 0 everywhere, Q = 0 at the goal, and Q never rises along the
+    /// descent path (the global path).
+    #[test]
+    fn q_is_non_negative_zero_at_the_goal_and_falls_along_the_descent_path(
+        (slow, goal) in slowness_map(),
+        (fr, fc) in (0.0f64..1.0, 0.0f64..1.0),
+    ) {
+        let ls = LevelSet::compute(&slow, goal);
+        prop_assert!(ls.q().data().iter().all(|&q| q >= 0.0));
+        prop_assert_eq!(ls.value(ls.source()), 0.0);
+        let from = Pos::new(fr * slow.rows() as f64, fc * slow.cols() as f64);
+        let path = ls.descent_path(from, 0.5, 500.0);
+        for w in path.windows(2) {
+            prop_assert!(ls.value(w[1]) <= ls.value(w[0]) + 1e-9,
+                "Q rose from {} to {} along the path", ls.value(w[0]), ls.value(w[1]));
+        }
+    }
+
+    /// On smooth slowness without obstacles the Eikonal residual
+    /// | |∇Q| − F | / F, by central differences away from the source, is
+    /// small: a median under 1% and a 90th percentile under 5% (kinks where
+    /// characteristics meet are the rest).
+    #[test]
+    fn eikonal_residual_is_small_on_smooth_slowness(
+        n in 60usize..120,
+        (a, b, amp) in (0.02f64..0.08, 0.02f64..0.08, 0.0f64..1.0),
+        (gr, gc) in (0.2f64..0.8, 0.2f64..0.8),
+    ) {
+        let f = |p: Pos| 1.0 + amp * (0.5 + 0.5 * (a * p.x).sin() * (b * p.y).cos());
+        let mut slow = Grid::new(n, n, 1.0, 1.0);
+        for r in 0..n {
+            for c in 0..n {
+                let p = slow.center(r, c);
+                slow.set(r, c, f(p));
+            }
+        }
+        let goal = Pos::new(gr * n as f64, gc * n as f64);
+        let ls = LevelSet::compute(&slow, goal);
+        let q = ls.q();
+        let mut res = Vec::new();
+        for r in 1..n - 1 {
+            for c in 1..n - 1 {
+                let p = q.center(r, c);
+                if (p - ls.source()).norm() < 8.0 {
+                    continue;
+                }
+                let gs = (q.get(r + 1, c) - q.get(r - 1, c)) / 2.0;
+                let ge = (q.get(r, c + 1) - q.get(r, c - 1)) / 2.0;
+                res.push(((gs * gs + ge * ge).sqrt() - f(p)).abs() / f(p));
+            }
+        }
+        res.sort_by(f64::total_cmp);
+        let at = |x: f64| res[((res.len() - 1) as f64 * x) as usize];
+        prop_assert!(at(0.5) < 0.01, "median residual {}", at(0.5));
+        prop_assert!(at(0.9) < 0.05, "90th percentile residual {}", at(0.9));
+    }
+
+    /// Dempster's rule keeps masses in [0, 1] summing to 1 after any
+    /// sequence of combinations (total conflict is refused, not divided by 0).
+    #[test]
+    fn dempster_shafer_masses_stay_a_distribution(
+        prior in (0.0f32..1.0, 0.0f32..1.0),
+        evidence in prop::collection::vec((0.0f32..1.0, 0.0f32..1.0), 1..40),
+    ) {
+        let mass = |(l, w): (f32, f32)| Mass::new(l, w * (1.0 - l)).unwrap();
+        let mut m = mass(prior);
+        for e in evidence {
+            if let Some(next) = combine(m, mass(e)) {
+                m = next;
+            }
+            for v in [m.land, m.water, m.unknown] {
+                prop_assert!((0.0..=1.0).contains(&v), "{m:?}");
+            }
+            prop_assert!((m.land + m.water + m.unknown - 1.0).abs() < 1e-5, "{m:?}");
+        }
+    }
+
+    /// The exact solution of the linear part (β, ψ, r) equals the matrix
+    /// exponential of the augmented system [[A, b], [0, 0]].
+    #[test]
+    fn the_linear_part_is_the_matrix_exponential(
+        (beta, psi, r) in (-0.5f64..0.5, -3.0f64..3.0, -0.8f64..0.8),
+        u in -0.5f64..0.5,
+        t in 0.0f64..30.0,
+    ) {
+        let p = VehicleParams::default();
+        let x = State { beta, psi, r, ..State::default() };
+        let (b1, p1, r1) = linear_exact(&p, &x, u, t);
+        let (a, bv) = (p.a_matrix(), p.b_vector());
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&a);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&bv);
+        let y = (m * t).exp() * Vector4::new(beta, psi, r, u);
+        for (got, want) in [(b1, y[0]), (p1, y[1]), (r1, y[2])] {
+            prop_assert!((got - want).abs() <= 1e-9 * (1.0 + want.abs()), "{got} vs {want}");
+        }
+    }
+}

@@ -1,0 +1,351 @@
+//! Issue 6: bad input never panics, interrupts lose nothing, a lost viewer
+//! does not lose the saved recording.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use crate::workflow::{call, rhplan, scratch, SMALL};
+
+/// One bad input: exit code 2, stderr one line naming `needle`, no panic,
+/// and no output file left under a real name.
+fn rejects(args: &[&str], needle: &str) {
+    let (code, out, err) = call(args);
+    assert_eq!(code, 2, "{args:?}: {out}{err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: expected {needle:?} in {err}"
+    );
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p.to_str().unwrap().to_owned()
+}
+
+/// A copy of the small scenario in `dir` with `edit` applied to its text
+/// (the pictures are copied next to it).
+fn small_with(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> String {
+    let src = Path::new(SMALL).parent().unwrap();
+    for f in ["imagery.jpg", "truth.png"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    let text = std::fs::read_to_string(SMALL).unwrap();
+    write(dir, name, edit(text).as_bytes())
+}
+
+#[test]
+fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
+    let dir = scratch("bad");
+    let d = dir.to_str().unwrap();
+    let empty = write(&dir, "empty.toml", b"");
+    let syntax = write(&dir, "syntax.toml", b"name = \"x\"\n[map\n");
+    let text_png = write(&dir, "text.png", b"this is not a picture");
+    let png = std::fs::read(Path::new(SMALL).parent().unwrap().join("truth.png")).unwrap();
+    let truncated = write(&dir, "truncated.png", &png[..png.len() / 2]);
+    let one_px = {
+        let p = dir.join("onepx.png");
+        image::RgbImage::new(1, 1).save(&p).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let small_png = {
+        let p = dir.join("small.png");
+        image::RgbImage::new(40, 30).save(&p).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let sc = |name: &str, from: &str, to: &str| {
+        let (from, to) = (from.to_owned(), to.to_owned());
+        small_with(&dir, name, move |t| {
+            assert!(t.contains(&from), "{from}");
+            t.replacen(&from, &to, 1)
+        })
+    };
+    let unknown_key = sc("unknown.toml", "seed = 3", "seed = 3\ncolour = \"red\"");
+    let wrong_type = sc("type.toml", "cell_size = 1.0", "cell_size = \"big\"");
+    let missing = sc("missing.toml", "goal = [115.0, 440.0]\n", "");
+    let on_land = sc("land.toml", "goal = [115.0, 440.0]", "goal = [5.0, 440.0]");
+    let outside = sc(
+        "outside.toml",
+        "start = [150.0, 30.0]",
+        "start = [150.0, 9000.0]",
+    );
+    let size = sc(
+        "size.toml",
+        "imagery = \"imagery.jpg\"",
+        &format!("imagery = {small_png:?}"),
+    );
+    let tiny = sc(
+        "tiny.toml",
+        "imagery = \"imagery.jpg\"",
+        &format!("imagery = {one_px:?}"),
+    );
+    let not_png = sc(
+        "notpng.toml",
+        "truth = \"truth.png\"",
+        &format!("truth = {text_png:?}"),
+    );
+    let trunc = sc(
+        "trunc.toml",
+        "truth = \"truth.png\"",
+        &format!("truth = {truncated:?}"),
+    );
+    let dir_pic = sc(
+        "dirpic.toml",
+        "truth = \"truth.png\"",
+        &format!("truth = {d:?}"),
+    );
+    let s = |v: &str| ["run", "--scenario", SMALL, "--set", v].map(str::to_owned);
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "run".into(),
+                "--scenario".into(),
+                "/nonexistent/x.toml".into(),
+            ],
+            "/nonexistent/x.toml",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), format!("{d}/")],
+            "is a directory",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), empty.clone()],
+            "the file is empty",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), syntax.clone()],
+            "line 2",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), unknown_key],
+            "unknown field `colour`",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), wrong_type],
+            "cell_size = \"big\"",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), missing],
+            "missing field `goal`",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), on_land],
+            "mission.goal = [5, 440] is on land",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), outside],
+            "mission.start = [150, 9000] lies outside the map",
+        ),
+        (vec!["run".into(), "--scenario".into(), size], "must match"),
+        (
+            vec!["run".into(), "--scenario".into(), tiny],
+            "at least 8×8",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), not_png],
+            "is not a PNG or JPEG picture",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), trunc],
+            "cannot decode",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), dir_pic],
+            "is a directory, not a picture",
+        ),
+        (
+            s("vehicle.speed=nan").to_vec(),
+            "vehicle.speed = NaN must be a positive number",
+        ),
+        (
+            s("vehicle.speed=inf").to_vec(),
+            "vehicle.speed = inf must be a positive number",
+        ),
+        (
+            s("map.cell_size=0").to_vec(),
+            "map.cell_size = 0 must be a positive number",
+        ),
+        (
+            s("horizon.delta=-6").to_vec(),
+            "horizon.delta = -6 must be a positive number",
+        ),
+        (
+            s("vehicle.tau_r=0").to_vec(),
+            "vehicle.tau_r = 0 must be a positive number",
+        ),
+        (
+            s("vehicle.k_r=-1.44").to_vec(),
+            "vehicle.k_r = -1.44 must be a positive number",
+        ),
+        (
+            s("horizon.t=4").to_vec(),
+            "horizon.t = 4 must be a whole number",
+        ),
+        (
+            s("horizon.t=65").to_vec(),
+            "horizon.t = 65 must be a whole number",
+        ),
+        (
+            s("horizon.t_max=30").to_vec(),
+            "horizon.t_max = 30 must be ≥ horizon.t",
+        ),
+        (
+            s("optimizer.shrink=1.5").to_vec(),
+            "optimizer.shrink = 1.5 must be in (0, 1)",
+        ),
+        (s("fusion.hit=[0.8, 0.5]").to_vec(), "fusion.hit"),
+        (
+            s("replanning.policy=sometimes").to_vec(),
+            "unknown policy \"sometimes\"",
+        ),
+        (
+            vec!["run".into(), "--policy".into(), "periodic=-1".into()],
+            "--policy periodic=-1",
+        ),
+        (
+            vec!["run".into(), "--level-set-update".into(), "half".into()],
+            "--level-set-update half",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), "atlantis".into()],
+            "unknown scenario \"atlantis\"",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--save".into(),
+                "/nonexistent-dir/r.rrd".into(),
+            ],
+            "does not exist",
+        ),
+        (
+            vec!["run".into(), "--track-csv".into(), d.into()],
+            "--track-csv",
+        ),
+        (
+            vec!["compare".into(), "--out".into(), SMALL.into()],
+            "is a file",
+        ),
+        (
+            vec![
+                "batch".into(),
+                "--count".into(),
+                "2".into(),
+                "--jobs".into(),
+                "0".into(),
+                "--csv".into(),
+                format!("{d}/b.csv"),
+            ],
+            "--jobs 0",
+        ),
+        (vec!["inspect".into(), empty], "not a"),
+        (
+            vec![
+                "levelset".into(),
+                "--slowness".into(),
+                text_png,
+                "--cell-size".into(),
+                "1".into(),
+                "--goal".into(),
+                "0,0".into(),
+                "--out".into(),
+                format!("{d}/q.npy"),
+            ],
+            "not a .npy file",
+        ),
+    ];
+    assert!(cases.len() >= 25);
+    for (args, needle) in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        rejects(&args, needle);
+    }
+    // Nothing was written under a real name.
+    assert!(!dir.join("b.csv").exists() && !dir.join("q.npy").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Sends `signal` to a paced run after `after`, and checks that it ends
+/// `interrupted` with `code`, a complete recording and summary.
+fn interrupt(signal: &str, code: i32) {
+    let dir = scratch(&format!("sig{signal}"));
+    let (rrd, json) = (dir.join("run.rrd"), dir.join("s.json"));
+    let child = rhplan()
+        .args(["run", "--scenario", SMALL, "--pace", "30", "--save"])
+        .arg(&rrd)
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(2500));
+    let sent = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(s["result"], "interrupted");
+    let steps = s["steps"].as_u64().unwrap();
+    // 2.5 s at 30× real time is 75 s: about 12 steps, far from the goal (47).
+    assert!((3..40).contains(&steps), "{steps}");
+    assert!(!dir.join("run.rrd.partial").exists());
+    let rec = rhplan::rrd::read(&rrd).unwrap();
+    assert_eq!(
+        rec.rows["world/plan/local"] as u64, steps,
+        "every completed step is recorded"
+    );
+    let track = rec.track_csv.unwrap();
+    assert_eq!(track.lines().count() as u64, 2 + 6 * steps);
+    assert!(rec
+        .events
+        .last()
+        .unwrap()
+        .text
+        .starts_with("END Interrupted"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sigint_stops_at_a_step_boundary_with_exit_code_130_and_loses_nothing() {
+    interrupt("INT", 130);
+}
+
+#[test]
+fn sigterm_stops_at_a_step_boundary_with_exit_code_143_and_loses_nothing() {
+    interrupt("TERM", 143);
+}
+
+#[test]
+fn a_viewer_that_is_not_there_does_not_stop_the_run_or_lose_the_file() {
+    let dir = scratch("noviewer");
+    let rrd = dir.join("run.rrd");
+    // Port 9 (discard) has no viewer: the connection fails throughout.
+    let (code, out, err) = call(&[
+        "run",
+        "--scenario",
+        SMALL,
+        "--max-steps",
+        "6",
+        "--connect",
+        "rerun+http://127.0.0.1:9/proxy",
+        "--save",
+        rrd.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 130, "{out}{err}");
+    assert!(
+        format!("{out}{err}").contains("live viewer stream failed"),
+        "{out}{err}"
+    );
+    let rec = rhplan::rrd::read(&rrd).unwrap();
+    assert_eq!(rec.rows["world/plan/local"], 6);
+    assert!(rec.track_csv.is_some());
+    std::fs::remove_dir_all(&dir).ok();
+}
