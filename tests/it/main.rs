@@ -10,4 +10,5 @@ mod properties;
 mod reliability;
 mod sim;
 mod sweep;
+mod theorem;
 mod workflow;
