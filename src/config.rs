@@ -941,15 +941,38 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
         }
         std::fs::read(src).with_context(|| format!("reading {src}"))?
     };
+    decode_picture(src, &bytes)
+}
+
+/// The largest map picture, in pixels (a 1 m grid of 8 × 8 km).
+pub const MAX_PICTURE_PIXELS: u64 = 64_000_000;
+
+/// Decodes the PNG or JPEG picture `bytes` (named `src` in the errors),
+/// refusing pictures above [`MAX_PICTURE_PIXELS`] before they are decoded.
+pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicImage> {
     if bytes.is_empty() {
         bail!("{src} is an empty file, not a picture");
     }
-    let format = image::guess_format(&bytes)
+    let format = image::guess_format(bytes)
         .map_err(|_| anyhow::anyhow!("{src} is not a PNG or JPEG picture"))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         bail!("{src} is a {format:?} picture; use PNG or JPEG");
     }
-    image::load_from_memory_with_format(&bytes, format)
+    let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| anyhow::anyhow!("{src}: cannot decode the {format:?} picture ({e})"))?;
+    if u64::from(w) * u64::from(h) > MAX_PICTURE_PIXELS {
+        bail!("{src}: the picture is {w}×{h} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported");
+    }
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(w.max(1));
+    limits.max_image_height = Some(h.max(1));
+    limits.max_alloc = Some(4 * MAX_PICTURE_PIXELS * 4);
+    reader.limits(limits);
+    reader
+        .decode()
         .map_err(|e| anyhow::anyhow!("{src}: cannot decode the {format:?} picture ({e})"))
 }
 

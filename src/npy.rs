@@ -9,35 +9,61 @@ use npyz::WriterBuilder;
 
 use crate::grid::Grid;
 
+/// The largest grid `read_grid` accepts, in cells (2 GiB of f64).
+pub const MAX_CELLS: usize = 1 << 28;
+
 /// Reads a 2-D `.npy` of f32 or f64 (C or Fortran order) into a grid of
 /// cell size `cell`.
 pub fn read_grid(path: &Path, cell: f64) -> anyhow::Result<Grid<f64>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let file = npyz::NpyFile::new(&bytes[..])
-        .with_context(|| format!("{}: not a .npy file", path.display()))?;
+    read_grid_bytes(&path.display().to_string(), &bytes, cell)
+}
+
+/// [`read_grid`] on the bytes of a file named `name` (in the errors).
+pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Grid<f64>> {
+    let file = npyz::NpyFile::new(bytes).with_context(|| format!("{}: not a .npy file", name))?;
     let shape = file.shape().to_vec();
     if shape.len() != 2 {
         bail!(
             "{}: expected a 2-D array, found {} dimension(s) {:?}",
-            path.display(),
+            name,
             shape.len(),
             shape
         );
     }
     let (rows, cols) = (shape[0] as usize, shape[1] as usize);
     if rows == 0 || cols == 0 {
-        bail!("{}: the array is empty ({rows} × {cols})", path.display());
+        bail!("{}: the array is empty ({rows} × {cols})", name);
+    }
+    if rows.checked_mul(cols).is_none_or(|n| n > MAX_CELLS) {
+        bail!(
+            "{}: {rows} × {cols} cells is more than this solver takes ({MAX_CELLS})",
+            name
+        );
     }
     let fortran = file.order() == npyz::Order::Fortran;
+    let short = || format!("{name}: cannot read the {rows} × {cols} values (truncated file?)");
     let descr = file.dtype().descr();
     let data: Vec<f64> = match descr.trim_matches('\'').trim_start_matches(['<', '=', '|']) {
-        "f8" => file.into_vec::<f64>()?,
-        "f4" => file.into_vec::<f32>()?.into_iter().map(f64::from).collect(),
+        "f8" => file.into_vec::<f64>().with_context(short)?,
+        "f4" => file
+            .into_vec::<f32>()
+            .with_context(short)?
+            .into_iter()
+            .map(f64::from)
+            .collect(),
         _ => bail!(
             "{}: dtype {descr} is not supported; use float32 or float64 (little-endian)",
-            path.display()
+            name
         ),
     };
+    if data.len() != rows * cols {
+        bail!(
+            "{}: {} values for a {rows} × {cols} array",
+            name,
+            data.len()
+        );
+    }
     let data = if fortran {
         (0..rows * cols)
             .map(|k| data[(k % cols) * rows + k / cols])
@@ -46,7 +72,7 @@ pub fn read_grid(path: &Path, cell: f64) -> anyhow::Result<Grid<f64>> {
         data
     };
     Grid::from_vec(rows, cols, cell, data)
-        .with_context(|| format!("{}: the data does not match its shape", path.display()))
+        .with_context(|| format!("{}: the data does not match its shape", name))
 }
 
 /// Checks a slowness grid: every value > 0 (`inf` = obstacle), no NaN.

@@ -56,6 +56,35 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         image::RgbImage::new(40, 30).save(&p).unwrap();
         p.to_str().unwrap().to_owned()
     };
+    // A PNG whose header claims 100000 × 100000 pixels (no pixel data).
+    let huge_png = {
+        let mut ihdr = b"IHDR".to_vec();
+        ihdr.extend(100_000u32.to_be_bytes());
+        ihdr.extend(100_000u32.to_be_bytes());
+        ihdr.extend([8, 2, 0, 0, 0]);
+        let mut b = b"\x89PNG\r\n\x1a\n".to_vec();
+        for chunk in [ihdr, b"IDAT".to_vec(), b"IEND".to_vec()] {
+            b.extend((chunk.len() as u32 - 4).to_be_bytes());
+            b.extend(&chunk);
+            b.extend(crc32(&chunk).to_be_bytes());
+        }
+        write(&dir, "huge.png", &b)
+    };
+    let npy = |name: &str, shape: &str, values: usize| {
+        let mut hdr = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({shape}), }}");
+        while (10 + hdr.len() + 1) % 64 != 0 {
+            hdr.push(' ');
+        }
+        hdr.push('\n');
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend((hdr.len() as u16).to_le_bytes());
+        b.extend(hdr.as_bytes());
+        b.extend(std::iter::repeat_n(1.0f64.to_le_bytes(), values).flatten());
+        write(&dir, name, &b)
+    };
+    let npy_huge = npy("huge.npy", "100000, 100000", 0);
+    let npy_short = npy("short.npy", "3, 4", 5);
+    let npy_3d = npy("cube.npy", "2, 2, 2", 8);
     let sc = |name: &str, from: &str, to: &str| {
         let (from, to) = (from.to_owned(), to.to_owned());
         small_with(&dir, name, move |t| {
@@ -97,6 +126,27 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         "truth = \"truth.png\"",
         &format!("truth = {d:?}"),
     );
+    let huge = sc(
+        "huge.toml",
+        "imagery = \"imagery.jpg\"",
+        &format!("imagery = {huge_png:?}"),
+    );
+    let ls = |file: &str| -> Vec<String> {
+        [
+            "levelset",
+            "--slowness",
+            file,
+            "--cell-size",
+            "1",
+            "--goal",
+            "0,0",
+            "--out",
+        ]
+        .map(str::to_owned)
+        .into_iter()
+        .chain([format!("{d}/q.npy")])
+        .collect()
+    };
     let s = |v: &str| ["run", "--scenario", SMALL, "--set", v].map(str::to_owned);
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
@@ -243,6 +293,13 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         ),
         (vec!["inspect".into(), empty], "not a"),
         (
+            vec!["run".into(), "--scenario".into(), huge],
+            "at most 64000000 pixels",
+        ),
+        (ls(&npy_huge), "more than this solver takes"),
+        (ls(&npy_short), "short.npy"),
+        (ls(&npy_3d), "expected a 2-D array"),
+        (
             vec![
                 "levelset".into(),
                 "--slowness".into(),
@@ -265,6 +322,22 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
     // Nothing was written under a real name.
     assert!(!dir.join("b.csv").exists() && !dir.join("q.npy").exists());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// CRC-32 (IEEE), for the hand-made PNG header.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
 }
 
 /// Sends `signal` to a paced run after `after`, and checks that it ends
