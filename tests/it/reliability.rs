@@ -422,3 +422,56 @@ fn a_viewer_that_is_not_there_does_not_stop_the_run_or_lose_the_file() {
     assert!(rec.track_csv.is_some());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn unreachable_and_timeout_end_honestly_with_a_valid_recording() {
+    let dir = scratch("honest");
+    // A lake cut in two by a wall of land: the goal is walled off on the
+    // prior (and true) map. Water is blue, land green (the classifier).
+    let (w, h) = (200u32, 120u32);
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        let land = (95..105).contains(&x) || y < 5 || y >= h - 5;
+        if land {
+            image::Rgb([40, 120, 40])
+        } else {
+            image::Rgb([30, 60, 140])
+        }
+    });
+    img.save(dir.join("lake.png")).unwrap();
+    let toml =
+        "name = \"walled\"\n[map]\nimagery = \"lake.png\"\ntruth = \"prior\"\ncell_size = 1.0\n\
+                [mission]\nstart = [60.0, 30.0]\nstart_heading_deg = 90.0\ngoal = [60.0, 170.0]\n";
+    let scen = write(&dir, "walled.toml", toml.as_bytes());
+    for (extra, result, note) in [
+        (None, "unreachable", "END Unreachable"),
+        (Some("mission.goal=[60.0, 80.0]"), "timeout", "END Timeout"),
+    ] {
+        let rrd = dir.join(format!("{result}.rrd"));
+        let json = dir.join(format!("{result}.json"));
+        let mut args = vec!["run", "--scenario", &scen, "--save", rrd.to_str().unwrap()];
+        args.extend(["--summary-json", json.to_str().unwrap()]);
+        // The timeout case: a reachable goal, but only 12 s to get there.
+        if let Some(set) = extra {
+            args.extend(["--set", set, "--set", "mission.max_sim_time=12"]);
+        }
+        let (code, out, err) = call(&args);
+        assert_eq!(code, 1, "{out}{err}");
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        assert_eq!(s["result"], result, "{s}");
+        let rec = rhplan::rrd::read(&rrd).unwrap();
+        assert!(
+            rec.events.last().unwrap().text.starts_with(note),
+            "{:?}",
+            rec.events.last()
+        );
+        assert!(rec.summary().unwrap()["result"] == result);
+        assert!(rec.track_csv.is_some() && rec.scenario_toml().is_some());
+        if result == "unreachable" {
+            // At once: no step taken.
+            assert_eq!(s["steps"], 0, "{s}");
+        } else {
+            assert_eq!(s["steps"], 2, "{s}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
