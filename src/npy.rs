@@ -21,6 +21,7 @@ pub fn read_grid(path: &Path, cell: f64) -> anyhow::Result<Grid<f64>> {
 
 /// [`read_grid`] on the bytes of a file named `name` (in the errors).
 pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Grid<f64>> {
+    check_header(name, bytes)?;
     let file = npyz::NpyFile::new(bytes).with_context(|| format!("{}: not a .npy file", name))?;
     let shape = file.shape().to_vec();
     if shape.len() != 2 {
@@ -41,21 +42,33 @@ pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Gr
             name
         );
     }
-    let fortran = file.order() == npyz::Order::Fortran;
-    let short = || format!("{name}: cannot read the {rows} × {cols} values (truncated file?)");
     let descr = file.dtype().descr();
-    let data: Vec<f64> = match descr.trim_matches('\'').trim_start_matches(['<', '=', '|']) {
-        "f8" => file.into_vec::<f64>().with_context(short)?,
-        "f4" => file
-            .into_vec::<f32>()
-            .with_context(short)?
-            .into_iter()
-            .map(f64::from)
-            .collect(),
+    let item: u64 = match descr.trim_matches('\'').trim_start_matches(['<', '=', '|']) {
+        "f8" => 8,
+        "f4" => 4,
         _ => bail!(
             "{}: dtype {descr} is not supported; use float32 or float64 (little-endian)",
             name
         ),
+    };
+    // A header may claim any shape: check that the file can hold it
+    // before the reader allocates for it.
+    if (bytes.len() as u64) < (rows * cols) as u64 * item {
+        bail!(
+            "{name}: {} bytes cannot hold {rows} × {cols} values (truncated file?)",
+            bytes.len()
+        );
+    }
+    let fortran = file.order() == npyz::Order::Fortran;
+    let short = || format!("{name}: cannot read the {rows} × {cols} values (truncated file?)");
+    let data: Vec<f64> = if item == 8 {
+        file.into_vec::<f64>().with_context(short)?
+    } else {
+        file.into_vec::<f32>()
+            .with_context(short)?
+            .into_iter()
+            .map(f64::from)
+            .collect()
     };
     if data.len() != rows * cols {
         bail!(
@@ -73,6 +86,42 @@ pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Gr
     };
     Grid::from_vec(rows, cols, cell, data)
         .with_context(|| format!("{}: the data does not match its shape", name))
+}
+
+/// The header of a `.npy` is a Python dict literal such as
+/// `{'descr': '<f8', 'fortran_order': False, 'shape': (600, 1700), }`. The
+/// reader's literal parser backtracks exponentially on some deeply nested
+/// inputs (the fuzzer found a 200-byte header it never finished), so a
+/// header nested more than 3 deep — which no plain 2-D float array has —
+/// is refused before it is parsed.
+fn check_header(name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        bail!("{name}: not a .npy file (no \\x93NUMPY magic)");
+    }
+    let (len, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => bail!("{name}: not a .npy file (format version {v})"),
+    };
+    let header = bytes
+        .get(start..start.saturating_add(len))
+        .with_context(|| format!("{name}: not a .npy file (truncated header)"))?;
+    let (mut depth, mut deepest) = (0i32, 0i32);
+    for &b in header {
+        match b {
+            b'(' | b'[' | b'{' => depth += 1,
+            b')' | b']' | b'}' => depth -= 1,
+            _ => {}
+        }
+        deepest = deepest.max(depth);
+    }
+    if deepest > 3 {
+        bail!("{name}: not a plain 2-D float array (its header is nested {deepest} deep)");
+    }
+    Ok(())
 }
 
 /// Checks a slowness grid: every value > 0 (`inf` = obstacle), no NaN.
@@ -153,5 +202,29 @@ mod tests {
         let g = Grid::from_vec(1, 2, 1.0, vec![f64::NAN, 1.0]).unwrap();
         assert!(format!("{:#}", check_slowness(&p, &g).unwrap_err()).contains("NaN"));
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn deeply_nested_headers_are_refused_before_parsing() {
+        // The shape of the header the fuzzer found the parser stuck on.
+        let hdr = format!(
+            "{{'descr': '<f8', 'shape': {}{}, }}\n",
+            "[".repeat(40),
+            "]".repeat(40)
+        );
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend((hdr.len() as u16).to_le_bytes());
+        b.extend(hdr.as_bytes());
+        let e = read_grid_bytes("deep.npy", &b, 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("deep.npy") && e.contains("nested 41 deep"),
+            "{e}"
+        );
+        let e = read_grid_bytes("v9.npy", b"\x93NUMPY\x09\x00\x00\x00", 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("format version 9"), "{e}");
     }
 }
