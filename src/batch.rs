@@ -70,7 +70,7 @@ pub fn run_one(index: usize, scenario: anyhow::Result<Scenario>) -> Row {
         }
         Err(e) => Row {
             index,
-            summary: Summary::empty(),
+            summary: Summary::default(),
             shortest_path_m: f64::NAN,
             path_ratio: f64::NAN,
             truth_has_path: false,
@@ -269,7 +269,7 @@ mod tests {
                 result,
                 collisions: coll,
                 path_length_m: 110.0,
-                ..Summary::empty()
+                ..Summary::default()
             },
             shortest_path_m: if path { 100.0 } else { f64::INFINITY },
             path_ratio: if path { 1.1 } else { f64::NAN },

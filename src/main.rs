@@ -13,7 +13,7 @@ use rhplan::cli::{
 };
 use rhplan::config::{self, LevelSetUpdate, Policy, Scenario};
 use rhplan::sim::{
-    self, Action, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
+    self, Action, Each, MatchingEvent, Observer, Outcome, RunOptions, Simulation, UpdateReason,
 };
 use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
 
@@ -336,35 +336,6 @@ fn open_stream(sinks: &Sinks) -> anyhow::Result<Streams> {
     })
 }
 
-/// Observers called in order.
-struct Each<'a>(Vec<&'a mut dyn Observer>);
-
-impl Observer for Each<'_> {
-    fn start(&mut self, sim: &Simulation) {
-        self.0.iter_mut().for_each(|o| o.start(sim));
-    }
-    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
-        self.0.iter_mut().for_each(|o| o.level_set(sim, reason, ms));
-    }
-    fn sensed(
-        &mut self,
-        sim: &Simulation,
-        scan: &rhplan::sensor::Scan,
-        changed: &[(usize, usize)],
-    ) {
-        self.0.iter_mut().for_each(|o| o.sensed(sim, scan, changed));
-    }
-    fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
-        self.0.iter_mut().for_each(|o| o.matching(sim, ev));
-    }
-    fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
-        self.0.iter_mut().for_each(|o| o.step(sim, rep));
-    }
-    fn finish(&mut self, sim: &Simulation, summary: &sim::Summary) {
-        self.0.iter_mut().for_each(|o| o.finish(sim, summary));
-    }
-}
-
 fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
     use rhplan::levelset::{fast_marching, Order};
     let input = || -> anyhow::Result<_> {
@@ -396,15 +367,7 @@ fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
         if g.get(r, c).is_infinite() {
             bail!("--goal {r},{c}: the source is on an obstacle (inf slowness)");
         }
-        if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-            if !dir.is_dir() {
-                bail!(
-                    "--out {}: the directory {} does not exist",
-                    a.out.display(),
-                    dir.display()
-                );
-            }
-        }
+        check_output_file("--out", &a.out)?;
         Ok((g, (r, c)))
     };
     let (g, src) = input().map_err(Failure::Input)?;

@@ -22,8 +22,8 @@ use crate::planner::{shift_controls, CostInputs, LocalPlanner, Plan, Sample, Seg
 use crate::sensor::{LaserScanner, Scan};
 use crate::vehicle::{propagate_segment, State, VehicleParams};
 
-/// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+/// How a run ended (`Interrupted` by default: a run that has not ended).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Outcome {
     /// The vehicle entered the goal radius.
@@ -33,6 +33,7 @@ pub enum Outcome {
     /// The maximum simulated time passed.
     Timeout,
     /// Stopped from outside (a signal).
+    #[default]
     Interrupted,
 }
 
@@ -209,8 +210,9 @@ pub struct Stats {
     pub level_set_ms: Vec<f64>,
 }
 
-/// The run's summary (the `--summary-json` document).
-#[derive(Clone, Debug, serde::Serialize)]
+/// The run's summary (the `--summary-json` document); the default is the
+/// summary of a run that did not start.
+#[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -253,33 +255,6 @@ pub struct Summary {
     pub final_distance_to_goal_m: f64,
 }
 
-impl Summary {
-    /// A summary of nothing (a run that did not start).
-    pub fn empty() -> Summary {
-        Summary {
-            scenario: String::new(),
-            seed: 0,
-            policy: String::new(),
-            result: Outcome::Interrupted,
-            sim_time_s: 0.0,
-            steps: 0,
-            level_set_updates: 0,
-            matching_failures: 0,
-            path_length_m: 0.0,
-            min_clearance_m: 0.0,
-            collisions: 0,
-            wall_time_s: 0.0,
-            replan_ms_median: 0.0,
-            replan_ms_p99: 0.0,
-            level_set_ms_median: 0.0,
-            level_set_update_ms_total: 0.0,
-            evals_per_step_median: 0.0,
-            recording: String::new(),
-            final_distance_to_goal_m: 0.0,
-        }
-    }
-}
-
 /// Receives everything the simulation computes. Every method has a no-op
 /// default; [`NoopObserver`] implements none of them.
 pub trait Observer {
@@ -301,33 +276,28 @@ pub trait Observer {
 pub struct NoopObserver;
 impl Observer for NoopObserver {}
 
-/// Two observers, called in order.
-pub struct Both<'a, A: Observer + ?Sized, B: Observer + ?Sized>(pub &'a mut A, pub &'a mut B);
+/// Several observers, called in order (the recording streams, the
+/// console, the figures' cuts).
+pub struct Each<'a>(pub Vec<&'a mut dyn Observer>);
 
-impl<A: Observer + ?Sized, B: Observer + ?Sized> Observer for Both<'_, A, B> {
+impl Observer for Each<'_> {
     fn start(&mut self, sim: &Simulation) {
-        self.0.start(sim);
-        self.1.start(sim);
+        self.0.iter_mut().for_each(|o| o.start(sim));
     }
     fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
-        self.0.level_set(sim, reason, ms);
-        self.1.level_set(sim, reason, ms);
+        self.0.iter_mut().for_each(|o| o.level_set(sim, reason, ms));
     }
     fn sensed(&mut self, sim: &Simulation, scan: &Scan, changed: &[(usize, usize)]) {
-        self.0.sensed(sim, scan, changed);
-        self.1.sensed(sim, scan, changed);
+        self.0.iter_mut().for_each(|o| o.sensed(sim, scan, changed));
     }
     fn matching(&mut self, sim: &Simulation, event: &MatchingEvent) {
-        self.0.matching(sim, event);
-        self.1.matching(sim, event);
+        self.0.iter_mut().for_each(|o| o.matching(sim, event));
     }
     fn step(&mut self, sim: &Simulation, report: &StepReport) {
-        self.0.step(sim, report);
-        self.1.step(sim, report);
+        self.0.iter_mut().for_each(|o| o.step(sim, report));
     }
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {
-        self.0.finish(sim, summary);
-        self.1.finish(sim, summary);
+        self.0.iter_mut().for_each(|o| o.finish(sim, summary));
     }
 }
 
@@ -517,7 +487,9 @@ impl Simulation {
         }
     }
 
-    fn inputs(&self) -> CostInputs<'_> {
+    /// What the cost (3) of a trajectory reads now: the running-cost grid
+    /// of the fused map, Q_i and the goal.
+    pub fn cost_inputs(&self) -> CostInputs<'_> {
         CostInputs {
             q: &self.layers.q,
             level_set: &self.level_set,
@@ -592,7 +564,7 @@ impl Simulation {
             &self.state,
             &warm,
             self.segments(count),
-            &self.inputs(),
+            &self.cost_inputs(),
             self.step,
         )
     }
@@ -674,12 +646,12 @@ impl Simulation {
                 &self.state,
                 &warm,
                 self.segments(count),
-                &self.inputs(),
+                &self.cost_inputs(),
                 salt,
             );
             times.replan_ms += ms(t0.elapsed());
             evals += plan.evals;
-            let mut check = matching::check(&plan, &self.inputs(), &self.vehicle);
+            let mut check = matching::check(&plan, &self.cost_inputs(), &self.vehicle);
             let stall = if check.pass { self.stall(&plan) } else { None };
             if stall.is_some() {
                 check.pass = false;
@@ -822,7 +794,7 @@ impl Simulation {
             scenario: self.scenario.name.clone(),
             seed: self.scenario.seed,
             policy: self.scenario.replanning.policy.to_string(),
-            result: self.outcome.unwrap_or(Outcome::Interrupted),
+            result: self.outcome.unwrap_or_default(),
             sim_time_s: self.t,
             steps: self.step,
             level_set_updates: s.level_set_updates,

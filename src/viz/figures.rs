@@ -16,8 +16,8 @@ use crate::config::{Assets, Scenario};
 use crate::grid::Pos;
 use crate::map::near_land::NearLand;
 use crate::sim::{
-    self, Action, MatchingEvent, Observer, Outcome, RunOptions, Simulation, StepReport, Summary,
-    UpdateReason,
+    self, Action, Each, MatchingEvent, Observer, Outcome, RunOptions, Simulation, StepReport,
+    Summary, UpdateReason,
 };
 
 /// The reproduced figures.
@@ -484,7 +484,7 @@ pub fn record_figures(
         });
     }
     let mut sim = Simulation::new(scenario.clone(), assets)?;
-    let mut all = All(&mut cuts);
+    let mut all = Each(cuts.iter_mut().map(|c| c as &mut dyn Observer).collect());
     let summary = sim::run(&mut sim, &mut all, RunOptions::default());
     if summary.result != moments.summary.result || summary.steps != moments.summary.steps {
         bail!("the recorded run differs from the first one: the planner is not deterministic");
@@ -494,30 +494,6 @@ pub fn record_figures(
         .filter_map(|c| c.obs.error().map(|e| (c.figure, e.to_owned())))
         .collect();
     Ok(FiguresReport { moments, errors })
-}
-
-/// Forwards to every figure stream.
-struct All<'a>(&'a mut [Cut]);
-
-impl Observer for All<'_> {
-    fn start(&mut self, sim: &Simulation) {
-        self.0.iter_mut().for_each(|c| c.start(sim));
-    }
-    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
-        self.0.iter_mut().for_each(|c| c.level_set(sim, reason, ms));
-    }
-    fn sensed(&mut self, sim: &Simulation, scan: &crate::sensor::Scan, ch: &[(usize, usize)]) {
-        self.0.iter_mut().for_each(|c| c.sensed(sim, scan, ch));
-    }
-    fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
-        self.0.iter_mut().for_each(|c| c.matching(sim, ev));
-    }
-    fn step(&mut self, sim: &Simulation, rep: &StepReport) {
-        self.0.iter_mut().for_each(|c| c.step(sim, rep));
-    }
-    fn finish(&mut self, sim: &Simulation, summary: &Summary) {
-        self.0.iter_mut().for_each(|c| c.finish(sim, summary));
-    }
 }
 
 /// True when the whole run behind the figures reached the goal.
