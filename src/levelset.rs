@@ -526,6 +526,41 @@ impl FhOver {
     }
 }
 
+/// The Eikonal update of a cell from its upwind data along each axis
+/// (`(q1, q2)`: the smaller accepted first neighbour and the cell behind
+/// it, `+∞` where not accepted; at least one axis present), `fh = F h`.
+///
+/// Second order first (when asked); if that quadratic has no admissible
+/// root, first order; if that fails too, the one-dimensional update
+/// `min(Q_x, Q_y) + F h`. The result is never below an upwind neighbour.
+/// The full march and the repair both use it, so they agree bit for bit.
+#[inline(always)]
+fn two_axis_update(
+    order: Order,
+    (n1, n2): (f64, f64),
+    (e1, e2): (f64, f64),
+    fh: f64,
+    fho: FhOver,
+) -> f64 {
+    let second = match order {
+        Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fho),
+        Order::First => None,
+    };
+    let lo = n1.min(e1);
+    // The larger first neighbour among the axes present.
+    let hi = if n1 == f64::INFINITY {
+        e1
+    } else if e1 == f64::INFINITY {
+        n1
+    } else {
+        n1.max(e1)
+    };
+    let value = second
+        .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fho))
+        .unwrap_or(lo + fh);
+    value.max(hi)
+}
+
 /// A cell's entry in [`Marcher::value`] read as an upwind value: Q if the
 /// cell is accepted, `+∞` if not (those hold `−F h ≤ −0`, or `+∞`).
 #[inline]
@@ -827,25 +862,9 @@ impl<'a> Marcher<'a> {
             };
             return (term.v + fho.over(term.a)).max(q1);
         }
-        let (n1, n2) = self.axis_upwind(k, self.width, s & UP_S != 0, s & UP_N != 0);
-        let (e1, e2) = self.axis_upwind(k, 1, s & UP_W != 0, s & UP_E != 0);
-        let second = match self.order {
-            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fho),
-            Order::First => None,
-        };
-        let lo = n1.min(e1);
-        // The larger first neighbour among the axes present.
-        let hi = if n1 == f64::INFINITY {
-            e1
-        } else if e1 == f64::INFINITY {
-            n1
-        } else {
-            n1.max(e1)
-        };
-        let value = second
-            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fho))
-            .unwrap_or(lo + fh);
-        value.max(hi)
+        let north = self.axis_upwind(k, self.width, s & UP_S != 0, s & UP_N != 0);
+        let east = self.axis_upwind(k, 1, s & UP_W != 0, s & UP_E != 0);
+        two_axis_update(self.order, north, east, fh, fho)
     }
 
     /// The values of the grid cells, row-major: Q where accepted, `+∞`
@@ -1127,26 +1146,10 @@ impl<'a> Repair<'a> {
     /// here), so the same bits.
     fn candidate(&self, k: usize, r: u128) -> f64 {
         let (i, j) = (k / self.cols, k % self.cols);
-        let (n1, n2) = self.axis(k, i, self.rows, self.cols, r);
-        let (e1, e2) = self.axis(k, j, self.cols, 1, r);
+        let north = self.axis(k, i, self.rows, self.cols, r);
+        let east = self.axis(k, j, self.cols, 1, r);
         let fh = self.slowness[k] * self.h + 0.0;
-        let fho = FhOver::new(fh);
-        let second = match self.order {
-            Order::Second => solve_terms(AxisTerm::second(n1, n2), AxisTerm::second(e1, e2), fho),
-            Order::First => None,
-        };
-        let lo = n1.min(e1);
-        let hi = if n1 == f64::INFINITY {
-            e1
-        } else if e1 == f64::INFINITY {
-            n1
-        } else {
-            n1.max(e1)
-        };
-        let value = second
-            .or_else(|| solve_terms(AxisTerm::first(n1), AxisTerm::first(e1), fho))
-            .unwrap_or(lo + fh);
-        value.max(hi)
+        two_axis_update(self.order, north, east, fh, FhOver::new(fh))
     }
 
     /// Relaxes the passable cell `k` of R at time `r` (its tentative value
