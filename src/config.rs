@@ -711,13 +711,21 @@ impl Scenario {
     /// Loads the pictures (embedded `builtin:` ones or files), classifies the
     /// prior, and checks that start and goal lie on the maps.
     pub fn load_assets(&self) -> anyhow::Result<Assets> {
-        let imagery = self.load_image("map.imagery", &self.map.imagery)?.to_rgb8();
+        // A generated river's two pictures come from one drawing of it.
+        let mut generated = self.generated_pair();
+        let imagery = match &mut generated {
+            Some((imagery, _)) => std::mem::take(imagery),
+            None => self.load_image("map.imagery", &self.map.imagery)?.to_rgb8(),
+        };
         let h = self.map.cell_size;
         let prior = crate::map::classify(&imagery, h, &self.map.classifier);
         let truth = if self.map.truth == "prior" {
             prior.clone()
         } else {
-            let truth_img = self.load_image("map.truth", &self.map.truth)?.to_luma8();
+            let truth_img = match generated {
+                Some((_, truth)) => truth,
+                None => self.load_image("map.truth", &self.map.truth)?.to_luma8(),
+            };
             if imagery.dimensions() != truth_img.dimensions() {
                 bail!(
                     "map.imagery is {}×{} pixels but map.truth is {}×{}: they must match",
@@ -884,6 +892,22 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// Both pictures of the generated river `random-SEED`, drawn once, when
+    /// `map.imagery` and `map.truth` are its `generated:` sources.
+    fn generated_pair(&self) -> Option<(RgbImage, image::GrayImage)> {
+        let name = self
+            .map
+            .imagery
+            .strip_prefix("generated:")?
+            .strip_suffix("/imagery.png")?;
+        let seed = random_river_seed(name)?;
+        if self.map.truth != format!("generated:{name}/truth.png") {
+            return None;
+        }
+        let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
+        Some((river.imagery, river.truth))
+    }
+
     /// Where a picture source points: `builtin:` sources as they are, file
     /// paths relative to the scenario file's directory.
     pub fn asset_path(&self, src: &str) -> String {
