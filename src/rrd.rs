@@ -136,6 +136,15 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     r
 }
 
+/// A picture the recording holds at `path`, decoded as scenario pictures
+/// are ([`crate::config::decode_picture`]: PNG or JPEG, size-limited).
+fn recorded_picture(png: &Option<Vec<u8>>, path: &str) -> anyhow::Result<image::DynamicImage> {
+    let png = png
+        .as_deref()
+        .with_context(|| format!("the recording has no {path} picture"))?;
+    crate::config::decode_picture(&format!("the recorded {path}"), png)
+}
+
 impl Recording {
     /// The scenario TOML inside `meta/scenario`.
     pub fn scenario_toml(&self) -> Option<&str> {
@@ -161,20 +170,8 @@ impl Recording {
     /// classifier) and the truth mask (opaque = land).
     pub fn assets(&self, scenario: &Scenario) -> anyhow::Result<Assets> {
         let h = scenario.map.cell_size;
-        let png = self
-            .imagery
-            .as_deref()
-            .with_context(|| format!("the recording has no {} picture", paths::IMAGERY))?;
-        let imagery = image::load_from_memory(png)
-            .context("decoding the recorded imagery")?
-            .to_rgb8();
-        let png = self
-            .truth
-            .as_deref()
-            .with_context(|| format!("the recording has no {} picture", paths::MAP_TRUTH))?;
-        let truth_img = image::load_from_memory(png)
-            .context("decoding the recorded truth")?
-            .to_rgba8();
+        let imagery = recorded_picture(&self.imagery, paths::IMAGERY)?.to_rgb8();
+        let truth_img = recorded_picture(&self.truth, paths::MAP_TRUTH)?.to_rgba8();
         if truth_img.dimensions() != imagery.dimensions() {
             bail!("the recorded imagery and truth pictures differ in size");
         }

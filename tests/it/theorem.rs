@@ -25,8 +25,7 @@ struct Values(Vec<(u64, f64, f64)>);
 fn value(sim: &Simulation, plan: &Plan, from: f64, to: f64) -> f64 {
     let seg = plan.segments;
     let dt = seg.delta / seg.substeps as f64;
-    let q = &sim.layers().q;
-    let land = sim.scenario().cost.land;
+    let inputs = sim.cost_inputs();
     let mut running = 0.0;
     let mut end = None;
     for s in plan
@@ -34,13 +33,10 @@ fn value(sim: &Simulation, plan: &Plan, from: f64, to: f64) -> f64 {
         .iter()
         .filter(|s| s.t > from + 1e-9 && s.t <= to + 1e-9)
     {
-        running += q
-            .cell_of(s.x.position())
-            .map_or(land, |(r, c)| *q.get(r, c) as f64)
-            * dt;
+        running += inputs.q_at(s.x.position()) * dt;
         end = Some(s.x.position());
     }
-    running + end.map_or(f64::NAN, |p| sim.level_set().value(p))
+    running + end.map_or(f64::NAN, |p| inputs.level_set.value(p))
 }
 
 impl Observer for Values {
