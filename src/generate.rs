@@ -277,21 +277,33 @@ fn land_color(x: f64, y: f64, to_water: f64) -> [u8; 3] {
     let canopy = fbm(x * 0.045, y * 0.045, 1);
     let fine = fbm(x * 0.35, y * 0.35, 2);
     let clearing = fbm(x * 0.008, y * 0.008, 3);
+    to_rgb(forest_color(canopy, fine, clearing, 0.72, to_water))
+}
+
+/// The pictures' forest: canopy and fine texture (noise in [0, 1]) give the
+/// green, a clearing shows where `clearing` exceeds `clearing_from`, and a
+/// sandy bank a few meters wide lines the water (`to_water` meters away).
+fn forest_color(
+    canopy: f64,
+    fine: f64,
+    clearing: f64,
+    clearing_from: f64,
+    to_water: f64,
+) -> [f64; 3] {
     let mut c = [
         26.0 + 40.0 * canopy + 14.0 * fine,
         58.0 + 48.0 * canopy + 16.0 * fine,
         22.0 + 26.0 * canopy + 8.0 * fine,
     ];
-    if clearing > 0.72 {
-        let k = ((clearing - 0.72) * 8.0).min(1.0);
+    if clearing > clearing_from {
+        let k = ((clearing - clearing_from) * 8.0).min(1.0);
         c = mix(c, [112.0 + 20.0 * fine, 104.0 + 16.0 * fine, 66.0], k);
     }
     if to_water < 4.0 {
-        // A sandy bank a few meters wide.
         let k = 1.0 - to_water / 4.0;
         c = mix(c, [172.0 + 10.0 * fine, 154.0 + 10.0 * fine, 114.0], k);
     }
-    to_rgb(c)
+    c
 }
 
 fn water_color(x: f64, y: f64, to_land: f64, flooded: bool) -> [u8; 3] {

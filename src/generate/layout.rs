@@ -10,7 +10,7 @@
 
 use image::{GrayImage, RgbImage};
 
-use super::{hash01, mix, to_rgb};
+use super::{forest_color, hash01, mix, to_rgb};
 
 /// A centerline vertex: (north, east, half-width), meters.
 pub(crate) type Vertex = (f64, f64, f64);
@@ -440,20 +440,7 @@ fn paint_pictures(
                     Look::Canopy | Look::Unseen => {
                         let canopy = canopy_n.at(pn, pe);
                         let clearing = clearing_n.at(pn, pe);
-                        let mut c = [
-                            26.0 + 40.0 * canopy + 14.0 * fine,
-                            58.0 + 48.0 * canopy + 16.0 * fine,
-                            22.0 + 26.0 * canopy + 8.0 * fine,
-                        ];
-                        if clearing > 0.75 {
-                            let t = ((clearing - 0.75) * 8.0).min(1.0);
-                            c = mix(c, [112.0 + 20.0 * fine, 104.0 + 16.0 * fine, 66.0], t);
-                        }
-                        if bank < 4.0 {
-                            let t = 1.0 - bank / 4.0;
-                            c = mix(c, [172.0 + 10.0 * fine, 154.0 + 10.0 * fine, 114.0], t);
-                        }
-                        c
+                        forest_color(canopy, fine, clearing, 0.75, bank)
                     }
                     Look::Sand => {
                         let g = 12.0 * (ripple_n.at(pn, pe) - 0.5) + 10.0 * fine;
