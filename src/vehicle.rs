@@ -5,8 +5,14 @@
 //! rudder-like input. The heading dynamics are linear (eq. 7),
 //!
 //! ```text
-//! β̇ = −β/τβ + (Kβ/τβ)·u,   ψ̇ = r,   ṙ = −r/τr + (Kr/τr)·u,
+//! β̇ = −β/τβ − (Kβ/τβ)·u,   ψ̇ = r,   ṙ = −r/τr + (Kr/τr)·u,
 //! ```
+//!
+//! The input column is the paper's `[−Kβ/τβ, 0, Kr/τr]ᵀ`, minus sign on the
+//! side-slip entry as printed: a control that turns the vessel to starboard
+//! (u > 0, yaw rate Kr·u > 0) builds up side-slip to port (β → −Kβ·u), so the
+//! velocity points outside the turn, as on a real hull, and the course ψ + β
+//! first swings *away* from the turn (β̇(0⁺) = −Kβu/τβ while ψ̇(0⁺) = r(0) = 0).
 //!
 //! and the position follows the course angle ψ + β at constant speed ν (eq. 8),
 //!
@@ -89,15 +95,16 @@ impl VehicleParams {
         )
     }
 
-    /// The input vector `B` of eq. (7) over `[β, ψ, r]`: `(Kβ/τβ, 0, Kr/τr)`.
+    /// The input vector `B` of eq. (7) over `[β, ψ, r]`: `(−Kβ/τβ, 0, Kr/τr)`.
     ///
     /// ```
     /// use rhplan::vehicle::VehicleParams;
     /// let p = VehicleParams::default();
+    /// assert!((p.b_vector()[0] + 0.96 / 2.13).abs() < 1e-15); // the paper's minus
     /// assert!((p.b_vector()[2] - 1.44 / 2.22).abs() < 1e-15);
     /// ```
     pub fn b_vector(&self) -> Vector3<f64> {
-        Vector3::new(self.k_beta / self.tau_beta, 0.0, self.k_r / self.tau_r)
+        Vector3::new(-self.k_beta / self.tau_beta, 0.0, self.k_r / self.tau_r)
     }
 
     /// Steady-state yaw rate for a constant control: `Kr·u` (rad/s).
@@ -110,14 +117,15 @@ impl VehicleParams {
         self.k_r * u
     }
 
-    /// Steady-state side-slip for a constant control: `Kβ·u` (rad).
+    /// Steady-state side-slip for a constant control: `−Kβ·u` (rad), of
+    /// the opposite sign to the steady yaw rate `Kr·u` (eq. 7's minus sign).
     ///
     /// ```
     /// use rhplan::vehicle::VehicleParams;
-    /// assert!((VehicleParams::default().steady_side_slip(0.5) - 0.48).abs() < 1e-15);
+    /// assert!((VehicleParams::default().steady_side_slip(0.5) + 0.48).abs() < 1e-15);
     /// ```
     pub fn steady_side_slip(&self, u: f64) -> f64 {
-        self.k_beta * u
+        -self.k_beta * u
     }
 
     /// Radius of the steady turn for a constant control, `ν/|Kr·u|` (m);
@@ -260,7 +268,7 @@ pub fn derivative(p: &VehicleParams, x: &State, u: f64) -> State {
     State {
         s: v.x,
         e: v.y,
-        beta: (p.k_beta * u - x.beta) / p.tau_beta,
+        beta: (-p.k_beta * u - x.beta) / p.tau_beta,
         psi: x.r,
         r: (p.k_r * u - x.r) / p.tau_r,
     }
@@ -353,7 +361,7 @@ impl LinearFlow {
 /// constant control `u` over time `t`; returns `(β(t), ψ(t), r(t))`:
 ///
 /// ```text
-/// β(t) = Kβu + (β0 − Kβu)·e^{−t/τβ}
+/// β(t) = −Kβu + (β0 + Kβu)·e^{−t/τβ}
 /// r(t) = Kr u + (r0 − Kr u)·e^{−t/τr}
 /// ψ(t) = ψ0 + Kr u·t + (r0 − Kr u)·τr·(1 − e^{−t/τr})
 /// ```
@@ -362,7 +370,7 @@ impl LinearFlow {
 /// use rhplan::vehicle::{linear_exact, State, VehicleParams};
 /// let p = VehicleParams::default();
 /// let (beta, _psi, r) = linear_exact(&p, &State::default(), 0.5, 200.0);
-/// assert!((beta - 0.48).abs() < 1e-12 && (r - 0.72).abs() < 1e-12);
+/// assert!((beta + 0.48).abs() < 1e-12 && (r - 0.72).abs() < 1e-12);
 /// ```
 pub fn linear_exact(p: &VehicleParams, x: &State, u: f64, t: f64) -> (f64, f64, f64) {
     Decay::new(p, t)
@@ -380,8 +388,8 @@ pub fn linear_exact(p: &VehicleParams, x: &State, u: f64, t: f64) -> (f64, f64, 
 /// also taken from the exact solution, so the only error is Simpson's
 /// `O(h⁵)` per sub-step of length `h` (`O(h⁴)` globally). Measured end-position
 /// error against a fine RK4 reference over 60 s with a control change every
-/// 6 s and |u| ≤ 0.5: 5e-9 m at h = 0.05 s, 5.5e-5 m at h = 0.5 s, 9e-4 m at
-/// h = 1 s, 1.6e-2 m at h = 2 s, 1.3 m at h = 6 s (see the tests). β, ψ, r are
+/// 6 s and |u| ≤ 0.5: 2.7e-8 m at h = 0.05 s, 2.7e-4 m at h = 0.5 s, 4.2e-3 m
+/// at h = 1 s, 5.2e-2 m at h = 2 s, 1.2 m at h = 6 s (`simpson_error_table`). β, ψ, r are
 /// exact for any h.
 ///
 /// Cost per sub-step: two `sin_cos` (midpoint and end; the start reuses the
@@ -648,6 +656,35 @@ mod tests {
         }
     }
 
+    /// Regression: eq. (7)'s side-slip input entry is −Kβ/τβ as printed
+    /// (rhplan once used +Kβ/τβ). From rest, a step u gives
+    /// β(t) = −Kβ·u·(1 − e^(−t/τβ)) and the course ψ + β first swings
+    /// away from the turn.
+    #[test]
+    fn side_slip_step_response_has_the_papers_sign() {
+        let p = VehicleParams::default();
+        for &u in &[0.5, -0.5, 0.2] {
+            let x0 = State::default();
+            for &t in &[0.01, 0.5, 2.13, 6.0, 30.0] {
+                let mut out = Vec::new();
+                let x = propagate_segment(&p, &x0, u, t, 1, &mut out);
+                let exact = -p.k_beta * u * (1.0 - (-t / p.tau_beta).exp());
+                assert!((x.beta - exact).abs() < 1e-14, "u={u} t={t}: β={}", x.beta);
+                assert_eq!(x.beta.signum(), -u.signum(), "side-slip opposes the turn");
+                assert!(x.r * u > 0.0, "yaw rate follows the control");
+            }
+            // Course rate at 0⁺: ψ̇ + β̇ = r(0) − Kβu/τβ = −Kβu/τβ.
+            let d = derivative(&p, &x0, u);
+            let course_rate = d.psi + d.beta;
+            assert!((course_rate + p.k_beta * u / p.tau_beta).abs() < 1e-15);
+            assert_eq!(course_rate.signum(), -u.signum());
+            // …and over the first tenth of a second the course does move away.
+            let mut out = Vec::new();
+            let x = propagate_segment(&p, &x0, u, 0.1, 4, &mut out);
+            assert!(x.course() * u < 0.0, "u={u}: course {}", x.course());
+        }
+    }
+
     #[test]
     fn steady_turn_is_a_circle_of_radius_speed_over_yaw_rate() {
         let p = VehicleParams::default();
@@ -708,7 +745,7 @@ mod tests {
         // far below the tolerances checked here.
         let reference = rk4_reference(&p, &start(), 6000);
         // Fine sub-steps (h = 0.05 s): Simpson error h⁴/2880·|f⁗|·T ≲ 1e-6 m
-        // with |f⁗| ≲ ν·|ċ|⁴ ≈ 3 m/s⁵ (course rate ċ ≲ 1.2 rad/s); measured 5.4e-9 m.
+        // with |f⁗| ≲ ν·|ċ|⁴ ≈ 3 m/s⁵ (course rate ċ ≲ 1.2 rad/s); measured 2.7e-8 m.
         let mut out = Vec::new();
         let fine = propagate_controls(&p, &start(), &CONTROLS, 6.0, 120, &mut out);
         assert_eq!(out.len(), 1200);
@@ -717,12 +754,30 @@ mod tests {
         assert!((fine.beta - reference.beta).abs() < 1e-10);
         assert!((fine.psi - reference.psi).abs() < 1e-10);
         assert!((fine.r - reference.r).abs() < 1e-10);
-        // Coarse planner-like sub-steps (h = 1 s) still track to a millimeter
-        // (measured 9.1e-4 m).
+        // Coarse planner-like sub-steps (h = 1 s) still track to a few
+        // millimeters (measured 4.2e-3 m: with eq. (7)'s sign the course
+        // ψ + β turns faster right after each control change, since β and ψ
+        // move in opposite directions, than with the +Kβ it once had, 9.1e-4 m).
         out.clear();
         let coarse = propagate_controls(&p, &start(), &CONTROLS, 6.0, 6, &mut out);
         let err = max_position_error(&coarse, &reference);
-        assert!(err < 2e-3, "coarse error {err}");
+        assert!(err < 6e-3, "coarse error {err}");
+    }
+
+    /// Prints the end-position error against the RK4 reference for the
+    /// sub-step lengths quoted in [`propagate_segment`]'s docs:
+    /// `cargo test --release --lib simpson_error_table -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "measurement helper"]
+    fn simpson_error_table() {
+        let p = VehicleParams::default();
+        let reference = rk4_reference(&p, &start(), 6000);
+        for n in [120, 12, 6, 3, 1] {
+            let mut out = Vec::new();
+            let x = propagate_controls(&p, &start(), &CONTROLS, 6.0, n, &mut out);
+            let h = 6.0 / n as f64;
+            println!("h = {h} s: {:.2e} m", max_position_error(&x, &reference));
+        }
     }
 
     #[test]
