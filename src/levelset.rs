@@ -1457,24 +1457,64 @@ fn clamped_cell<T>(grid: &Grid<T>, p: Pos) -> (usize, usize) {
     (r as usize, c as usize)
 }
 
-/// The four flat indices and bilinear weights around `p` between cell
-/// centers (positions outside the grid are clamped to its border), matching
+/// The bilinear interpolation patch around `p`: the flat indices of its
+/// four corner cells `[(i0, j0), (i0, j1), (i1, j0), (i1, j1)]` (row = north)
+/// and `p`'s fractions in it. Positions outside the span of cell centers are
+/// clamped to it (`inside_*` false on that axis), matching
 /// [`Grid::bilinear`]. The grid must not be empty.
-fn bilinear_corners<T>(grid: &Grid<T>, p: Pos) -> [(usize, f64); 4] {
+#[derive(Clone, Copy, Debug)]
+struct Patch {
+    corners: [usize; 4],
+    /// Fraction along north (rows), in [0, 1].
+    fs: f64,
+    /// Fraction along east (columns), in [0, 1].
+    fe: f64,
+    /// `p` lies within the span of cell centers along north.
+    inside_s: bool,
+    /// `p` lies within the span of cell centers along east.
+    inside_e: bool,
+}
+
+fn patch<T>(grid: &Grid<T>, p: Pos) -> Patch {
     let (rows, cols, h) = (grid.rows(), grid.cols(), grid.cell());
-    let y = (p.x / h - 0.5).clamp(0.0, (rows - 1) as f64);
-    let x = (p.y / h - 0.5).clamp(0.0, (cols - 1) as f64);
+    let (ys, xs) = (p.x / h - 0.5, p.y / h - 0.5);
+    let (ymax, xmax) = ((rows - 1) as f64, (cols - 1) as f64);
+    let y = ys.clamp(0.0, ymax);
+    let x = xs.clamp(0.0, xmax);
     let (i0, j0) = (
         (y.floor() as usize).min(rows - 1),
         (x.floor() as usize).min(cols - 1),
     );
     let (i1, j1) = ((i0 + 1).min(rows - 1), (j0 + 1).min(cols - 1));
-    let (fr, fc) = (y - i0 as f64, x - j0 as f64);
+    Patch {
+        corners: [
+            grid.idx(i0, j0),
+            grid.idx(i0, j1),
+            grid.idx(i1, j0),
+            grid.idx(i1, j1),
+        ],
+        fs: y - i0 as f64,
+        fe: x - j0 as f64,
+        inside_s: (0.0..ymax).contains(&ys),
+        inside_e: (0.0..xmax).contains(&xs),
+    }
+}
+
+/// The four flat indices and bilinear weights around `p` between cell
+/// centers (positions outside the grid are clamped to its border), matching
+/// [`Grid::bilinear`]. The grid must not be empty.
+fn bilinear_corners<T>(grid: &Grid<T>, p: Pos) -> [(usize, f64); 4] {
+    let Patch {
+        corners: [k00, k01, k10, k11],
+        fs: fr,
+        fe: fc,
+        ..
+    } = patch(grid, p);
     [
-        (grid.idx(i0, j0), (1.0 - fr) * (1.0 - fc)),
-        (grid.idx(i0, j1), (1.0 - fr) * fc),
-        (grid.idx(i1, j0), fr * (1.0 - fc)),
-        (grid.idx(i1, j1), fr * fc),
+        (k00, (1.0 - fr) * (1.0 - fc)),
+        (k01, (1.0 - fr) * fc),
+        (k10, fr * (1.0 - fc)),
+        (k11, fr * fc),
     ]
 }
 
@@ -1901,8 +1941,73 @@ impl LevelSet {
         acc
     }
 
-    /// `∇Q = (∂Q/∂s, ∂Q/∂e)` at `p`: the bilinear interpolation of the
-    /// per-cell upwind gradients. Zero on unreachable cells; never NaN for a
+    /// `∇W(p)`: the exact gradient `(∂W/∂s, ∂W/∂e)` of the terminal cost
+    /// W = [`LevelSet::value`], the bilinear interpolant of Q between cell
+    /// centers, that the optimizer minimizes. Inside each interpolation
+    /// patch (four neighbouring centers) W is bilinear, so
+    ///
+    /// ```text
+    /// ∂W/∂s = ((1−f_e)(Q₁₀ − Q₀₀) + f_e(Q₁₁ − Q₀₁)) / h
+    /// ∂W/∂e = ((1−f_s)(Q₀₁ − Q₀₀) + f_s(Q₁₁ − Q₁₀)) / h
+    /// ```
+    ///
+    /// with `(f_s, f_e)` the position's fractions in the patch. On a patch
+    /// edge (W is continuous, its gradient is not) it is the derivative of
+    /// the patch `value` uses, the one to the north and east. Beyond the grid
+    /// border, where `value` is clamped, the component across the border is
+    /// 0. Zero where W is infinite (an unreachable corner); never NaN for a
+    /// finite `p`.
+    ///
+    /// `d/dt W(x_a(t)) = ∇W·ẋ_a` exactly, which is what makes (6) the
+    /// paper's Ẇ + q ≤ 0.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// // Q = 2·north + 3·east + north·east on a 1 m grid (centers at k + ½).
+    /// let v = (0..16).map(|k| {
+    ///     let (s, e) = ((k / 4) as f64 + 0.5, (k % 4) as f64 + 0.5);
+    ///     2.0 * s + 3.0 * e + s * e
+    /// });
+    /// let q = Grid::from_vec(4, 4, 1.0, v.collect()).unwrap();
+    /// let ls = LevelSet::from_q(q);
+    /// // Bilinear functions are reproduced exactly: ∇ = (2 + e, 3 + s).
+    /// let g = ls.gradient(Pos::new(1.7, 2.2));
+    /// assert!((g.x - 4.2).abs() < 1e-12 && (g.y - 4.7).abs() < 1e-12);
+    /// ```
+    pub fn gradient(&self, p: Pos) -> Vector2<f64> {
+        if self.q.is_empty() {
+            return Vector2::zeros();
+        }
+        let pt = patch(&self.q, p);
+        let d = self.q.data();
+        let [q00, q01, q10, q11] = pt.corners.map(|k| d[k]);
+        let h = self.q.cell();
+        let (fs, fe) = (pt.fs, pt.fe);
+        let ds = if pt.inside_s {
+            ((1.0 - fe) * (q10 - q00) + fe * (q11 - q01)) / h
+        } else {
+            0.0
+        };
+        let de = if pt.inside_e {
+            ((1.0 - fs) * (q01 - q00) + fs * (q11 - q10)) / h
+        } else {
+            0.0
+        };
+        let g = Vector2::new(ds, de);
+        if g.x.is_finite() && g.y.is_finite() {
+            g
+        } else {
+            Vector2::zeros()
+        }
+    }
+
+    /// The *descent direction* field at `p`: the bilinear interpolation of
+    /// the per-cell upwind gradients `(∂Q/∂s, ∂Q/∂e)`, blending only the
+    /// corners of `p`'s own cell's slowness. It is what the global path
+    /// ([`LevelSet::descent_path`]) follows and what the arrow field shows;
+    /// it is **not** the derivative of [`LevelSet::value`] (that is
+    /// [`LevelSet::gradient`], which the matching condition uses). Zero on unreachable cells; never NaN for a
     /// finite `p`.
     ///
     /// ```
@@ -1910,10 +2015,10 @@ impl LevelSet {
     /// use rhplan::levelset::LevelSet;
     /// let ls = LevelSet::compute(&Grid::new(30, 30, 1.0, 2.0), Pos::new(15.5, 15.5));
     /// // Due south of the goal, Q grows southward at 2 per meter.
-    /// let g = ls.gradient(Pos::new(5.5, 15.5));
+    /// let g = ls.upwind_gradient(Pos::new(5.5, 15.5));
     /// assert!((g.x + 2.0).abs() < 1e-9 && g.y.abs() < 1e-9);
     /// ```
-    pub fn gradient(&self, p: Pos) -> Vector2<f64> {
+    pub fn upwind_gradient(&self, p: Pos) -> Vector2<f64> {
         if self.q.is_empty() {
             return Vector2::zeros();
         }
@@ -2004,7 +2109,7 @@ impl LevelSet {
     /// `step, step/2, …` along `−∇Q/|∇Q|` whose end (clamped to the grid)
     /// has a smaller Q. `None` when none does or `|∇Q| ≈ 0`.
     fn gradient_step(&self, p: Pos, qp: f64, step: f64) -> Option<(Pos, f64)> {
-        let g = self.gradient(p);
+        let g = self.upwind_gradient(p);
         let gn = g.norm();
         if gn.is_nan() || gn <= GRADIENT_EPS {
             return None;
@@ -2432,7 +2537,7 @@ mod tests {
         // neighbour, not the land one: −∇Q points west, along the water.
         assert_eq!(ge.data(), &[0.0, 1.0, 1001.0]);
         // The minimum cell has no downhill neighbour: zero, not NaN.
-        assert_eq!(ls.gradient(Pos::new(0.5, 0.5)), Vector2::zeros());
+        assert_eq!(ls.upwind_gradient(Pos::new(0.5, 0.5)), Vector2::zeros());
     }
 
     /// The wall-with-a-gap scene: 101×101 unit cells, row 50 is a wall
@@ -2642,7 +2747,7 @@ mod tests {
     }
 
     #[test]
-    fn gradient_next_to_land_ignores_the_land_cells() {
+    fn upwind_gradient_next_to_land_ignores_the_land_cells() {
         // Water below row 20, land (slowness 1e6) from row 20 up; goal due
         // east. Half a cell from the shore the bilinear stencil straddles
         // land cells whose upwind gradient is ~1e6, yet |∇Q| stays ≈ 1 and
@@ -2654,7 +2759,7 @@ mod tests {
             }
         }
         let ls = LevelSet::compute(&slow, Pos::new(10.5, 75.5));
-        let g = ls.gradient(Pos::new(19.9, 30.0));
+        let g = ls.upwind_gradient(Pos::new(19.9, 30.0));
         assert!((g.norm() - 1.0).abs() < 0.05, "{g:?}");
         assert!(g.y < -0.9, "{g:?}");
     }
