@@ -161,7 +161,11 @@ fn incremental(c: &mut Criterion) {
     // (b) The riverine scenario's first update: the base of the peninsula.
     let s = Scenario::builtin("riverine").unwrap();
     let assets = s.load_assets().unwrap();
-    let slowness = |land: &Grid<bool>| Layers::new(land, s.cost).with_goal(s.goal()).slowness();
+    let slowness = |land: &Grid<bool>| {
+        Layers::new(land, s.cost, s.vehicle.speed)
+            .with_goal(s.goal())
+            .slowness()
+    };
     let prior = slowness(&assets.prior);
     // Where the vehicle is at its first failed check (step 71).
     let junction = Pos::new(329.2, 545.1);

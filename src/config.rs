@@ -88,8 +88,14 @@ pub struct Scenario {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum Policy {
-    /// The paper: only when the matching condition fails on a stale Q.
+    /// The paper: only when the matching condition (6) fails on a stale Q.
     Matching,
+    /// The paper's rule plus rhplan's no-progress ("stall") rule: a check
+    /// that passes (6) also fails when Q at the end of the applied
+    /// trajectories has not fallen enough over the last
+    /// `replanning.stall_steps` steps while the map has changed near the
+    /// vehicle since Q was computed (see [`Replanning::stall_steps`]).
+    MatchingStall,
     /// At the start of every step.
     EveryStep,
     /// At the first step boundary at least this many seconds after the last
@@ -101,19 +107,26 @@ pub enum Policy {
 }
 
 impl Policy {
-    /// The four policies `rhplan compare` runs.
-    pub const COMPARED: [Policy; 4] = [
+    /// The policies `rhplan compare` runs.
+    pub const COMPARED: [Policy; 5] = [
         Policy::Matching,
+        Policy::MatchingStall,
         Policy::EveryStep,
         Policy::Periodic(1.0),
         Policy::Never,
     ];
+
+    /// True for the policies that act on the matching condition.
+    pub fn checks_matching(&self) -> bool {
+        matches!(self, Policy::Matching | Policy::MatchingStall)
+    }
 }
 
 impl std::fmt::Display for Policy {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Policy::Matching => f.write_str("matching"),
+            Policy::MatchingStall => f.write_str("matching+stall"),
             Policy::EveryStep => f.write_str("every-step"),
             Policy::Periodic(s) => write!(f, "periodic={s}"),
             Policy::Never => f.write_str("never"),
@@ -126,12 +139,13 @@ impl std::str::FromStr for Policy {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "matching" => Ok(Policy::Matching),
+            "matching+stall" => Ok(Policy::MatchingStall),
             "every-step" => Ok(Policy::EveryStep),
             "never" => Ok(Policy::Never),
             _ => {
                 let Some(v) = s.strip_prefix("periodic=") else {
                     return Err(format!(
-                        "unknown policy {s:?}: expected matching, every-step, periodic=SECONDS or never"
+                        "unknown policy {s:?}: expected matching, matching+stall, every-step, periodic=SECONDS or never"
                     ));
                 };
                 match v.parse::<f64>() {
@@ -189,12 +203,15 @@ pub struct Replanning {
     pub policy: Policy,
     /// How Q is recomputed.
     pub level_set_update: LevelSetUpdate,
-    /// Stall check (rhplan's addition to the matching condition; 0 = the
-    /// paper's condition only): a check also fails when Q at the end of
-    /// the applied trajectories fell by less than `stall_fraction · ν · δ`
-    /// per step over the last `stall_steps` steps while the map has changed
-    /// since Q was computed — a vehicle loitering in front of shore that Q
-    /// does not know, which (6) alone lets pass.
+    /// The no-progress ("stall") rule of the `matching+stall` policy, which
+    /// is rhplan's, not the paper's (ignored by every other policy; 0 turns
+    /// it off): a check that passes (6) also fails when Q at the end of the
+    /// applied trajectories fell by less than `stall_fraction · ν · δ` per
+    /// step over the last `stall_steps` steps while cells within the sensor
+    /// range of the vehicle have changed since Q was computed — a vehicle
+    /// loitering in front of shore that Q does not know, which (6) lets
+    /// pass (with q = 0 on water, (6) only asks the trajectory's end to head
+    /// downhill on Q).
     pub stall_steps: usize,
     /// See `stall_steps`.
     pub stall_fraction: f64,
@@ -628,9 +645,14 @@ impl Scenario {
             ("cost.land", self.cost.land),
             ("cost.near_land", self.cost.near_land),
             ("cost.near_land_distance", self.cost.near_land_distance),
-            ("cost.land_risk", self.cost.land_risk),
         ] {
             pos(n, x)?;
+        }
+        if !(self.cost.risk_scale.is_finite() && self.cost.risk_scale >= 1.0) {
+            bail!(
+                "cost.risk_scale = {} must be ≥ 1 (below 1 the level set no longer dominates q near land, and (6) cannot hold there)",
+                self.cost.risk_scale
+            );
         }
         if !(self.cost.inflate.is_finite() && self.cost.inflate >= 0.0) {
             bail!("cost.inflate = {} must be ≥ 0", self.cost.inflate);
@@ -793,8 +815,8 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("cost.land", "running cost q on land (fused map), per second"),
     ("cost.near_land", "running cost q within near_land_distance of land, per second"),
     ("cost.near_land_distance", "width of the near-land band, m"),
-    ("cost.land_risk", "level-set risk g on inflated land: slowness there is 1 + land_risk"),
-    ("cost.inflate", "land is inflated by this for the level set only (closes one-cell gaps in sensed shore), m"),
+    ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 2 leaves (6) an angle slack of 60 degrees in the near-land band (kappa = 1: 3.1 degrees)"),
+    ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m"),
     ("optimizer.initial_step", "Hooke-Jeeves initial pattern step, in units of u"),
     ("optimizer.shrink", "Hooke-Jeeves step reduction factor, in (0, 1)"),
     ("optimizer.min_step", "Hooke-Jeeves stops when the step falls below this"),
@@ -807,8 +829,8 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("fusion.prior_water", "prior mass [m(land), m(water)] of a cell the imagery calls water"),
     ("fusion.hit", "evidence [m(land), m(water)] of a laser return in a cell"),
     ("fusion.free", "evidence [m(land), m(water)] of a beam passing through a cell"),
-    ("replanning.policy", "when Q is recomputed: matching (the paper: when the matching condition fails on a stale Q), every-step, periodic=SECONDS (at step boundaries), never"),
-    ("replanning.stall_steps", "stall check, rhplan's addition to the matching condition (0 = the paper's condition only): a check also fails when Q at the end of the applied trajectories fell by less than stall_fraction * speed * delta per step over this many steps while the map changed since Q was computed (loitering in front of shore Q does not know)"),
+    ("replanning.policy", "when Q is recomputed: matching (the paper: when the matching condition (6) fails on a stale Q), matching+stall (the paper's rule plus rhplan's no-progress rule, see stall_steps), every-step, periodic=SECONDS (at step boundaries), never"),
+    ("replanning.stall_steps", "the no-progress rule of the matching+stall policy (rhplan's, not the paper's; 0 = off): a check that passes (6) also fails when Q at the end of the applied trajectories fell by less than stall_fraction * speed * delta per step over this many steps while cells within the sensor range of the vehicle changed since Q was computed (loitering in front of shore Q does not know)"),
     ("replanning.stall_fraction", "see stall_steps: the fraction of the free-water progress speed * delta per step below which the vehicle counts as stalled"),
     ("replanning.level_set_update", "how Q is recomputed: full (fast marching over the whole grid) or incremental (only the cells whose Q changes; same result)"),
 ];

@@ -567,8 +567,8 @@ fn recorded_run(
     Ok(summary)
 }
 
-/// `rhplan compare`: the four replanning policies on one scenario, one
-/// recording each, and the table.
+/// `rhplan compare`: the replanning policies ([`Policy::COMPARED`]) on one
+/// scenario, one recording each, and the table.
 fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
     let base = scenario_from(&a.scenario).map_err(Failure::Input)?;
     if a.out.is_file() {
@@ -862,10 +862,11 @@ fn inspect(path: &Path) -> Result<ExitCode, Failure> {
 /// The `rhplan compare` table.
 fn compare_table(rows: &[sim::Summary]) -> String {
     let mut out = format!(
-        "{:<12} {:>11} {:>8} {:>11} {:>9} {:>14} {:>10} {:>6}\n",
+        "{:<15} {:>11} {:>8} {:>9} {:>11} {:>9} {:>14} {:>10} {:>6}\n",
         "policy",
         "result",
         "updates",
+        "failures",
         "update time",
         "path",
         "min clearance",
@@ -874,10 +875,11 @@ fn compare_table(rows: &[sim::Summary]) -> String {
     );
     for s in rows {
         out.push_str(&format!(
-            "{:<12} {:>11} {:>8} {:>9.2} s {:>7.0} m {:>12.1} m {:>10} {:>6}\n",
+            "{:<15} {:>11} {:>8} {:>9} {:>9.2} s {:>7.0} m {:>12.1} m {:>10} {:>6}\n",
             s.policy,
             format!("{:?}", s.result).to_lowercase(),
             s.level_set_updates,
+            s.matching_failures,
             s.level_set_update_ms_total / 1e3,
             s.path_length_m,
             s.min_clearance_m,

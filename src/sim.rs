@@ -113,6 +113,64 @@ pub struct Stall {
     pub need: f64,
 }
 
+/// Why J* rose from one step to the next (see [`TheoremStep`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiseCause {
+    /// Q was recomputed in this step: the terminal cost W changed.
+    LevelSetUpdate,
+    /// Cells within reach of the plan changed class in this step's scan:
+    /// the running cost q along the old plan changed.
+    NewLandNearPlan,
+    /// The applied horizon differs from the previous step's.
+    HorizonChanged,
+    /// The previous step's plan did not pass (6) (applied with a warning,
+    /// or by a policy that ignores the check): the theorem does not apply.
+    PreviousCheckFailed,
+    /// None of the above: the shifted previous plan, extended by its last
+    /// control over [T, T + δ], went uphill on Q there (the theorem's
+    /// mechanism assumes that extension satisfies (4)).
+    Extension,
+}
+
+impl RiseCause {
+    /// Text for the event log.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            RiseCause::LevelSetUpdate => "Q was recomputed this step",
+            RiseCause::NewLandNearPlan => "new land near the plan changed q",
+            RiseCause::HorizonChanged => "the horizon T changed",
+            RiseCause::PreviousCheckFailed => "the previous plan did not pass (6)",
+            RiseCause::Extension => "the warm start's extension over [T, T+δ] went uphill on Q",
+        }
+    }
+}
+
+/// Theorem 3.2's mechanism across one step. With the warm start (the
+/// previous plan shifted by δ) among the candidates and (6) holding,
+/// `J*ᵢ₊₁ ≤ J*ᵢ − ∫q dt` over the applied δ; `excess` is how far the
+/// new optimum exceeds that bound.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TheoremStep {
+    /// J*ᵢ: the previous step's applied plan's total cost.
+    pub j_prev: f64,
+    /// ∫q dt over the δ of the previous plan that was applied.
+    pub running_applied: f64,
+    /// J(warm): the cost of the warm start (previous plan shifted, its
+    /// last control repeated) from the current state, on the current maps.
+    pub j_warm: f64,
+    /// J*ᵢ₊₁: this step's applied plan's total cost.
+    pub j_now: f64,
+    /// `J*ᵢ₊₁ − (J*ᵢ − ∫q dt)`: ≤ 0 when the theorem's inequality holds.
+    pub excess: f64,
+    /// Set when `excess` exceeds the rounding tolerance: the first cause
+    /// that applies, in the order of [`RiseCause`]'s variants.
+    pub rise: Option<RiseCause>,
+}
+
+/// Rounding tolerance of [`TheoremStep::excess`], relative to J*ᵢ.
+pub const THEOREM_TOLERANCE: f64 = 1e-9;
+
 impl MatchingEvent {
     /// The log line: `PASS`/`FAIL`, margin, angle, action.
     pub fn text(&self) -> String {
@@ -187,6 +245,9 @@ pub struct StepReport {
     pub times: StageTimes,
     /// True when this step entered true land.
     pub collided: bool,
+    /// Theorem 3.2 across the previous step and this one (`None` at the
+    /// first step and after a step whose plan reached the goal).
+    pub theorem: Option<TheoremStep>,
 }
 
 /// Counters and per-step timings of a run.
@@ -208,6 +269,8 @@ pub struct Stats {
     pub evals: Vec<f64>,
     /// Time of each level-set computation, ms (the initial one included).
     pub level_set_ms: Vec<f64>,
+    /// Steps where J* rose above Theorem 3.2's bound.
+    pub theorem_rises: u32,
 }
 
 /// The run's summary (the `--summary-json` document); the default is the
@@ -230,6 +293,9 @@ pub struct Summary {
     pub level_set_updates: u32,
     /// Failed matching checks.
     pub matching_failures: u32,
+    /// Steps where J* rose above Theorem 3.2's bound (each logged with its
+    /// cause).
+    pub theorem_rises: u32,
     /// Executed path length, m.
     pub path_length_m: f64,
     /// Smallest distance to true land, m (capped at the clearance search radius).
@@ -332,6 +398,11 @@ pub struct Simulation {
     /// Q at the end of each applied plan since the latest level-set
     /// computation (plans that reach the goal excluded): the stall rule.
     terminal_history: Vec<f64>,
+    /// Centers of the cells that changed class since Q was computed: the
+    /// stall rule's gate looks for one within sensor range.
+    changed_since_q: Vec<Pos>,
+    /// The previous applied plan, for Theorem 3.2 across steps.
+    previous: Option<Applied>,
     state: State,
     t: f64,
     step: u64,
@@ -349,7 +420,8 @@ impl Simulation {
     pub fn new(scenario: Scenario, assets: Assets) -> anyhow::Result<Self> {
         let fusion = scenario.fusion.params()?;
         let belief = Belief::from_prior(&assets.prior, fusion);
-        let layers = Layers::new(belief.land(), scenario.cost).with_goal(scenario.goal());
+        let layers = Layers::new(belief.land(), scenario.cost, scenario.vehicle.speed)
+            .with_goal(scenario.goal());
         let vehicle = scenario.vehicle;
         let heading = scenario.mission.start_heading_deg.to_radians();
         let start = scenario.start();
@@ -390,6 +462,8 @@ impl Simulation {
             level_set_version: 0,
             level_set_t: 0.0,
             terminal_history: Vec::new(),
+            changed_since_q: Vec::new(),
+            previous: None,
             state,
             t: 0.0,
             step: 0,
@@ -520,6 +594,7 @@ impl Simulation {
         self.level_set_version = self.map_version;
         self.level_set_t = self.t;
         self.terminal_history.clear();
+        self.changed_since_q.clear();
         self.stats.level_set_ms.push(took);
         if reason != UpdateReason::Initial {
             self.stats.level_set_updates += 1;
@@ -574,10 +649,10 @@ impl Simulation {
     fn stall(&self, plan: &Plan) -> Option<Stall> {
         let r = &self.scenario.replanning;
         let k = r.stall_steps;
-        if r.policy != Policy::Matching
+        if r.policy != Policy::MatchingStall
             || k == 0
             || plan.cost.reaches_goal
-            || !self.level_set_is_stale()
+            || !self.map_changed_near_vehicle()
             || self.terminal_history.len() < k
         {
             return None;
@@ -590,6 +665,15 @@ impl Simulation {
             fell,
             need,
         })
+    }
+
+    /// True when a cell within sensor range of the vehicle changed class
+    /// since Q was computed (the stall rule's gate).
+    fn map_changed_near_vehicle(&self) -> bool {
+        let (p, range) = (self.state.position(), self.scenario.sensor.range);
+        self.changed_since_q
+            .iter()
+            .any(|c| (c - p).norm_squared() <= range * range)
     }
 
     /// Runs one receding-horizon step; returns the outcome once the run ends.
@@ -614,7 +698,11 @@ impl Simulation {
         if !changed.is_empty() {
             self.layers.update(self.belief.land(), &changed);
             self.map_version += 1;
+            let grid = &self.layers.q;
+            self.changed_since_q
+                .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
         }
+        let updates_before = self.stats.level_set_updates;
         times.fuse_ms = ms(t0.elapsed());
         obs.sensed(self, &scan, &changed);
 
@@ -622,7 +710,7 @@ impl Simulation {
         let due = match self.scenario.replanning.policy {
             Policy::EveryStep => true,
             Policy::Periodic(p) => self.t - self.level_set_t >= p - 1e-9,
-            Policy::Matching | Policy::Never => false,
+            Policy::Matching | Policy::MatchingStall | Policy::Never => false,
         };
         if due {
             times.level_set_ms += self.update_level_set(obs, UpdateReason::Scheduled);
@@ -638,6 +726,17 @@ impl Simulation {
         let mut count = base;
         let salt = self.step;
         let mut warm = shift_controls(&self.controls, count);
+        // The warm start's own cost: Theorem 3.2's candidate.
+        let j_warm = self.previous.map(|_| {
+            crate::planner::rollout_cost(
+                &self.vehicle,
+                self.segments(count),
+                &self.cost_inputs(),
+                &self.state,
+                &warm,
+            )
+            .total()
+        });
         let mut attempt = 0u32;
         let mut evals = 0usize;
         let (plan, check) = loop {
@@ -658,7 +757,7 @@ impl Simulation {
             }
             let action = if check.pass {
                 Action::Apply
-            } else if self.scenario.replanning.policy != Policy::Matching {
+            } else if !self.scenario.replanning.policy.checks_matching() {
                 Action::ApplyUnchecked
             } else if self.level_set_is_stale() {
                 Action::UpdateLevelSet
@@ -758,6 +857,53 @@ impl Simulation {
         }
         // Constant speed: the arc length is exact.
         self.stats.path_length += self.vehicle.speed * executed_time;
+        let theorem = self.previous.zip(j_warm).map(|(prev, j_warm)| {
+            let j_now = plan.cost.total();
+            let excess = j_now - (prev.j - prev.running_applied);
+            let near = changed.iter().any(|&(r, c)| {
+                let reach = self.vehicle.speed * plan.segments.horizon()
+                    + self.scenario.cost.near_land_distance;
+                (self.layers.q.center(r, c) - x_start.position()).norm() <= reach
+            });
+            let rise = (excess > THEOREM_TOLERANCE * prev.j.abs().max(1.0)).then(|| {
+                if self.stats.level_set_updates > updates_before {
+                    RiseCause::LevelSetUpdate
+                } else if near {
+                    RiseCause::NewLandNearPlan
+                } else if plan.segments.count != prev.count {
+                    RiseCause::HorizonChanged
+                } else if !prev.passed {
+                    RiseCause::PreviousCheckFailed
+                } else {
+                    RiseCause::Extension
+                }
+            });
+            if rise.is_some() {
+                self.stats.theorem_rises += 1;
+            }
+            TheoremStep {
+                j_prev: prev.j,
+                running_applied: prev.running_applied,
+                j_warm,
+                j_now,
+                excess,
+                rise,
+            }
+        });
+        self.previous = (!plan.cost.reaches_goal).then(|| {
+            let inputs = self.cost_inputs();
+            let dt = plan.segments.delta / plan.segments.substeps as f64;
+            Applied {
+                j: plan.cost.total(),
+                running_applied: plan
+                    .samples
+                    .iter()
+                    .take(per_seg)
+                    .fold(0.0, |acc, s| acc + inputs.q_at(s.x.position()) * dt),
+                count: plan.segments.count,
+                passed: check.pass,
+            }
+        });
         self.state = last.x;
         self.t = last.t;
         self.controls = plan.controls.clone();
@@ -776,6 +922,7 @@ impl Simulation {
             executed,
             times,
             collided,
+            theorem,
         };
         self.step += 1;
         obs.step(self, &report);
@@ -799,6 +946,7 @@ impl Simulation {
             steps: self.step,
             level_set_updates: s.level_set_updates,
             matching_failures: s.matching_failures,
+            theorem_rises: s.theorem_rises,
             path_length_m: s.path_length,
             min_clearance_m: s.min_clearance,
             collisions: s.collisions,
@@ -812,6 +960,20 @@ impl Simulation {
             final_distance_to_goal_m: (self.state.position() - self.scenario.goal()).norm(),
         }
     }
+}
+
+/// The applied plan of a step, as the next step's Theorem 3.2 check needs it.
+#[derive(Clone, Copy, Debug)]
+struct Applied {
+    /// Its total cost J*.
+    j: f64,
+    /// ∫q dt over its applied δ (the same sum as its running cost's first
+    /// segment).
+    running_applied: f64,
+    /// Its segment count.
+    count: usize,
+    /// It passed (6).
+    passed: bool,
 }
 
 /// Options of [`run`].

@@ -1,13 +1,25 @@
 //! Maps: the prior map classified from imagery, the Dempster–Shafer belief,
 //! the distance-to-land band and the two cost layers derived from them.
 //!
-//! Two layers are derived from the fused map, and both are kept in step with it:
+//! One risk map is derived from the fused map, and both the local planner and
+//! the level set read it (kept in step with the map):
 //! - the **running cost** q of the local planner (paper, Section V): 0 on water,
 //!   `near_land` within `near_land_distance` of land, `land` on land;
-//! - the **slowness** F = 1 + g of the level set: 1 on water and 1 + `land_risk`
-//!   on land *inflated* by `inflate` meters. The inflation closes the one-cell
-//!   gaps that a laser line scanner leaves in a newly found, thin shoreline,
-//!   which the fast-marching front would otherwise leak through.
+//! - the **slowness** of the level set, F = 1 + κ·q/ν (κ = `risk_scale`,
+//!   ν the vessel's speed), so that Q charges every meter what q charges
+//!   every second. On water that lies within `inflate` meters of land F
+//!   takes the land value 1 + κ·`land`/ν (the *inflation*): a laser line
+//!   scanner leaves one-cell gaps in a newly found, thin shoreline, and any
+//!   gap narrower than 2·`inflate` is then closed to the fast-marching front,
+//!   which would otherwise leak through it at the near-land price.
+//!
+//! **What this guarantees for (6).** Everywhere, F ≥ 1 + κ·q/ν (equality off the
+//! inflation ring). Q solves |∇Q| = F, so along −∇Q at speed ν the right-hand
+//! side of (6) is ν·F ≥ ν + κ·q ≥ q + ν: the matching condition can hold, with
+//! a margin of at least ν, wherever the vessel may legally be — on water, and in
+//! the near-land band too. Travelling at an angle θ to −∇Q it holds while
+//! cos θ ≥ q / (ν + κ·q): any θ < 90° on open water (q = 0), and in the band
+//! (q = 10³, ν = 1.5) θ ≤ 3.1° for κ = 1 and θ ≤ 60° for κ = 2.
 
 pub mod belief;
 pub mod near_land;
@@ -125,9 +137,11 @@ pub struct CostParams {
     pub near_land: f64,
     /// Width of the near-land band, meters (paper: 10).
     pub near_land_distance: f64,
-    /// Level-set risk g on (inflated) land; slowness there is 1 + this.
-    pub land_risk: f64,
-    /// Inflation of land for the level set, meters.
+    /// κ in the level-set slowness F = 1 + κ·q/ν (≥ 1: see the module docs
+    /// for the inequality it guarantees).
+    pub risk_scale: f64,
+    /// Water within this many meters of land is charged the land price by
+    /// the level set (closes gaps narrower than twice this in sensed shore).
     pub inflate: f64,
 }
 
@@ -137,13 +151,14 @@ impl Default for CostParams {
             land: 1e6,
             near_land: 1e3,
             near_land_distance: 10.0,
-            land_risk: 1e6,
+            risk_scale: 2.0,
             inflate: 3.0,
         }
     }
 }
 
-/// The cost layers derived from a land mask and its distance band.
+/// The risk map derived from a land mask and its distance band: the running
+/// cost q and the level-set slowness made from it.
 #[derive(Clone, Debug)]
 pub struct Layers {
     /// Distance to the nearest land cell, capped a little beyond the band.
@@ -151,14 +166,16 @@ pub struct Layers {
     /// Running cost q per cell (per second).
     pub q: Grid<f32>,
     params: CostParams,
+    /// Vessel speed ν, m/s: the level set charges q/ν per meter.
+    speed: f64,
     /// Water within this disc (center, radius) is never inflated, so a goal
     /// close to a bank is not walled in by the inflation.
     keep_open: Option<(crate::grid::Pos, f64)>,
 }
 
 impl Layers {
-    /// Builds every layer from `land`.
-    pub fn new(land: &Grid<bool>, params: CostParams) -> Self {
+    /// Builds every layer from `land`, for a vessel of speed `speed` (m/s).
+    pub fn new(land: &Grid<bool>, params: CostParams, speed: f64) -> Self {
         let cap = params.near_land_distance.max(params.inflate) + 2.0 * land.cell();
         let near = NearLand::new(land, cap);
         let mut q = Grid::new(land.rows(), land.cols(), land.cell(), 0.0f32);
@@ -166,6 +183,7 @@ impl Layers {
             near,
             q: q.clone(),
             params,
+            speed,
             keep_open: None,
         };
         for (k, v) in q.data_mut().iter_mut().enumerate() {
@@ -186,6 +204,11 @@ impl Layers {
     /// The parameters the layers were built with.
     pub fn params(&self) -> &CostParams {
         &self.params
+    }
+
+    /// The vessel speed ν the slowness is scaled with, m/s.
+    pub fn speed(&self) -> f64 {
+        self.speed
     }
 
     fn q_of(&self, land: &Grid<bool>, r: usize, c: usize) -> f32 {
@@ -231,14 +254,16 @@ impl Layers {
                     .is_some_and(|(g, rad)| (self.q.center(r, c) - g).norm() <= rad))
     }
 
-    /// The level-set slowness F = 1 + g on the current map.
+    /// The level-set slowness F = 1 + κ·q/ν on the current map, with the
+    /// land price on the inflation ring (see the module docs).
     pub fn slowness(&self) -> Grid<f64> {
-        let high = 1.0 + self.params.land_risk;
-        let mut out = Grid::new(self.q.rows(), self.q.cols(), self.q.cell(), high);
+        let per_meter = self.params.risk_scale / self.speed;
+        let inflated = 1.0 + self.params.land * per_meter;
+        let mut out = Grid::new(self.q.rows(), self.q.cols(), self.q.cell(), inflated);
         for (k, v) in out.data_mut().iter_mut().enumerate() {
             let (r, c) = self.q.rc(k);
             if self.is_level_set_water(r, c) {
-                *v = 1.0;
+                *v = 1.0 + self.q.data()[k] as f64 * per_meter;
             }
         }
         out
@@ -339,13 +364,13 @@ mod tests {
         for c in 0..80 {
             land.set(0, c, true);
         }
-        let mut layers = Layers::new(&land, CostParams::default());
+        let mut layers = Layers::new(&land, CostParams::default(), 1.5);
         let changed = [(30usize, 40usize), (31, 40), (45, 10)];
         for &(r, c) in &changed {
             land.set(r, c, true);
         }
         layers.update(&land, &changed);
-        let fresh = Layers::new(&land, CostParams::default());
+        let fresh = Layers::new(&land, CostParams::default(), 1.5);
         assert_eq!(layers.q, fresh.q);
         assert_eq!(*layers.q.get(30, 40), 1e6);
         assert_eq!(*layers.q.get(30, 49), 1e3);
@@ -364,9 +389,9 @@ mod tests {
             }
         }
         let goal = crate::grid::Pos::new(11.5, 20.5);
-        let plain = Layers::new(&land, CostParams::default());
+        let plain = Layers::new(&land, CostParams::default(), 1.5);
         assert!(!plain.is_level_set_water(11, 20));
-        let kept = Layers::new(&land, CostParams::default()).with_goal(goal);
+        let kept = Layers::new(&land, CostParams::default(), 1.5).with_goal(goal);
         assert!(kept.is_level_set_water(11, 20));
         assert!(!kept.is_level_set_water(9, 20), "land stays land");
         assert!(!kept.is_level_set_water(11, 5), "inflation elsewhere stays");

@@ -570,7 +570,8 @@ mod tests {
             let scenario = crate::config::Scenario::builtin("riverine").unwrap();
             let assets = scenario.load_assets().unwrap();
             let layers =
-                crate::map::Layers::new(&assets.prior, scenario.cost).with_goal(scenario.goal());
+                crate::map::Layers::new(&assets.prior, scenario.cost, scenario.vehicle.speed)
+                    .with_goal(scenario.goal());
             let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
             Self {
                 scenario,

@@ -304,13 +304,11 @@ fn segment_distance(p: Pos, a: Pos, b: Pos) -> f64 {
     (a + ab * t - p).norm()
 }
 
-/// The scenario as the paper runs it: the matching policy with the paper's
-/// condition (6) alone, without rhplan's stall rule, since the figures
-/// mirror the paper's.
+/// The scenario as the paper runs it: the matching policy, the paper's
+/// condition (6) alone, since the figures mirror the paper's.
 pub fn as_in_the_paper(scenario: &Scenario) -> Scenario {
     let mut s = scenario.clone();
     s.replanning.policy = crate::config::Policy::Matching;
-    s.replanning.stall_steps = 0;
     s
 }
 

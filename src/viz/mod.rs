@@ -383,7 +383,7 @@ impl RerunObserver {
                     continue;
                 }
                 let p = q.center(i, j);
-                let g = ls.gradient(p);
+                let g = ls.upwind_gradient(p);
                 if g.norm() < 1e-9 {
                     continue;
                 }
@@ -624,6 +624,29 @@ impl Observer for RerunObserver {
             paths::PLAN_EVALS,
             &rerun::Scalars::single(rep.plan.evals as f64),
         );
+        if let Some(th) = &rep.theorem {
+            self.log(paths::THEOREM_EXCESS, &rerun::Scalars::single(th.excess));
+            self.log(
+                paths::THEOREM_BOUND,
+                &rerun::Scalars::single(th.j_prev - th.running_applied),
+            );
+            if let Some(cause) = th.rise {
+                let text = format!(
+                    "J* rose by {:.3} above J*_prev - int q = {:.3} - {:.3} (J(warm start) = {:.3}, J* = {:.3}) step={}: {}",
+                    th.excess,
+                    th.j_prev,
+                    th.running_applied,
+                    th.j_warm,
+                    th.j_now,
+                    rep.step,
+                    cause.describe()
+                );
+                self.log(
+                    paths::EVENTS_THEOREM,
+                    &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
+                );
+            }
+        }
     }
 
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {

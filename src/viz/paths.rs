@@ -66,6 +66,12 @@ pub const COST_RUNNING: &str = "plots/cost/running";
 pub const COST_TERMINAL: &str = "plots/cost/terminal";
 /// Total cost of the applied plan.
 pub const COST_TOTAL: &str = "plots/cost/total";
+/// Theorem 3.2 across steps: `J*ᵢ₊₁ − (J*ᵢ − ∫q dt)`, ≤ 0 when it holds.
+pub const THEOREM_EXCESS: &str = "plots/theorem/excess";
+/// Theorem 3.2 across steps: the bound `J*ᵢ − ∫q dt` the new optimum must meet.
+pub const THEOREM_BOUND: &str = "plots/theorem/bound";
+/// One TextLog per step where J* rose above Theorem 3.2's bound, with its cause.
+pub const EVENTS_THEOREM: &str = "events/theorem";
 /// Cost evaluations per step.
 pub const PLAN_EVALS: &str = "plots/optimizer/evals";
 /// The scenario as TOML, seed, version.

@@ -300,7 +300,7 @@ proptest! {
 fn riverine() -> (Pos, Layers, Grid<bool>, Grid<bool>) {
     let s = Scenario::builtin("riverine").unwrap();
     let assets = s.load_assets().unwrap();
-    let layers = Layers::new(&assets.prior, s.cost).with_goal(s.goal());
+    let layers = Layers::new(&assets.prior, s.cost, s.vehicle.speed).with_goal(s.goal());
     (s.goal(), layers, assets.prior, assets.truth)
 }
 
@@ -320,7 +320,7 @@ fn with_truth_near(prior: &Grid<bool>, truth: &Grid<bool>, center: Pos, radius: 
 /// against a full compute; returns the stats.
 fn riverine_update(goal: Pos, prior: &Layers, land: &Grid<bool>) -> UpdateStats {
     let old = prior.slowness();
-    let new = Layers::new(land, *prior.params())
+    let new = Layers::new(land, *prior.params(), prior.speed())
         .with_goal(goal)
         .slowness();
     let ls = LevelSet::compute(&old, goal);

@@ -1,12 +1,14 @@
-//! Issue 6's properties, over random inputs (proptest): the level set, the
-//! Dempster–Shafer fusion and the dynamics' exact linear part.
+//! Properties over random inputs (proptest): the level set, the terminal
+//! cost's gradient, the risk map's guarantee for (6), the Dempster–Shafer
+//! fusion and the dynamics' exact linear part.
 
 use nalgebra::{Matrix4, Vector4};
 use proptest::prelude::*;
 use rhplan::grid::{Grid, Pos};
 use rhplan::levelset::LevelSet;
 use rhplan::map::belief::{combine, Mass};
-use rhplan::vehicle::{linear_exact, State, VehicleParams};
+use rhplan::map::{CostParams, Layers};
+use rhplan::vehicle::{linear_exact, propagate_controls, propagate_segment, State, VehicleParams};
 
 /// A random slowness map: smooth variation in [1, 3] plus obstacle blobs
 /// (slowness 1e6, as the planner's land) and a goal cell on free water.
@@ -38,8 +40,116 @@ fn slowness_map() -> impl Strategy<Value = (Grid<f64>, Pos)> {
         })
 }
 
+/// A random land map: `rows × cols` 1 m cells of water with round
+/// islands and a land bank along the south edge, and a goal on water at
+/// least 15 m from every island center's disc.
+fn land_map() -> impl Strategy<Value = (Grid<bool>, Pos)> {
+    (
+        40usize..90,
+        40usize..90,
+        prop::collection::vec((0.0f64..1.0, 0.0f64..1.0, 2.0f64..9.0), 1..7),
+        0usize..6,
+        (0.2f64..0.8, 0.2f64..0.8),
+    )
+        .prop_map(|(rows, cols, islands, bank, (gr, gc))| {
+            let goal = Pos::new(gr * rows as f64, gc * cols as f64);
+            let mut land = Grid::new(rows, cols, 1.0, false);
+            for r in 0..rows {
+                for c in 0..cols {
+                    let p = land.center(r, c);
+                    let island = islands.iter().any(|&(ir, ic, rad)| {
+                        let centre = Pos::new(ir * rows as f64, ic * cols as f64);
+                        (p - centre).norm() < rad && (goal - centre).norm() > rad + 15.0
+                    });
+                    land.set(r, c, island || (r < bank && goal.x > 15.0 + bank as f64));
+                }
+            }
+            (land, goal)
+        })
+}
+
+/// Lower bound on the margin of (6) along the descent direction −∇W/|∇W|
+/// at speed ν, on every water cell: ν/4. The continuum value is
+/// ν·F − q = ν + (κ − 1)·q ≥ ν (F = 1 + κq/ν, see `rhplan::map`); the
+/// bilinear W loses part of |∇W| where its patch mixes cells of different
+/// slowness, and ν/4 is the bound the measurements support (see the test).
+const DESCENT_MARGIN_BOUND: f64 = 0.375;
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The gradient (6) uses is the derivative of the terminal cost W the
+    /// optimizer minimizes: along random trajectories, d/dt W(x(t)) by a
+    /// forward difference over h = 1e-5 s of the model's own motion equals
+    /// ∇W·ẋ_a at every sub-step, within 1e-4 relative. Sub-steps whose
+    /// difference interval crosses an interpolation patch edge (where W's
+    /// gradient jumps) are skipped; they are asserted to be rare.
+    #[test]
+    fn the_gradient_in_6_is_the_derivative_of_the_terminal_cost(
+        (slow, goal) in slowness_map(),
+        (fr, fc, psi) in (0.1f64..0.9, 0.1f64..0.9, -3.0f64..3.0),
+        controls in prop::collection::vec(-0.5f64..0.5, 6),
+    ) {
+        let ls = LevelSet::compute(&slow, goal);
+        let p = VehicleParams::default();
+        let x0 = State::at(Pos::new(fr * slow.rows() as f64, fc * slow.cols() as f64), psi);
+        let mut states = Vec::new();
+        propagate_controls(&p, &x0, &controls, 6.0, 6, &mut states);
+        let h = 1e-5;
+        let (mut checked, mut skipped) = (0, 0);
+        let patch = |q: Pos| ((q.x - 0.5).floor(), (q.y - 0.5).floor());
+        for (k, x) in states.iter().enumerate() {
+            let pos = x.position();
+            let ext = slow.extent();
+            if !(0.5..ext.x - 0.5).contains(&pos.x) || !(0.5..ext.y - 0.5).contains(&pos.y) {
+                continue; // beyond the span of cell centers W is clamped
+            }
+            let u = controls[k / 6];
+            let mut out = Vec::new();
+            let next = propagate_segment(&p, x, u, h, 1, &mut out).position();
+            if patch(next) != patch(pos) {
+                skipped += 1;
+                continue;
+            }
+            let fd = (ls.value(next) - ls.value(pos)) / h;
+            let g = ls.gradient(pos);
+            let analytic = g.dot(&x.velocity(&p));
+            let scale = 1.0 + g.norm() * p.speed;
+            prop_assert!((fd - analytic).abs() <= 1e-4 * scale,
+                "sub-step {k} at {pos}: finite difference {fd} vs ∇W·ẋ {analytic}");
+            checked += 1;
+        }
+        prop_assert!(skipped * 100 <= checked.max(1), "{skipped} skipped of {checked}");
+    }
+
+    /// One risk map for Q and q: on random land maps, at every water cell
+    /// (at a point inside it, off the patch edges), travelling along the
+    /// descent direction −∇W at speed ν satisfies (6) with a margin of at
+    /// least [`DESCENT_MARGIN_BOUND`] — near land too, where q = 10³.
+    #[test]
+    fn the_matching_margin_along_the_descent_direction_is_positive_on_all_water(
+        (land, goal) in land_map(),
+    ) {
+        let nu = VehicleParams::default().speed;
+        let layers = Layers::new(&land, CostParams::default(), nu).with_goal(goal);
+        let ls = LevelSet::compute(&layers.slowness(), goal);
+        let mut worst = f64::INFINITY;
+        for r in 1..land.rows() - 1 {
+            for c in 1..land.cols() - 1 {
+                let p = land.center(r, c) + Pos::new(0.25, 0.25);
+                if *land.get(r, c) || (p - ls.source()).norm() < 3.0 {
+                    continue;
+                }
+                let q = *layers.q.get(r, c) as f64;
+                let g = ls.gradient(p);
+                let margin = nu * g.norm() - q;
+                worst = worst.min(margin);
+                prop_assert!(margin >= DESCENT_MARGIN_BOUND,
+                    "cell ({r}, {c}): q = {q}, |∇W| = {}, margin {margin}", g.norm());
+            }
+        }
+        prop_assert!(worst.is_finite());
+    }
 
     /// Q ≥ 0 everywhere, Q = 0 at the goal, and Q never rises along the
     /// descent path (the global path).

@@ -115,7 +115,7 @@ fn riverine_matching_needs_ten_times_fewer_updates_for_a_path_within_five_percen
             sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default())
         })
         .collect();
-    let [m, every, periodic, never] = &runs[..] else {
+    let [m, _stall, every, periodic, never] = &runs[..] else {
         unreachable!()
     };
     for r in [m, every, periodic] {

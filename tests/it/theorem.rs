@@ -1,80 +1,97 @@
-//! The paper's Theorem 3.2, numerically. Its proof (appendix) follows the
-//! value J_{T−δ}(t_i) = ∫_{t_i}^{t_i+T−δ} q dτ + Q_i(x̄(t_i + T − δ)) along the
-//! trajectory x̄ optimized at t_i: one step later, along the same
-//! trajectory, J_{T−δ}(t_{i+1}) = ∫_{t_i+δ}^{t_i+T} q dτ + Q_i(x̄(t_i + T)),
-//! and the matching condition (6) on [T − δ, T] is exactly what makes
-//! J_{T−δ}(t_{i+1}) ≤ J_{T−δ}(t_i) − ∫_{t_i}^{t_i+δ} q dτ ≤ J_{T−δ}(t_i).
+//! The paper's Theorem 3.2 across receding-horizon steps.
 //!
-//! Checked on every applied plan whose check passed (goal outside the
-//! horizon), on the discretization the planner uses (q by the rectangle
-//! rule on the sub-steps, Q bilinear). Stated tolerance: the value may rise
-//! by at most 0.05 (5 cm of cost-to-go): (6) is checked at the sub-step
-//! samples only, and −∇Q is the upwind gradient while Q is sampled
-//! bilinearly.
+//! The mechanism: the warm start of step i + 1 is the plan of step i
+//! shifted by δ (its last control repeated over [T, T + δ]), and the
+//! optimizer never returns worse than its warm start, so
+//! `J*ᵢ₊₁ ≤ J(warm) = J*ᵢ − ∫₀^δ q dt + [∫_T^{T+δ} q dt + W(x(T+δ)) − W(x(T))]`.
+//! When (4) holds over the extension the bracket is ≤ 0 and
+//! `J*ᵢ₊₁ ≤ J*ᵢ − ∫q dt`: the cost falls by at least the running cost spent.
+//! With a map that never changes (truth = prior) Q is never updated, so the
+//! inequality must hold at every step whose previous plan passed (6). The
+//! simulation records it per step ([`rhplan::sim::TheoremStep`]) and flags
+//! every rise with its cause; these tests read those records.
 
 use rhplan::config::Scenario;
-use rhplan::planner::Plan;
-use rhplan::sim::{self, Observer, RunOptions, Simulation, StepReport};
+use rhplan::sim::{self, Observer, RiseCause, RunOptions, Simulation, StepReport, TheoremStep};
 
-/// (J_{T−δ} now, J_{T−δ} one step later along the same plan) for each
-/// applied plan that passed (6) with the goal beyond its horizon.
+/// Every step's Theorem 3.2 record.
 #[derive(Default)]
-struct Values(Vec<(u64, f64, f64)>);
+struct Records(Vec<(u64, TheoremStep)>);
 
-/// ∫ q dt over the samples with t in (from, to], plus Q at the last of them.
-fn value(sim: &Simulation, plan: &Plan, from: f64, to: f64) -> f64 {
-    let seg = plan.segments;
-    let dt = seg.delta / seg.substeps as f64;
-    let inputs = sim.cost_inputs();
-    let mut running = 0.0;
-    let mut end = None;
-    for s in plan
-        .samples
-        .iter()
-        .filter(|s| s.t > from + 1e-9 && s.t <= to + 1e-9)
-    {
-        running += inputs.q_at(s.x.position()) * dt;
-        end = Some(s.x.position());
+impl Observer for Records {
+    fn step(&mut self, _sim: &Simulation, rep: &StepReport) {
+        if let Some(th) = rep.theorem {
+            self.0.push((rep.step, th));
+        }
     }
-    running + end.map_or(f64::NAN, |p| inputs.level_set.value(p))
 }
 
-impl Observer for Values {
-    fn step(&mut self, sim: &Simulation, rep: &StepReport) {
-        let plan = &rep.plan;
-        if !rep.check.pass || plan.cost.reaches_goal {
-            return;
+fn run(name: &str, sets: &[&str]) -> (sim::Summary, Vec<(u64, TheoremStep)>) {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let s = Scenario::resolve(name, &sets).unwrap();
+    let assets = s.load_assets().unwrap();
+    let mut sim = Simulation::new(s, assets).unwrap();
+    let mut rec = Records::default();
+    let summary = sim::run(&mut sim, &mut rec, RunOptions::default());
+    (summary, rec.0)
+}
+
+#[test]
+fn theorem_3_2_j_star_falls_by_the_running_cost_on_a_perfect_map() {
+    for name in [crate::workflow::SMALL, crate::workflow::CHANNEL18, "narrow"] {
+        let (summary, recs) = run(name, &["map.truth=\"prior\""]);
+        assert_eq!(
+            summary.level_set_updates, 0,
+            "{name}: Q never needs an update"
+        );
+        assert!(recs.len() > 20, "{name}: {} steps checked", recs.len());
+        let worst = recs.iter().map(|r| r.1.excess).fold(f64::MIN, f64::max);
+        let fell = recs.iter().filter(|r| r.1.j_now < r.1.j_prev).count();
+        eprintln!(
+            "{name}: {} steps, J* fell at {fell}, largest excess {worst:.3e}",
+            recs.len()
+        );
+        for (step, th) in &recs {
+            let tol = sim::THEOREM_TOLERANCE * th.j_prev.abs().max(1.0);
+            assert!(
+                th.excess <= tol,
+                "{name} step {step}: J* {} > J*_prev {} - ∫q {} ({:?})",
+                th.j_now,
+                th.j_prev,
+                th.running_applied,
+                th.rise
+            );
+            assert_eq!(th.rise, None, "{name} step {step}");
         }
-        let (t, d) = (plan.segments.horizon(), plan.segments.delta);
-        let now = value(sim, plan, 0.0, t - d);
-        let next = value(sim, plan, d, t);
-        self.0.push((rep.step, now, next));
+        assert_eq!(summary.theorem_rises, 0, "{name}");
     }
 }
 
 #[test]
-fn theorem_3_2_the_value_falls_while_the_matching_condition_holds() {
-    for name in [crate::workflow::SMALL, "riverine", "random-1"] {
-        let s = Scenario::resolve(name, &[]).unwrap();
-        let assets = s.load_assets().unwrap();
-        let mut sim = Simulation::new(s, assets).unwrap();
-        let mut v = Values::default();
-        sim::run(&mut sim, &mut v, RunOptions::default());
-        assert!(v.0.len() > 30, "{name}: {} steps checked", v.0.len());
-        let worst =
-            v.0.iter()
-                .map(|r| r.2 - r.1)
-                .fold(f64::NEG_INFINITY, f64::max);
-        let falls = v.0.iter().filter(|r| r.2 < r.1).count();
-        eprintln!(
-            "{name}: {} steps, J fell at {falls}, largest change {worst:.4}",
-            v.0.len()
-        );
-        for &(step, now, next) in &v.0 {
-            assert!(
-                next <= now + 0.05,
-                "{name} step {step}: J_(T-δ) {now} → {next}"
-            );
+fn every_rise_of_j_star_is_flagged_with_its_cause() {
+    // Riverine with its wrong prior: the map changes, Q is updated, and J*
+    // can rise. Each rise is counted in the summary and has a cause.
+    let (summary, recs) = run("riverine", &[]);
+    let rises: Vec<_> = recs.iter().filter(|r| r.1.rise.is_some()).collect();
+    assert_eq!(rises.len() as u32, summary.theorem_rises);
+    for (step, th) in &recs {
+        let tol = sim::THEOREM_TOLERANCE * th.j_prev.abs().max(1.0);
+        assert_eq!(th.excess > tol, th.rise.is_some(), "step {step}: {th:?}");
+        // Same Q, same horizon: the plan came from the step's first solve,
+        // which never returns worse than its warm start.
+        if matches!(
+            th.rise,
+            Some(RiseCause::Extension | RiseCause::PreviousCheckFailed)
+        ) {
+            assert!(th.j_now <= th.j_warm + tol, "step {step}: {th:?}");
         }
     }
+    let mut causes: Vec<String> = rises.iter().map(|r| format!("{:?}", r.1.rise)).collect();
+    causes.sort();
+    causes.dedup();
+    eprintln!(
+        "riverine: {} rises of {} steps, causes {causes:?}",
+        rises.len(),
+        recs.len()
+    );
 }

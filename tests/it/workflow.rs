@@ -10,6 +10,16 @@ pub const SMALL: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/data/small/scenario.toml"
 );
+/// A straight 18 m channel, truth = prior (issue 10).
+pub const CHANNEL18: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/channel18/scenario.toml"
+);
+/// A 90 m river with a 50 m island the prior lacks (issue 10).
+pub const ISLAND90: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/island90/scenario.toml"
+);
 
 pub fn rhplan() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rhplan"))
