@@ -29,6 +29,12 @@ const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[
         include_bytes!("../assets/braided/imagery.png"),
         include_bytes!("../assets/braided/truth.png"),
     ),
+    (
+        "narrow",
+        include_str!("../assets/narrow/scenario.toml"),
+        include_bytes!("../assets/narrow/imagery.png"),
+        include_bytes!("../assets/narrow/truth.png"),
+    ),
 ];
 
 /// The seed of a generated river's name, `random-SEED`.

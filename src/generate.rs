@@ -25,15 +25,20 @@
 //!   [`RiverSpec::random`]`(seed)` → [`random_river`] → [`GeneratedRiver`]
 //!   (pictures, start, heading, goal, the placed [`Feature`]s, and
 //!   [`GeneratedRiver::scenario`] for a ready-to-run scenario);
-//! - [`braided()`]: the built-in `braided` scenario's pictures ([`braided` module](mod@braided)).
+//! - [`braided()`]: the built-in `braided` scenario's pictures ([`braided` module](mod@braided));
+//! - [`narrow()`]: the built-in `narrow` scenario's pictures, and the
+//!   `tests/data` rivers [`island90()`] and [`channel18()`]
+//!   ([`narrow` module](mod@narrow)).
 //!
-//! [`write_builtin`] writes either built-in scenario's pictures.
+//! [`write_builtin`] writes any built-in scenario's pictures.
 
 pub mod braided;
 mod layout;
+pub mod narrow;
 pub mod random;
 
 pub use braided::braided;
+pub use narrow::{channel18, island90, narrow};
 pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec, SplitMix64};
 
 use std::path::Path;
@@ -149,7 +154,7 @@ pub fn write_riverine(dir: &Path) -> anyhow::Result<()> {
 }
 
 /// The built-in scenarios whose pictures this module makes.
-pub const BUILTIN_PICTURES: &[&str] = &["riverine", "braided"];
+pub const BUILTIN_PICTURES: &[&str] = &["riverine", "braided", "narrow"];
 
 /// Writes the built-in scenario `name`'s `imagery.png` and `truth.png` into
 /// `dir` (`rhplan generate`; the scenario files are written by hand).
@@ -157,6 +162,7 @@ pub fn write_builtin(name: &str, dir: &Path) -> anyhow::Result<()> {
     let (imagery, truth) = match name {
         "riverine" => return write_riverine(dir),
         "braided" => braided(),
+        "narrow" => narrow(),
         _ => anyhow::bail!(
             "no generator for {name:?}; built-in pictures: {}",
             BUILTIN_PICTURES.join(", ")

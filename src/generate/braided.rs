@@ -28,7 +28,9 @@ use std::f64::consts::FRAC_PI_2;
 
 use image::{GrayImage, RgbImage};
 
-use super::layout::{render, smooth, Layer, Layout, Look, Shape, Stroke, Vertex};
+use super::layout::{
+    render, smooth, Layer, Layout, Look, Shape, Stroke, Vertex, BANK_WOBBLE, RIM_WOBBLE,
+};
 
 /// Size of the braided map in cells (rows = north, cols = east), 1 m cells.
 pub const BRAIDED_ROWS: usize = 500;
@@ -151,6 +153,8 @@ pub(crate) fn layout() -> Layout {
         cols: BRAIDED_COLS,
         cell: 1.0,
         seed: 0x0B4A_1DED,
+        bank_wobble: BANK_WOBBLE,
+        rim_wobble: RIM_WOBBLE,
         strokes,
     }
 }

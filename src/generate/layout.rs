@@ -42,11 +42,11 @@ pub(crate) enum Look {
 #[derive(Clone, Debug)]
 pub(crate) enum Shape {
     /// Every point within the (linearly interpolated) half-width of the
-    /// polyline, banks wobbling by ±3 m.
+    /// polyline, banks wobbling by ±[`Layout::bank_wobble`].
     Channel(Vec<Vertex>),
     /// An ellipse centred at (north `n`, east `e`) with semi-axes `along`
     /// (direction `angle`, radians from east toward north) and `across`;
-    /// its radius wobbles by ±12 %.
+    /// its radius wobbles by ±[`Layout::rim_wobble`].
     Ellipse {
         n: f64,
         e: f64,
@@ -104,8 +104,18 @@ pub(crate) struct Layout {
     pub cell: f64,
     /// Seed of the textures and bank wobble.
     pub seed: u64,
+    /// How far channel banks wander in and out, ± meters
+    /// ([`BANK_WOBBLE`] for natural-looking rivers, 0 for exact widths).
+    pub bank_wobble: f64,
+    /// How much an ellipse's radius wanders, ± fraction ([`RIM_WOBBLE`]).
+    pub rim_wobble: f64,
     pub strokes: Vec<Stroke>,
 }
+
+/// The usual [`Layout::bank_wobble`]: ±3 m.
+pub(crate) const BANK_WOBBLE: f64 = 3.0;
+/// The usual [`Layout::rim_wobble`]: ±12 %.
+pub(crate) const RIM_WOBBLE: f64 = 0.12;
 
 /// Value noise on a precomputed lattice, in [0, 1).
 struct Lattice {
@@ -188,6 +198,8 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
     let (north, east) = (rows as f64 * cell, cols as f64 * cell);
     let seed = layout.seed;
     let wobble = Fbm::new(north, east, 50.0, seed.wrapping_add(101));
+    let (bank, bank_span) = (layout.bank_wobble, 2.0 * layout.bank_wobble);
+    let rim_span = 2.0 * layout.rim_wobble;
     let rim = Lattice::new(north, east, 10.0, seed.wrapping_add(102));
 
     let n_cells = rows * cols;
@@ -250,13 +262,13 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
                         let pn = (i as f64 + 0.5) * cell;
                         for j in cc.clone() {
                             let k = i * cols + j;
-                            let f = field[k];
-                            // The wobble is within ±3 m: only the rim needs it.
-                            if f < -3.0 {
+                            let f = field[k] as f64;
+                            // The wobble is within ±bank: only the rim needs it.
+                            if f < -bank {
                                 apply(k);
-                            } else if f < 3.0 {
+                            } else if f < bank {
                                 let pe = (j as f64 + 0.5) * cell;
-                                if (f as f64) < 6.0 * (wobble.at(pn, pe) - 0.5) {
+                                if f < bank_span * (wobble.at(pn, pe) - 0.5) {
                                     apply(k);
                                 }
                             }
@@ -292,7 +304,7 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
                         let u = (de * ca + dn * sa) / along;
                         let v = (-de * sa + dn * ca) / across;
                         let inside = if ellipse {
-                            let lim = 1.0 + 0.24 * (rim.at(n + dn, e + de) - 0.5);
+                            let lim = 1.0 + rim_span * (rim.at(n + dn, e + de) - 0.5);
                             u * u + v * v <= lim * lim
                         } else {
                             u.abs() <= 1.0 && v.abs() <= 1.0

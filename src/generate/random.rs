@@ -34,7 +34,7 @@ use anyhow::Context;
 
 use image::{GrayImage, RgbImage};
 
-use super::layout::{render, Layer, Layout, Look, Shape, Stroke, Vertex};
+use super::layout::{render, Layer, Layout, Look, Shape, Stroke, Vertex, BANK_WOBBLE, RIM_WOBBLE};
 use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
 use crate::map::near_land::NearLand;
@@ -746,6 +746,8 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
         cols: spec.cols,
         cell: spec.cell_size,
         seed: spec.seed,
+        bank_wobble: BANK_WOBBLE,
+        rim_wobble: RIM_WOBBLE,
         strokes,
     });
     GeneratedRiver {
