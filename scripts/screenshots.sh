@@ -46,8 +46,9 @@ PY
 for f in fig2 fig3 fig4 fig5 fig6; do
     shot "$FIGS/$f.rrd" "docs/figures/$f.png"
 done
-# The README's picture: the main run, stopped just after the first update.
-step="$(echo "$listing" | sed -n 's/.*fig4.rrd  (step \([0-9]*\),.*/\1/p')"
+# The README's picture: the main run (default policy), stopped just after
+# its first level-set update.
+step="$("$BIN" run --save "$FIGS/main-full.rrd" | sed -n 's/.*FAIL.* step=\([0-9]*\) attempt=0.*/\1/p' | head -1)"
 # --max-steps ends as "interrupted": exit code 130 is expected.
 "$BIN" run --max-steps "$((step + 1))" --save "$FIGS/main.rrd" >/dev/null || [ $? -eq 130 ]
 shot "$FIGS/main.rrd" docs/rhplan.png

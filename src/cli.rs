@@ -28,8 +28,9 @@ pub enum Command {
         #[arg(long, default_value = "riverine")]
         scenario: String,
     },
-    /// Run the four replanning policies (matching, every-step, periodic=1,
-    /// never) on one scenario: a table and one recording per policy.
+    /// Run the five replanning policies (matching, matching+stall,
+    /// every-step, periodic=1, never) on one scenario: a table and one
+    /// recording per policy.
     Compare(CompareArgs),
     /// Run many scenarios in parallel — generated rivers (random-SEED), or
     /// one scenario with many seeds — one CSV row each, and the aggregate.
@@ -105,8 +106,9 @@ pub struct ScenarioArgs {
     /// Seed of the optimizer's random restarts (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// When to recompute the level set: matching (the paper), every-step,
-    /// periodic=SECONDS, never (default: the scenario's).
+    /// When to recompute the level set: matching (the paper's condition (6)
+    /// alone), matching+stall (plus rhplan's no-progress rule; the default),
+    /// every-step, periodic=SECONDS, never (default: the scenario's).
     #[arg(long, value_name = "POLICY")]
     pub policy: Option<String>,
     /// How to recompute it: full or incremental (default: the scenario's).
@@ -147,13 +149,13 @@ pub struct BatchArgs {
 /// `rhplan compare`.
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
-    /// The scenario (`--policy` is ignored: all four run).
+    /// The scenario (`--policy` is ignored: all five run).
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Directory for the recordings (<scenario>-<policy>.rrd).
     #[arg(long, default_value = "recordings/compare")]
     pub out: PathBuf,
-    /// Write the four summaries as a JSON array to FILE.
+    /// Write the five summaries as a JSON array to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
 }

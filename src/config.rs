@@ -226,7 +226,12 @@ pub struct Replanning {
 impl Default for Replanning {
     fn default() -> Self {
         Self {
-            policy: Policy::Matching,
+            // Measured (issue 10): on riverine the paper's rule alone makes
+            // the path 17% longer than recomputing every step (the vessel
+            // waits in front of shore Q does not know), and on a 90 m river
+            // with an unmapped island it times out; with the stall rule:
+            // +3% and reached. See the README.
+            policy: Policy::MatchingStall,
             level_set_update: LevelSetUpdate::Incremental,
             stall_steps: 6,
             stall_fraction: 0.2,
@@ -821,7 +826,7 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("cost.land", "running cost q on land (fused map), per second"),
     ("cost.near_land", "running cost q within near_land_distance of land, per second"),
     ("cost.near_land_distance", "width of the near-land band, m"),
-    ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 2 leaves (6) an angle slack of 60 degrees in the near-land band (kappa = 1: 3.1 degrees)"),
+    ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 3 leaves (6) an angle slack of 70.5 degrees in the near-land band (kappa = 1: 3.1 degrees), and covers the grid cells at the band's edge, where |grad W| is only about half of the slowness (kappa >= 2.1 needed)"),
     ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m"),
     ("optimizer.initial_step", "Hooke-Jeeves initial pattern step, in units of u"),
     ("optimizer.shrink", "Hooke-Jeeves step reduction factor, in (0, 1)"),

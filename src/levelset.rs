@@ -1913,7 +1913,19 @@ impl LevelSet {
         self.source
     }
 
-    /// Q at `p`, bilinear between cell centers (clamped at the border).
+    /// The terminal cost W(p) the optimizer minimizes: Q interpolated
+    /// bilinearly between cell centers (clamped at the border) **within one
+    /// risk class**. Corners of the interpolation patch whose slowness
+    /// differs from that of the cell containing `p` are replaced by the
+    /// linear extrapolation of that cell's Q along its upwind gradient
+    /// (clamped at 0), so that W does not smear the steep Q of a
+    /// neighbouring high-risk cell into a low-risk one. (Plain bilinear
+    /// interpolation would: between the center of a free-water cell and that
+    /// of a near-land cell Q jumps by about the near-land slowness times the
+    /// cell size, and the free half of that interval would carry a cliff
+    /// that q, which is 0 there, knows nothing of.) A level set made by
+    /// [`LevelSet::from_q`] knows no slowness and interpolates plainly.
+    ///
     /// `+∞` when a corner with non-zero weight is unreachable or the grid is
     /// empty.
     ///
@@ -1925,26 +1937,60 @@ impl LevelSet {
     /// assert!((ls.value(Pos::new(10.5, 14.0)) - 3.5).abs() < 1e-12);
     /// ```
     pub fn value(&self, p: Pos) -> f64 {
-        if self.q.is_empty() {
+        let Some((pt, v)) = self.w_patch(p) else {
             return f64::INFINITY;
-        }
-        let data = self.q.data();
+        };
+        let (fs, fe) = (pt.fs, pt.fe);
+        let weights = [
+            (1.0 - fs) * (1.0 - fe),
+            (1.0 - fs) * fe,
+            fs * (1.0 - fe),
+            fs * fe,
+        ];
         let mut acc = 0.0;
-        for (k, w) in bilinear_corners(&self.q, p) {
+        for (w, q) in weights.into_iter().zip(v) {
             if w != 0.0 {
-                if data[k].is_infinite() {
+                if q.is_infinite() {
                     return f64::INFINITY;
                 }
-                acc += w * data[k];
+                acc += w * q;
             }
         }
         acc
     }
 
+    /// The interpolation patch around `p` and the four corner values W
+    /// interpolates there (see [`LevelSet::value`]); `None` on an empty grid.
+    fn w_patch(&self, p: Pos) -> Option<(Patch, [f64; 4])> {
+        if self.q.is_empty() {
+            return None;
+        }
+        let pt = patch(&self.q, p);
+        let d = self.q.data();
+        let mut v = pt.corners.map(|k| d[k]);
+        if let Some(f) = &self.slowness {
+            let (r, c) = clamped_cell(&self.q, p);
+            let own = self.q.idx(r, c);
+            if pt.corners.iter().any(|&k| f[k] != f[own]) {
+                let h = self.q.cell();
+                let (gs, ge) = (self.grad_s.data()[own], self.grad_e.data()[own]);
+                let cols = self.q.cols();
+                for (val, &k) in v.iter_mut().zip(&pt.corners) {
+                    if f[k] != f[own] {
+                        let ds = (k / cols) as f64 - r as f64;
+                        let de = (k % cols) as f64 - c as f64;
+                        *val = (d[own] + (gs * ds + ge * de) * h).max(0.0);
+                    }
+                }
+            }
+        }
+        Some((pt, v))
+    }
+
     /// `∇W(p)`: the exact gradient `(∂W/∂s, ∂W/∂e)` of the terminal cost
-    /// W = [`LevelSet::value`], the bilinear interpolant of Q between cell
-    /// centers, that the optimizer minimizes. Inside each interpolation
-    /// patch (four neighbouring centers) W is bilinear, so
+    /// W = [`LevelSet::value`] that the optimizer minimizes. Inside each
+    /// interpolation patch (four neighbouring centers), within one cell, W is
+    /// bilinear in the four corner values it uses, so
     ///
     /// ```text
     /// ∂W/∂s = ((1−f_e)(Q₁₀ − Q₀₀) + f_e(Q₁₁ − Q₀₁)) / h
@@ -1952,8 +1998,10 @@ impl LevelSet {
     /// ```
     ///
     /// with `(f_s, f_e)` the position's fractions in the patch. On a patch
-    /// edge (W is continuous, its gradient is not) it is the derivative of
-    /// the patch `value` uses, the one to the north and east. Beyond the grid
+    /// edge it is the derivative of the patch `value` uses, the one to the
+    /// north and east. (W's gradient jumps across patch edges; where a patch
+    /// holds cells of two slownesses, W itself may jump across the cell edge
+    /// between them.) Beyond the grid
     /// border, where `value` is clamped, the component across the border is
     /// 0. Zero where W is infinite (an unreachable corner); never NaN for a
     /// finite `p`.
@@ -1976,12 +2024,9 @@ impl LevelSet {
     /// assert!((g.x - 4.2).abs() < 1e-12 && (g.y - 4.7).abs() < 1e-12);
     /// ```
     pub fn gradient(&self, p: Pos) -> Vector2<f64> {
-        if self.q.is_empty() {
+        let Some((pt, [q00, q01, q10, q11])) = self.w_patch(p) else {
             return Vector2::zeros();
-        }
-        let pt = patch(&self.q, p);
-        let d = self.q.data();
-        let [q00, q01, q10, q11] = pt.corners.map(|k| d[k]);
+        };
         let h = self.q.cell();
         let (fs, fe) = (pt.fs, pt.fe);
         let ds = if pt.inside_s {

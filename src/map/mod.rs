@@ -19,7 +19,10 @@
 //! a margin of at least ν, wherever the vessel may legally be — on water, and in
 //! the near-land band too. Travelling at an angle θ to −∇Q it holds while
 //! cos θ ≥ q / (ν + κ·q): any θ < 90° on open water (q = 0), and in the band
-//! (q = 10³, ν = 1.5) θ ≤ 3.1° for κ = 1 and θ ≤ 60° for κ = 2.
+//! (q = 10³, ν = 1.5) θ ≤ 3.1° for κ = 1, 60° for κ = 2 and 70.5° for κ = 3.
+//! On the grid, the cells at the edge of the band realize only about half of
+//! F in |∇W| (measured ≥ 0.478·F, `tests/it/properties.rs`), so κ ≥ 2.1 is
+//! needed there for (6) to hold along −∇W; the default is κ = 3.
 
 pub mod belief;
 pub mod near_land;
@@ -151,7 +154,7 @@ impl Default for CostParams {
             land: 1e6,
             near_land: 1e3,
             near_land_distance: 10.0,
-            risk_scale: 2.0,
+            risk_scale: 3.0,
             inflate: 3.0,
         }
     }

@@ -59,9 +59,9 @@ impl Figure {
     /// One line on what the figure shows.
     pub fn caption(self) -> &'static str {
         match self {
-            Figure::Fig2 => "Level set Q on the wrong (prior) map: lighter = smaller cost-to-go, −∇Q arrows, global path from the start",
-            Figure::Fig3 => "Failed matching condition: newly sensed shore across the route; the trajectory on the old Q ends diverging from −∇Q",
-            Figure::Fig4 => "The same step after the level set is recomputed on the current map: trajectory and −∇Q aligned, PASS",
+            Figure::Fig2 => "Level set Q on the wrong (prior) map: lighter = smaller cost-to-go, -grad Q arrows, global path from the start",
+            Figure::Fig3 => "Failed matching condition: newly sensed shore across the route; the trajectory on the old Q ends diverging from -grad Q",
+            Figure::Fig4 => "The same step after the level set is recomputed on the current map: trajectory and -grad Q aligned, PASS",
             Figure::Fig5 => "Newly sensed obstacle circumvented with the old level set: PASS, no update",
             Figure::Fig6 => "The whole run: start triangle, obstacles absent from the prior in gray, the track, red squares where Q was recomputed",
         }

@@ -69,11 +69,13 @@ fn land_map() -> impl Strategy<Value = (Grid<bool>, Pos)> {
 }
 
 /// Lower bound on the margin of (6) along the descent direction −∇W/|∇W|
-/// at speed ν, on every water cell: ν/4. The continuum value is
-/// ν·F − q = ν + (κ − 1)·q ≥ ν (F = 1 + κq/ν, see `rhplan::map`); the
-/// bilinear W loses part of |∇W| where its patch mixes cells of different
-/// slowness, and ν/4 is the bound the measurements support (see the test).
-const DESCENT_MARGIN_BOUND: f64 = 0.375;
+/// at speed ν, on every water cell off the ridges: ν/2. The continuum value
+/// is ν·F − q = ν + (κ − 1)·q ≥ ν (F = 1 + κq/ν, see `rhplan::map`). The
+/// discrete W is less steep than F in the cells at the edge of the
+/// near-land band: measured |∇W| ≥ 0.478·F there (64 maps), which is why
+/// κ = 3 (κ ≥ 2.1 would do). With κ = 3 the smallest margin measured is
+/// 1.02 (on free water), with κ = 2 it is −43 (band-edge cells).
+const DESCENT_MARGIN_BOUND: f64 = 0.75;
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
@@ -126,6 +128,11 @@ proptest! {
     /// (at a point inside it, off the patch edges), travelling along the
     /// descent direction −∇W at speed ν satisfies (6) with a margin of at
     /// least [`DESCENT_MARGIN_BOUND`] — near land too, where q = 10³.
+    /// Ridges are left out: where two routes to the goal meet (behind an
+    /// island, say) Q is not differentiable, the upwind descent directions
+    /// at the patch's corners differ, and the gradient of any interpolant
+    /// shrinks. A cell counts as a ridge when two of those directions are
+    /// more than 45° apart; at most a quarter of the water cells may be.
     #[test]
     fn the_matching_margin_along_the_descent_direction_is_positive_on_all_water(
         (land, goal) in land_map(),
@@ -133,11 +140,23 @@ proptest! {
         let nu = VehicleParams::default().speed;
         let layers = Layers::new(&land, CostParams::default(), nu).with_goal(goal);
         let ls = LevelSet::compute(&layers.slowness(), goal);
+        let (gs, ge) = ls.gradient_grids();
         let mut worst = f64::INFINITY;
+        let (mut water, mut ridges) = (0, 0);
         for r in 1..land.rows() - 1 {
             for c in 1..land.cols() - 1 {
                 let p = land.center(r, c) + Pos::new(0.25, 0.25);
                 if *land.get(r, c) || (p - ls.source()).norm() < 3.0 {
+                    continue;
+                }
+                water += 1;
+                let dirs = [(r, c), (r, c + 1), (r + 1, c), (r + 1, c + 1)]
+                    .map(|(i, j)| Pos::new(*gs.get(i, j), *ge.get(i, j)));
+                let apart = |a: &Pos, b: &Pos| {
+                    a.dot(b) < a.norm() * b.norm() * std::f64::consts::FRAC_1_SQRT_2
+                };
+                if dirs.iter().any(|a| a.norm() == 0.0 || dirs.iter().any(|b| apart(a, b))) {
+                    ridges += 1;
                     continue;
                 }
                 let q = *layers.q.get(r, c) as f64;
@@ -149,6 +168,7 @@ proptest! {
             }
         }
         prop_assert!(worst.is_finite());
+        prop_assert!(4 * ridges <= water, "{ridges} of {water} water cells on ridges");
     }
 
     /// Q ≥ 0 everywhere, Q = 0 at the goal, and Q never rises along the

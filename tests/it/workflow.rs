@@ -58,7 +58,7 @@ fn scenario_show_prints_a_documented_file_that_runs_as_is() {
     for key in [
         "k_beta = 0.96",
         "t = 60.0",
-        "policy = \"matching\"",
+        "policy = \"matching+stall\"",
         "beams = 181",
     ] {
         assert!(shown.contains(key), "{key} missing:\n{shown}");
@@ -123,7 +123,7 @@ fn a_scenario_file_with_jpeg_imagery_and_overrides_runs() {
     assert_eq!(s["scenario"], "small");
     assert_eq!(s["result"], "timeout");
     assert_eq!(s["steps"], 10);
-    assert_eq!(s["policy"], "matching");
+    assert_eq!(s["policy"], "matching+stall");
     // The track: a header, the start, 6 samples per step.
     let csv = std::fs::read_to_string(&track).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
@@ -172,7 +172,7 @@ fn a_scenario_file_with_jpeg_imagery_and_overrides_runs() {
 }
 
 #[test]
-fn compare_runs_the_four_policies_with_one_recording_each() {
+fn compare_runs_the_five_policies_with_one_recording_each() {
     let dir = scratch("compare");
     let summary = dir.join("all.json");
     let (code, out, err) = call(&[
@@ -188,18 +188,35 @@ fn compare_runs_the_four_policies_with_one_recording_each() {
     let rows = json(&summary);
     let rows = rows.as_array().unwrap();
     let policies: Vec<&str> = rows.iter().map(|r| r["policy"].as_str().unwrap()).collect();
-    assert_eq!(policies, ["matching", "every-step", "periodic=1", "never"]);
+    assert_eq!(
+        policies,
+        [
+            "matching",
+            "matching+stall",
+            "every-step",
+            "periodic=1",
+            "never"
+        ]
+    );
     let updates = |k: usize| rows[k]["level_set_updates"].as_u64().unwrap();
     let steps = |k: usize| rows[k]["steps"].as_u64().unwrap();
     // every-step recomputes at each step; periodic=1 at each step after
-    // the first (δ = 6 s > 1 s); never and (here) matching never do.
-    assert_eq!(updates(1), steps(1));
-    assert_eq!(updates(2), steps(2) - 1);
-    assert_eq!(updates(3), 0);
-    assert!(updates(0) * 10 <= updates(1), "{rows:?}");
-    for (k, p) in ["matching", "every-step", "periodic-1", "never"]
-        .iter()
-        .enumerate()
+    // the first (δ = 6 s > 1 s); never does not; the matching policies
+    // recompute at least 10× less often than every-step.
+    assert_eq!(updates(2), steps(2));
+    assert_eq!(updates(3), steps(3) - 1);
+    assert_eq!(updates(4), 0);
+    assert!(updates(0) * 10 <= updates(2), "{rows:?}");
+    assert!(updates(1) * 10 <= updates(2), "{rows:?}");
+    for (k, p) in [
+        "matching",
+        "matching+stall",
+        "every-step",
+        "periodic-1",
+        "never",
+    ]
+    .iter()
+    .enumerate()
     {
         let rrd = dir.join(format!("small-{p}.rrd"));
         assert!(std::fs::metadata(&rrd).unwrap().len() > 10_000, "{rrd:?}");
@@ -211,8 +228,9 @@ fn compare_runs_the_four_policies_with_one_recording_each() {
         .skip_while(|l| !l.starts_with("policy"))
         .filter(|l| !l.is_empty())
         .collect();
-    assert_eq!(table.len(), 5, "{out}");
-    assert!(table[2].starts_with("every-step") && table[2].contains("reached"));
+    assert_eq!(table.len(), 6, "{out}");
+    assert!(table[0].contains("failures"), "{out}");
+    assert!(table[3].starts_with("every-step") && table[3].contains("reached"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -390,7 +408,8 @@ fn batch_runs_seeds_in_parallel_with_a_row_each_and_the_aggregate() {
     assert_eq!(code, 0, "{out}{err}");
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(
-        text.contains("\n0,random-3,3,matching,") && text.contains("\n1,random-4,4,matching,"),
+        text.contains("\n0,random-3,3,matching+stall,")
+            && text.contains("\n1,random-4,4,matching+stall,"),
         "{text}"
     );
     let (code, _, err) = call(&["batch", "--count", "0", "--csv", csv.to_str().unwrap()]);
