@@ -865,19 +865,18 @@ impl Simulation {
                     + self.scenario.cost.near_land_distance;
                 (self.layers.q.center(r, c) - x_start.position()).norm() <= reach
             });
-            let rise = (excess > THEOREM_TOLERANCE * prev.j.abs().max(1.0)).then(|| {
-                if self.stats.level_set_updates > updates_before {
-                    RiseCause::LevelSetUpdate
-                } else if near {
-                    RiseCause::NewLandNearPlan
-                } else if plan.segments.count != prev.count {
-                    RiseCause::HorizonChanged
-                } else if !prev.passed {
-                    RiseCause::PreviousCheckFailed
-                } else {
-                    RiseCause::Extension
-                }
-            });
+            let cause = if self.stats.level_set_updates > updates_before {
+                RiseCause::LevelSetUpdate
+            } else if near {
+                RiseCause::NewLandNearPlan
+            } else if plan.segments.count != prev.count {
+                RiseCause::HorizonChanged
+            } else if !prev.passed {
+                RiseCause::PreviousCheckFailed
+            } else {
+                RiseCause::Extension
+            };
+            let rise = (excess > THEOREM_TOLERANCE * prev.j.abs().max(1.0)).then_some(cause);
             if rise.is_some() {
                 self.stats.theorem_rises += 1;
             }
