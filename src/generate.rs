@@ -379,6 +379,27 @@ fn fbm(x: f64, y: f64, seed: u64) -> f64 {
     sum / 0.875
 }
 
+/// Asserts that [`write_builtin`] writes, for the built-in scenario
+/// `name`, exactly the committed pictures `imagery` and `truth` (the unit
+/// tests of each generator).
+#[cfg(test)]
+pub(crate) fn assert_committed_pictures(name: &str, imagery: &[u8], truth: &[u8]) {
+    let dir = std::env::temp_dir().join(format!("rhplan-{name}-{}", std::process::id()));
+    write_builtin(name, &dir).unwrap();
+    let read = |file: &str| std::fs::read(dir.join(file)).unwrap();
+    let (written_i, written_t) = (read("imagery.png"), read("truth.png"));
+    std::fs::remove_dir_all(&dir).ok();
+    for (file, written, committed) in [
+        ("imagery.png", written_i, imagery),
+        ("truth.png", written_t, truth),
+    ] {
+        assert!(
+            written == committed,
+            "{name}/{file} differs from the committed one: run `rhplan generate --scenario {name}`"
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -418,18 +439,10 @@ mod tests {
 
     #[test]
     fn written_riverine_pngs_are_byte_identical_to_the_committed_ones() {
-        let dir = std::env::temp_dir().join(format!("rhplan-riverine-{}", std::process::id()));
-        write_riverine(&dir).unwrap();
-        let imagery = std::fs::read(dir.join("imagery.png")).unwrap();
-        let truth = std::fs::read(dir.join("truth.png")).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        assert!(
-            imagery == include_bytes!("../assets/riverine/imagery.png"),
-            "imagery.png bytes differ"
-        );
-        assert!(
-            truth == include_bytes!("../assets/riverine/truth.png"),
-            "truth.png bytes differ"
+        assert_committed_pictures(
+            "riverine",
+            include_bytes!("../assets/riverine/imagery.png"),
+            include_bytes!("../assets/riverine/truth.png"),
         );
     }
 }

@@ -192,18 +192,10 @@ mod tests {
         let (a, b) = braided();
         assert_eq!(imagery.as_raw(), a.as_raw());
         assert_eq!(truth.as_raw(), b.as_raw());
-        let dir = std::env::temp_dir().join(format!("rhplan-braided-{}", std::process::id()));
-        crate::generate::write_builtin("braided", &dir).unwrap();
-        let written_i = std::fs::read(dir.join("imagery.png")).unwrap();
-        let written_t = std::fs::read(dir.join("truth.png")).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        assert!(
-            written_i == include_bytes!("../../assets/braided/imagery.png"),
-            "run `rhplan generate` for braided"
-        );
-        assert!(
-            written_t == include_bytes!("../../assets/braided/truth.png"),
-            "run `rhplan generate` for braided"
+        crate::generate::assert_committed_pictures(
+            "braided",
+            include_bytes!("../../assets/braided/imagery.png"),
+            include_bytes!("../../assets/braided/truth.png"),
         );
     }
 

@@ -504,18 +504,10 @@ mod tests {
         let (a, b) = narrow();
         assert_eq!(imagery.as_raw(), a.as_raw());
         assert_eq!(truth.as_raw(), b.as_raw());
-        let dir = std::env::temp_dir().join(format!("rhplan-narrow-{}", std::process::id()));
-        crate::generate::write_builtin("narrow", &dir).unwrap();
-        let written_i = std::fs::read(dir.join("imagery.png")).unwrap();
-        let written_t = std::fs::read(dir.join("truth.png")).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        assert!(
-            written_i == include_bytes!("../../assets/narrow/imagery.png"),
-            "run `rhplan generate --scenario narrow`"
-        );
-        assert!(
-            written_t == include_bytes!("../../assets/narrow/truth.png"),
-            "run `rhplan generate --scenario narrow`"
+        crate::generate::assert_committed_pictures(
+            "narrow",
+            include_bytes!("../../assets/narrow/imagery.png"),
+            include_bytes!("../../assets/narrow/truth.png"),
         );
     }
 
