@@ -85,7 +85,8 @@ proptest! {
     /// forward difference over h = 1e-5 s of the model's own motion equals
     /// ∇W·ẋ_a at every sub-step, within 1e-4 relative. Sub-steps whose
     /// difference interval crosses an interpolation patch edge (where W's
-    /// gradient jumps) are skipped; they are asserted to be rare.
+    /// gradient jumps) are skipped; they are asserted to be rare (at most one
+    /// per trajectory, or 1%).
     #[test]
     fn the_gradient_in_6_is_the_derivative_of_the_terminal_cost(
         (slow, goal) in slowness_map(),
@@ -121,7 +122,8 @@ proptest! {
                 "sub-step {k} at {pos}: finite difference {fd} vs ∇W·ẋ {analytic}");
             checked += 1;
         }
-        prop_assert!(skipped * 100 <= checked.max(1), "{skipped} skipped of {checked}");
+        // A crossing within 1.5e-5 m of a patch edge: about 3e-5 per sub-step.
+        prop_assert!(skipped <= 1 + checked / 100, "{skipped} skipped of {checked}");
     }
 
     /// One risk map for Q and q: on random land maps, at every water cell
