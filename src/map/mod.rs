@@ -381,6 +381,30 @@ mod tests {
         assert_eq!(layers.slowness(), fresh.slowness());
     }
 
+    /// The inflation closes the gaps a laser leaves in a thin new shore:
+    /// a one-cell hole in a wall costs the level set the land price, while a
+    /// gap wider than 2·`inflate` (6 m) stays open at the near-land price.
+    #[test]
+    fn a_one_cell_gap_in_sensed_shore_is_closed_to_the_level_set() {
+        let behind = |gap: std::ops::Range<usize>| {
+            let mut land = Grid::new(40, 60, 1.0, false);
+            for c in (0..60).filter(|c| !gap.contains(c)) {
+                land.set(20, c, true);
+            }
+            let layers = Layers::new(&land, CostParams::default(), 1.5);
+            let goal = crate::grid::Pos::new(5.5, 30.5);
+            let ls = crate::levelset::LevelSet::compute(&layers.slowness(), goal);
+            (ls.value(crate::grid::Pos::new(35.5, 30.5)), layers)
+        };
+        let (closed, layers) = behind(30..31);
+        assert!(!layers.is_level_set_water(20, 30));
+        assert!(closed > 1e6, "{closed}");
+        let (open, layers) = behind(26..34);
+        assert!(layers.is_level_set_water(20, 30));
+        // 30 m, of which about 20 m in the near-land band at 1 + 3·10³/1.5.
+        assert!(open > 2e4 && open < 1e5, "{open}");
+    }
+
     #[test]
     fn a_goal_next_to_a_bank_is_not_walled_in_by_the_inflation() {
         // Land in rows 0..10; the goal 1.5 m off the bank, inside the 3 m
