@@ -1080,6 +1080,52 @@ mod tests {
         assert!((clearance(&g, Pos::new(25.0, 10.0), 5.0) - 5.0).abs() < 1e-12);
     }
 
+    /// A 120 × 400 m water map walled by land, start at (60, 100), with
+    /// the given policy.
+    fn open_water(policy: Policy) -> Simulation {
+        let mut prior = Grid::new(120, 400, 1.0, false);
+        for c in 0..400 {
+            prior.set(0, c, true);
+            prior.set(119, c, true);
+        }
+        let mut s = Scenario::builtin("riverine").unwrap();
+        s.mission.start = [60.0, 100.0];
+        s.mission.start_heading_deg = 90.0;
+        s.mission.goal = [60.0, 380.0];
+        s.replanning.policy = policy;
+        let assets = Assets {
+            imagery: image::RgbImage::new(400, 120),
+            truth: prior.clone(),
+            prior,
+        };
+        Simulation::new(s, assets).unwrap()
+    }
+
+    /// The stall rule's gate: Q at the trajectory end has not fallen over
+    /// the last 6 steps, but only a map change within sensor range (80 m)
+    /// of the vessel arms the rule, and only under `matching+stall`.
+    #[test]
+    fn the_stall_rule_is_armed_only_by_map_changes_near_the_vehicle() {
+        for policy in [Policy::MatchingStall, Policy::Matching] {
+            let mut sim = open_water(policy);
+            let plan = sim.replan();
+            assert!(!plan.cost.reaches_goal);
+            sim.terminal_history = vec![plan.cost.terminal; 6];
+            assert_eq!(sim.stall(&plan), None, "no map change");
+            sim.changed_since_q = vec![Pos::new(60.5, 250.5)]; // 150 m away
+            assert_eq!(sim.stall(&plan), None, "a change far away");
+            sim.changed_since_q.push(Pos::new(60.5, 160.5)); // 60 m away
+            let stall = sim.stall(&plan);
+            if policy == Policy::MatchingStall {
+                let st = stall.expect("a change within sensor range arms the rule");
+                assert_eq!((st.steps, st.fell), (6, 0.0));
+                assert!((st.need - 0.2 * 1.5 * 6.0 * 6.0).abs() < 1e-12);
+            } else {
+                assert_eq!(stall, None, "the paper's rule has no stall check");
+            }
+        }
+    }
+
     #[test]
     fn percentile_nearest_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
