@@ -15,6 +15,8 @@ use crate::planner::hooke_jeeves::HookeJeeves;
 use crate::sensor::LaserScanner;
 use crate::vehicle::VehicleParams;
 
+pub use crate::sim::policy::{LevelSetUpdate, Policy};
+
 /// The built-in scenarios: (name, TOML, imagery PNG, truth PNG).
 const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[
     (
@@ -88,117 +90,6 @@ pub struct Scenario {
     /// scenario file's directory; none for built-ins and strings).
     #[serde(skip)]
     pub base_dir: Option<std::path::PathBuf>,
-}
-
-/// When to recompute the level set Q.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub enum Policy {
-    /// The paper: only when the matching condition (6) fails on a stale Q.
-    Matching,
-    /// The paper's rule plus rhplan's no-progress ("stall") rule: a check
-    /// that passes (6) also fails when Q at the end of the applied
-    /// trajectories has not fallen enough over the last
-    /// `replanning.stall_steps` steps while the map has changed near the
-    /// vehicle since Q was computed (see [`Replanning::stall_steps`]).
-    MatchingStall,
-    /// At the start of every step.
-    EveryStep,
-    /// At the first step boundary at least this many seconds after the last
-    /// computation (`periodic=1` is Nav2's default 1 Hz replanning; with
-    /// δ = 6 s steps it recomputes every step).
-    Periodic(f64),
-    /// Never: keep the prior Q for the whole run.
-    Never,
-}
-
-impl Policy {
-    /// The policies `rhplan compare` runs.
-    pub const COMPARED: [Policy; 5] = [
-        Policy::Matching,
-        Policy::MatchingStall,
-        Policy::EveryStep,
-        Policy::Periodic(1.0),
-        Policy::Never,
-    ];
-
-    /// True for the policies that act on the matching condition.
-    pub fn checks_matching(&self) -> bool {
-        matches!(self, Policy::Matching | Policy::MatchingStall)
-    }
-}
-
-impl std::fmt::Display for Policy {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Policy::Matching => f.write_str("matching"),
-            Policy::MatchingStall => f.write_str("matching+stall"),
-            Policy::EveryStep => f.write_str("every-step"),
-            Policy::Periodic(s) => write!(f, "periodic={s}"),
-            Policy::Never => f.write_str("never"),
-        }
-    }
-}
-
-impl std::str::FromStr for Policy {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "matching" => Ok(Policy::Matching),
-            "matching+stall" => Ok(Policy::MatchingStall),
-            "every-step" => Ok(Policy::EveryStep),
-            "never" => Ok(Policy::Never),
-            _ => {
-                let Some(v) = s.strip_prefix("periodic=") else {
-                    return Err(format!(
-                        "unknown policy {s:?}: expected matching, matching+stall, every-step, periodic=SECONDS or never"
-                    ));
-                };
-                match v.parse::<f64>() {
-                    Ok(p) if p.is_finite() && p > 0.0 => Ok(Policy::Periodic(p)),
-                    _ => Err(format!(
-                        "policy {s:?}: the period must be a positive number of seconds"
-                    )),
-                }
-            }
-        }
-    }
-}
-
-impl TryFrom<String> for Policy {
-    type Error = String;
-    fn try_from(s: String) -> Result<Self, String> {
-        s.parse()
-    }
-}
-
-impl From<Policy> for String {
-    fn from(p: Policy) -> String {
-        p.to_string()
-    }
-}
-
-/// How a level-set recomputation is done.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LevelSetUpdate {
-    /// Fast marching over the whole grid.
-    Full,
-    /// Repair only the cells whose Q changes (same result as `full`).
-    Incremental,
-}
-
-impl std::str::FromStr for LevelSetUpdate {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "full" => Ok(LevelSetUpdate::Full),
-            "incremental" => Ok(LevelSetUpdate::Incremental),
-            _ => Err(format!(
-                "unknown level-set update {s:?}: expected full or incremental"
-            )),
-        }
-    }
 }
 
 /// The `[replanning]` section.

@@ -1,0 +1,385 @@
+//! One receding-horizon step as named stages, in the order of the paper's
+//! Sections III–IV:
+//!
+//! ```text
+//! sense → schedule → optimize, check and remedy → apply
+//! ```
+//!
+//! [`Simulation::step`] calls them in turn; each is timed in [`StageTimes`].
+
+use std::time::Instant;
+
+use super::{
+    clearance, is_land, ms, Action, Applied, MatchingEvent, Observer, Outcome, RiseCause,
+    Simulation, StageTimes, Stall, StepReport, TheoremStep, UpdateReason, CLEARANCE_CAP,
+    FINE_CHECKS, THEOREM_TOLERANCE,
+};
+use crate::planner::matching::{self, MatchingCheck};
+use crate::planner::{shift_controls, Plan, Sample};
+use crate::vehicle::{propagate_segment, State};
+
+/// What the optimize-and-check stage hands to the apply stage.
+struct Solved {
+    /// The plan to apply and its last check.
+    plan: Plan,
+    check: MatchingCheck,
+    /// The warm start's cost before the first solve (Theorem 3.2).
+    j_warm: Option<f64>,
+}
+
+/// Where and when the step began, and what the map did in its scan.
+struct StepStart {
+    t: f64,
+    state: State,
+    clock: Instant,
+    /// Cells whose class flipped in this step's scan.
+    changed: Vec<(usize, usize)>,
+    /// Level-set updates before this step's.
+    updates_before: u32,
+}
+
+impl Simulation {
+    /// Runs one receding-horizon step; returns the outcome once the run ends.
+    pub fn step(&mut self, obs: &mut dyn Observer) -> Option<Outcome> {
+        if let Some(o) = self.outcome {
+            return Some(o);
+        }
+        let clock = Instant::now();
+        let (t, state) = (self.t, self.state);
+        let mut times = StageTimes::default();
+        let changed = self.sense(obs, &mut times);
+        let start = StepStart {
+            t,
+            state,
+            clock,
+            changed,
+            updates_before: self.stats.level_set_updates,
+        };
+        if self.schedule(obs, &mut times).is_err() {
+            return self.outcome;
+        }
+        let Some(solved) = self.optimize_check_and_remedy(obs, &mut times) else {
+            return self.outcome;
+        };
+        self.apply(obs, solved, start, times)
+    }
+
+    /// Sense the true map and fuse the scan into the belief and the risk
+    /// map; returns the cells whose class flipped.
+    fn sense(&mut self, obs: &mut dyn Observer, times: &mut StageTimes) -> Vec<(usize, usize)> {
+        let t0 = Instant::now();
+        let scan = self
+            .scanner
+            .scan(&self.assets.truth, self.state.position(), self.state.psi);
+        times.sense_ms = ms(t0.elapsed());
+        let t0 = Instant::now();
+        let evidence = scan.evidence(self.belief.land(), self.fusion.free, self.fusion.hit);
+        let changed = self.belief.fuse(&evidence);
+        if !changed.is_empty() {
+            self.layers.update(self.belief.land(), &changed);
+            self.map_version += 1;
+            let grid = &self.layers.q;
+            self.changed_since_q
+                .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
+        }
+        times.fuse_ms = ms(t0.elapsed());
+        obs.sensed(self, &scan, &changed);
+        changed
+    }
+
+    /// The policy's schedule (the paper's policy has none). `Err` when the
+    /// recomputed Q shows the goal unreachable (the run has ended).
+    fn schedule(&mut self, obs: &mut dyn Observer, times: &mut StageTimes) -> Result<(), ()> {
+        if self
+            .scenario
+            .replanning
+            .policy
+            .due(self.t - self.level_set_t)
+        {
+            times.level_set_ms += self.update_level_set(obs, UpdateReason::Scheduled);
+            if self.goal_unreachable() {
+                self.outcome = Some(Outcome::Unreachable);
+                return Err(());
+            }
+        }
+        Ok(())
+    }
+
+    /// Optimize with Q_i as terminal cost, check (6), and remedy a failure
+    /// as the policy says; `None` when an update shows the goal unreachable.
+    fn optimize_check_and_remedy(
+        &mut self,
+        obs: &mut dyn Observer,
+        times: &mut StageTimes,
+    ) -> Option<Solved> {
+        let base = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
+        let max = (self.scenario.horizon.t_max / self.scenario.horizon.delta).floor() as usize;
+        let mut count = base;
+        let salt = self.step;
+        let mut warm = shift_controls(&self.controls, count);
+        // The warm start's own cost: Theorem 3.2's candidate.
+        let j_warm = self.previous.map(|_| {
+            crate::planner::rollout_cost(
+                &self.vehicle,
+                self.segments(count),
+                &self.cost_inputs(),
+                &self.state,
+                &warm,
+            )
+            .total()
+        });
+        let mut attempt = 0u32;
+        let mut evals = 0usize;
+        let (plan, check) = loop {
+            let t0 = Instant::now();
+            let plan = self.planner.solve(
+                &self.state,
+                &warm,
+                self.segments(count),
+                &self.cost_inputs(),
+                salt,
+            );
+            times.replan_ms += ms(t0.elapsed());
+            evals += plan.evals;
+            let mut check = matching::check(&plan, &self.cost_inputs(), &self.vehicle);
+            let stall = if check.pass { self.stall(&plan) } else { None };
+            if stall.is_some() {
+                check.pass = false;
+            }
+            let action = self.scenario.replanning.policy.on_check(
+                check.pass,
+                self.level_set_is_stale(),
+                count < max,
+            );
+            if !check.pass {
+                self.stats.matching_failures += 1;
+            }
+            let updates_after =
+                self.stats.level_set_updates + u32::from(action == Action::UpdateLevelSet);
+            let event = MatchingEvent {
+                step: self.step,
+                t: self.t,
+                attempt,
+                check,
+                horizon: self.segments(count).horizon(),
+                level_set_updates: updates_after,
+                action,
+                plan: plan.clone(),
+                stall,
+            };
+            obs.matching(self, &event);
+            attempt += 1;
+            match action {
+                Action::Apply | Action::ProceedWithWarning | Action::ApplyUnchecked => {
+                    break (plan, check)
+                }
+                Action::UpdateLevelSet => {
+                    times.level_set_ms += self.update_level_set(obs, UpdateReason::MatchingFailed);
+                    if self.goal_unreachable() {
+                        self.outcome = Some(Outcome::Unreachable);
+                        return None;
+                    }
+                    warm = plan.controls.clone();
+                }
+                Action::LengthenHorizon => {
+                    count += 1;
+                    warm = plan.controls.clone();
+                    warm.resize(count, *plan.controls.last().unwrap_or(&0.0));
+                }
+            }
+        };
+        self.stats.replan_ms.push(times.replan_ms);
+        self.stats.evals.push(evals as f64);
+        Some(Solved {
+            plan,
+            check,
+            j_warm,
+        })
+    }
+
+    /// Apply the first δ seconds of the plan: execute, check them against
+    /// the true map, record Theorem 3.2 across the step, and report.
+    fn apply(
+        &mut self,
+        obs: &mut dyn Observer,
+        solved: Solved,
+        start: StepStart,
+        mut times: StageTimes,
+    ) -> Option<Outcome> {
+        let Solved {
+            plan,
+            check,
+            j_warm,
+        } = solved;
+        let t_start = start.t;
+        let x_start = start.state;
+        let per_seg = self.scenario.horizon.substeps;
+        let goal = self.scenario.goal();
+        let r = self.scenario.mission.goal_radius;
+        let mut executed = Vec::with_capacity(per_seg);
+        let mut reached = false;
+        for s in plan.samples.iter().take(per_seg) {
+            executed.push(Sample {
+                t: self.t + s.t,
+                ..*s
+            });
+            if (s.x.position() - goal).norm() <= r {
+                reached = true;
+                break;
+            }
+        }
+        let last = *executed
+            .last()
+            .expect("a step executes at least one sample");
+        // Check the executed motion against the true map far more finely
+        // than the planner samples it (0.1 s ≈ 0.15 m), so no corner of
+        // land slips between samples; clearance on the planner's samples.
+        let u0 = plan.controls[0];
+        let mut fine = Vec::with_capacity(FINE_CHECKS);
+        propagate_segment(
+            &self.vehicle,
+            &self.state,
+            u0,
+            self.scenario.horizon.delta,
+            FINE_CHECKS,
+            &mut fine,
+        );
+        let executed_time = last.t - t_start;
+        let dt_fine = self.scenario.horizon.delta / FINE_CHECKS as f64;
+        let collided = fine
+            .iter()
+            .enumerate()
+            .take_while(|(k, _)| (*k + 1) as f64 * dt_fine <= executed_time + 1e-9)
+            .any(|(_, x)| is_land(&self.assets.truth, x.position()));
+        if collided {
+            self.stats.collisions += 1;
+        }
+        for s in &executed {
+            self.stats.min_clearance = self.stats.min_clearance.min(clearance(
+                &self.assets.truth,
+                s.x.position(),
+                CLEARANCE_CAP,
+            ));
+        }
+        // Constant speed: the arc length is exact.
+        self.stats.path_length += self.vehicle.speed * executed_time;
+        let theorem = self.theorem_step(j_warm, &plan, &start);
+        self.previous = (!plan.cost.reaches_goal).then(|| {
+            let inputs = self.cost_inputs();
+            let dt = plan.segments.delta / plan.segments.substeps as f64;
+            Applied {
+                j: plan.cost.total(),
+                running_applied: plan
+                    .samples
+                    .iter()
+                    .take(per_seg)
+                    .fold(0.0, |acc, s| acc + inputs.q_at(s.x.position()) * dt),
+                count: plan.segments.count,
+                passed: check.pass,
+            }
+        });
+        self.state = last.x;
+        self.t = last.t;
+        self.controls = plan.controls.clone();
+        if !plan.cost.reaches_goal {
+            self.terminal_history.push(plan.cost.terminal);
+        }
+        self.track.extend_from_slice(&executed);
+        self.track_steps.resize(self.track.len(), self.step);
+        times.step_ms = ms(start.clock.elapsed());
+        let report = StepReport {
+            step: self.step,
+            t: t_start,
+            start: x_start,
+            plan,
+            check,
+            executed,
+            times,
+            collided,
+            theorem,
+        };
+        self.step += 1;
+        obs.step(self, &report);
+        if reached {
+            self.outcome = Some(Outcome::Reached);
+        } else if self.t >= self.scenario.mission.max_sim_time {
+            self.outcome = Some(Outcome::Timeout);
+        }
+        self.outcome
+    }
+
+    /// Theorem 3.2 across the previous step and this one: J* of this
+    /// step's plan against J* of the previous plan less the running cost
+    /// it spent over its applied δ, and the cause when it rose above that.
+    fn theorem_step(
+        &mut self,
+        j_warm: Option<f64>,
+        plan: &Plan,
+        start: &StepStart,
+    ) -> Option<TheoremStep> {
+        self.previous.zip(j_warm).map(|(prev, j_warm)| {
+            let j_now = plan.cost.total();
+            let excess = j_now - (prev.j - prev.running_applied);
+            let near = start.changed.iter().any(|&(r, c)| {
+                let reach = self.vehicle.speed * plan.segments.horizon()
+                    + self.scenario.cost.near_land_distance;
+                (self.layers.q.center(r, c) - start.state.position()).norm() <= reach
+            });
+            let cause = if self.stats.level_set_updates > start.updates_before {
+                RiseCause::LevelSetUpdate
+            } else if near {
+                RiseCause::NewLandNearPlan
+            } else if plan.segments.count != prev.count {
+                RiseCause::HorizonChanged
+            } else if !prev.passed {
+                RiseCause::PreviousCheckFailed
+            } else {
+                RiseCause::Extension
+            };
+            let rise = (excess > THEOREM_TOLERANCE * prev.j.abs().max(1.0)).then_some(cause);
+            if rise.is_some() {
+                self.stats.theorem_rises += 1;
+            }
+            TheoremStep {
+                j_prev: prev.j,
+                running_applied: prev.running_applied,
+                j_warm,
+                j_now,
+                excess,
+                rise,
+            }
+        })
+    }
+
+    /// The stall rule on a plan that passed (6): see
+    /// [`crate::config::Replanning::stall_steps`].
+    pub(super) fn stall(&self, plan: &Plan) -> Option<Stall> {
+        let r = &self.scenario.replanning;
+        let k = r.stall_steps;
+        if !r.policy.has_stall_rule()
+            || k == 0
+            || plan.cost.reaches_goal
+            || !self.map_changed_near_vehicle()
+            || self.terminal_history.len() < k
+        {
+            return None;
+        }
+        let before = self.terminal_history[self.terminal_history.len() - k];
+        let fell = before - plan.cost.terminal;
+        let need = r.stall_fraction * self.vehicle.speed * self.scenario.horizon.delta * k as f64;
+        (fell < need).then_some(Stall {
+            steps: k,
+            fell,
+            need,
+        })
+    }
+
+    /// True when a cell within sensor range of the vehicle changed class
+    /// since Q was computed (the stall rule's gate).
+    fn map_changed_near_vehicle(&self) -> bool {
+        let (p, range) = (self.state.position(), self.scenario.sensor.range);
+        self.changed_since_q
+            .iter()
+            .any(|c| (c - p).norm_squared() <= range * range)
+    }
+}
