@@ -1,0 +1,435 @@
+//! The full fast march.
+
+use crate::grid::Grid;
+
+use super::band::{Band, BandKey};
+use super::stencil::{two_axis_update, AxisTerm, FhOver};
+use super::{passable, Order};
+
+/// Cell not yet touched by the front.
+const FAR: u8 = 0;
+/// Cell in the narrow band, with a tentative value.
+const TRIAL: u8 = 1;
+/// Cell whose value is final.
+const ACCEPTED: u8 = 2;
+/// Cell that is never updated: an obstacle, or a ghost cell of the padding.
+const BLOCKED: u8 = 3;
+/// The state bits of a cell's state byte (see [`Marcher::state`]).
+const STATE_MASK: u8 = 0b0000_0011;
+/// The state and push-count bits of a cell's state byte.
+const ENTRY_MASK: u8 = 0b0000_1111;
+/// Shift of the push count (mod 4) in a cell's state byte.
+const PUSH_SHIFT: u32 = 2;
+/// State-byte bit: the neighbour at `k − width` (south) is accepted.
+const UP_S: u8 = 1 << 4;
+/// State-byte bit: the neighbour at `k + width` (north) is accepted.
+const UP_N: u8 = 1 << 5;
+/// State-byte bit: the neighbour at `k − 1` (west) is accepted.
+const UP_W: u8 = 1 << 6;
+/// State-byte bit: the neighbour at `k + 1` (east) is accepted.
+const UP_E: u8 = 1 << 7;
+
+/// Padded index of a ghost cell, whose accepted value is always `+∞`: the
+/// stencil reads it in place of a neighbour that is not accepted, so it
+/// touches only cache lines the front has just written.
+const ABSENT: usize = 0;
+
+/// Width of the ring of ghost cells around the marcher's padded grids. The
+/// second-order stencil reads up to two cells away along each axis, so with
+/// two ghost rings every stencil read of a grid cell stays inside the padded
+/// arrays, and the inner loop needs no coordinate tests.
+const PAD: usize = 2;
+
+/// Radius (in cells, between centers) of the disc around the source that is
+/// initialized with the exact distance `F_source · |z − source|`.
+pub(super) const SOURCE_INIT_RADIUS: f64 = 5.0;
+
+/// A cell's entry in [`Marcher::value`] read as an upwind value: Q if the
+/// cell is accepted, `+∞` if not (those hold `−F h ≤ −0`, or `+∞`).
+#[inline]
+fn accepted_or_inf(v: f64) -> f64 {
+    if v.is_sign_positive() {
+        v
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The fast-marching state, on grids padded with [`PAD`] rings of ghost
+/// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
+/// with `+∞` in `value`, so they are never upwind and never updated.
+///
+/// The whole grid is two arrays, 9 bytes a cell, because on large grids the
+/// front's memory traffic bounds the speed: `value` holds Q once a cell is
+/// accepted and `−F h` (sign bit set) while it is Far or Trial, `+∞` on
+/// obstacles and ghosts; `state` holds the rest. The update of a cell reads
+/// its own `F h`, and the values of its accepted neighbours only — which
+/// the front has just written, so they are in the cache. Accepted values
+/// are never negative (`h ≥ 0`, `F ≥ 0`), so the sign tells a second
+/// neighbour that is accepted from one that is not without another load.
+///
+/// Tentative values live only in the band: a cell's state byte counts the
+/// entries pushed for it, each entry carries the count it was pushed with,
+/// and only the latest one is live. A cell is relaxed at most once per
+/// accepted 4-neighbour, so it gets at most 4 entries and the count mod 4
+/// ([`PUSH_BITS`](super::band::PUSH_BITS)) tells them apart.
+pub(super) struct Marcher<'a> {
+    /// The slowness grid (unpadded), for the source initialization.
+    slowness: &'a Grid<f64>,
+    /// Cell side in meters (a non-negative finite number, never −0).
+    h: f64,
+    /// Difference order.
+    order: Order,
+    /// Row stride of the padded grids.
+    width: usize,
+    /// Per padded cell: Q if Accepted, `−F h` if Far or Trial, `+∞` if
+    /// Blocked.
+    value: Vec<f64>,
+    /// Per padded cell: the state (Far / Trial / Accepted / Blocked) in the
+    /// [`STATE_MASK`] bits, the number of entries pushed (mod 4) above them,
+    /// and in the top four bits which 4-neighbours are accepted
+    /// ([`UP_S`], [`UP_N`], [`UP_W`], [`UP_E`]). Those bits are set before a
+    /// neighbour's relaxation reads them, so the stencil of a non-accepted
+    /// cell reads exactly the accepted neighbours and nothing else.
+    state: Vec<u8>,
+    /// The narrow band.
+    band: Band,
+    /// Number of passable cells.
+    passable: usize,
+    /// Number of passable cells accepted so far (all of them, unless
+    /// obstacles cut some off).
+    reached: usize,
+    /// The last entry accepted by [`Marcher::run`].
+    last: BandKey,
+    /// True while every cell [`Marcher::run`] accepted came after the one
+    /// before it in (Q, index) order: then a cell is accepted before another
+    /// exactly when its key is smaller, which [`fast_marching_repair`](super::repair::fast_marching_repair)
+    /// relies on.
+    monotone: bool,
+}
+
+impl<'a> Marcher<'a> {
+    /// A marcher over `slowness` with every passable cell Far at `Q = +∞`
+    /// and every other cell (obstacles and ghosts) Blocked.
+    fn new(slowness: &'a Grid<f64>, order: Order) -> Self {
+        let (rows, cols) = (slowness.rows(), slowness.cols());
+        // `+ 0.0` turns a cell size of −0 into +0, so that −F h ≤ −0.
+        let h = slowness.cell() + 0.0;
+        let width = cols + 2 * PAD;
+        let n = (rows + 2 * PAD) * width;
+        // Built row by row (ghost rings included), each row grown and then
+        // filled while it is in the cache: one pass over the memory.
+        let mut value = Vec::with_capacity(n);
+        let mut state = Vec::with_capacity(n);
+        let ghosts = |value: &mut Vec<f64>, state: &mut Vec<u8>, count: usize| {
+            value.resize(value.len() + count, f64::INFINITY);
+            state.resize(state.len() + count, BLOCKED);
+        };
+        let mut passable_cells = 0;
+        ghosts(&mut value, &mut state, PAD * width + PAD);
+        for row in slowness.data().chunks_exact(cols) {
+            let start = value.len();
+            ghosts(&mut value, &mut state, cols);
+            let cells = value[start..].iter_mut().zip(&mut state[start..]);
+            for ((v, s), &f) in cells.zip(row) {
+                // An obstacle keeps +∞, which the stencil reads as "not
+                // accepted" as well (it is never a first neighbour).
+                if passable(f) {
+                    // `+ 0.0` turns −0 (a slowness of −0) into +0, so that
+                    // the cell reads as not accepted (−F h ≤ −0).
+                    *v = -(f * h + 0.0);
+                    *s = FAR;
+                    passable_cells += 1;
+                }
+            }
+            ghosts(&mut value, &mut state, 2 * PAD);
+        }
+        let rest = n - value.len();
+        ghosts(&mut value, &mut state, rest);
+        Self {
+            slowness,
+            h,
+            order,
+            width,
+            value,
+            state,
+            passable: passable_cells,
+            reached: 0,
+            band: Band::default(),
+            last: BandKey(0),
+            monotone: true,
+        }
+    }
+
+    /// Padded index of grid cell `(i, j)`.
+    #[inline]
+    fn pidx(&self, i: usize, j: usize) -> usize {
+        (i + PAD) * self.width + j + PAD
+    }
+
+    /// Sets `k` Accepted at `q`.
+    #[inline]
+    fn accept(&mut self, k: usize, q: f64) {
+        // Only the source can be accepted while Blocked.
+        self.reached += usize::from(self.state[k] != BLOCKED);
+        self.value[k] = q;
+        self.state[k] = ACCEPTED;
+    }
+
+    /// Records in the state bytes of the 4-neighbours of `k` that `k` is
+    /// accepted.
+    #[inline]
+    fn mark_neighbours(&mut self, k: usize) {
+        let w = self.width;
+        self.state[k - w] |= UP_N;
+        self.state[k + w] |= UP_S;
+        self.state[k - 1] |= UP_E;
+        self.state[k + 1] |= UP_W;
+    }
+
+    /// Accepts the source and the disc of radius [`SOURCE_INIT_RADIUS`]
+    /// around it at their exact distance, then seeds the band around them.
+    ///
+    /// A disc cell is initialized only when its slowness equals the source's
+    /// and so does the slowness of every cell in the row/column box spanned
+    /// by it and the source (that box contains the straight segment between
+    /// the two centers, so `F_source · distance` is the cost of that
+    /// segment). Other cells are left to the marcher. This keeps the
+    /// point-source singularity (where Q is a cone, not smooth) out of the
+    /// second-order stencil.
+    fn init_source(&mut self, (si, sj): (usize, usize)) {
+        let (rows, cols, h) = (self.slowness.rows(), self.slowness.cols(), self.h);
+        let fs = *self.slowness.get(si, sj);
+        self.accept(self.pidx(si, sj), 0.0);
+        let r = SOURCE_INIT_RADIUS as usize;
+        let (i_range, j_range) = (
+            si.saturating_sub(r)..(si + r + 1).min(rows),
+            sj.saturating_sub(r)..(sj + r + 1).min(cols),
+        );
+        if passable(fs) {
+            for i in i_range.clone() {
+                for j in j_range.clone() {
+                    let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
+                    let dist = (di * di + dj * dj).sqrt();
+                    if dist > 0.0
+                        && dist <= SOURCE_INIT_RADIUS
+                        && self.box_uniform((si, sj), (i, j), fs)
+                    {
+                        // `+ 0.0`: never −0 (which reads as not accepted).
+                        self.accept(self.pidx(i, j), fs * dist * h + 0.0);
+                    }
+                }
+            }
+        }
+        // Every accepted cell marks itself in its neighbours' bits before
+        // any of them is relaxed, so each stencil sees the whole disc.
+        for pass in [Self::mark_neighbours, Self::relax_neighbours] {
+            for i in i_range.clone() {
+                for j in j_range.clone() {
+                    let k = self.pidx(i, j);
+                    if self.state[k] & STATE_MASK == ACCEPTED {
+                        pass(self, k);
+                    }
+                }
+            }
+        }
+    }
+
+    /// True when every cell in the box spanned by `a` and `b` has slowness
+    /// exactly `f`.
+    fn box_uniform(&self, a: (usize, usize), b: (usize, usize), f: f64) -> bool {
+        let (i0, i1) = (a.0.min(b.0), a.0.max(b.0));
+        let (j0, j1) = (a.1.min(b.1), a.1.max(b.1));
+        (i0..=i1).all(|i| (j0..=j1).all(|j| *self.slowness.get(i, j) == f))
+    }
+
+    /// Pops the band until it is empty, accepting the smallest cell each time.
+    fn run(&mut self) {
+        loop {
+            // Lazy deletion: an entry is stale when its cell has been
+            // accepted or pushed again since (the state byte has moved on).
+            let state = &self.state;
+            let live = |key: BandKey| {
+                state[key.idx()] & ENTRY_MASK == TRIAL | (key.pushes() << PUSH_SHIFT)
+            };
+            let Some(key) = self.band.pop(live) else {
+                break;
+            };
+            let k = key.idx();
+            if !live(key) {
+                continue;
+            }
+            self.monotone &= self.last < key;
+            self.last = key;
+            self.accept(k, key.q());
+            self.relax_neighbours(k);
+        }
+    }
+
+    /// Marks the accepted `k` in its 4-neighbours and recomputes their
+    /// tentative values (ghost cells included: they are Blocked and ignored).
+    #[inline]
+    fn relax_neighbours(&mut self, k: usize) {
+        let w = self.width;
+        self.relax(k - w, UP_N);
+        self.relax(k + w, UP_S);
+        self.relax(k - 1, UP_E);
+        self.relax(k + 1, UP_W);
+    }
+
+    /// Recomputes the tentative value of a Far or Trial cell from its
+    /// accepted neighbours and pushes it into the band.
+    ///
+    /// The value is *replaced*, not only lowered: a second-order stencil that
+    /// becomes available later may give a (more accurate) larger value than
+    /// the first-order one computed before. A Far cell whose value stays
+    /// `+∞` (or NaN) is left Far, as it can never be accepted.
+    #[inline]
+    fn relax(&mut self, k: usize, up: u8) {
+        let s = self.state[k] | up;
+        let st = s & STATE_MASK;
+        if st >= ACCEPTED {
+            return;
+        }
+        self.state[k] = s;
+        let c = self.candidate(k, s);
+        if st == FAR && (c.is_nan() || c == f64::INFINITY) {
+            return;
+        }
+        let pushes = ((s >> PUSH_SHIFT) + 1) & 0b11;
+        self.state[k] = (s & !ENTRY_MASK) | TRIAL | (pushes << PUSH_SHIFT);
+        self.band.push(BandKey::new(c, k, pushes), c);
+    }
+
+    /// Upwind data of cell `k` along the axis of flat step `stride`: the
+    /// smaller accepted first neighbour `q1` (the minus side on ties) and the
+    /// cell behind it, `q2`; `+∞` for cells not accepted. `minus`/`plus`
+    /// say which first neighbours are accepted; only the values of accepted
+    /// cells are read (a ghost cell stands in for the others).
+    #[inline(always)]
+    fn axis_upwind(&self, k: usize, stride: usize, minus: bool, plus: bool) -> (f64, f64) {
+        let at = |on: bool, i: usize| self.value[if on { i } else { ABSENT }];
+        let (q_minus, q_plus) = (at(minus, k - stride), at(plus, k + stride));
+        if q_minus <= q_plus {
+            (q_minus, accepted_or_inf(at(minus, k - 2 * stride)))
+        } else {
+            (q_plus, accepted_or_inf(at(plus, k + 2 * stride)))
+        }
+    }
+
+    /// The Eikonal update of cell `k`, of state byte `s`, from its accepted
+    /// neighbours (it has at least one).
+    ///
+    /// Second order first (when asked); if that quadratic has no admissible
+    /// root, first order; if that fails too, the one-dimensional update
+    /// `min(Q_x, Q_y) + F h`. The result is never below an upwind neighbour.
+    #[inline]
+    fn candidate(&self, k: usize, s: u8) -> f64 {
+        let fh = -self.value[k];
+        let fho = FhOver::new(fh);
+        let up = s & (UP_S | UP_N | UP_W | UP_E);
+        if up.is_power_of_two() {
+            // One accepted neighbour (the usual first update of a cell): the
+            // two-axis code below would reduce to this one-axis update.
+            let w = self.width;
+            let (first, behind) = match up {
+                UP_S => (k - w, k - 2 * w),
+                UP_N => (k + w, k + 2 * w),
+                UP_W => (k - 1, k - 2),
+                _ => (k + 1, k + 2),
+            };
+            let q1 = self.value[first];
+            let term = match self.order {
+                Order::Second => AxisTerm::second(q1, accepted_or_inf(self.value[behind])),
+                Order::First => AxisTerm::first(q1),
+            };
+            return (term.v + fho.over(term.a)).max(q1);
+        }
+        let north = self.axis_upwind(k, self.width, s & UP_S != 0, s & UP_N != 0);
+        let east = self.axis_upwind(k, 1, s & UP_W != 0, s & UP_E != 0);
+        two_axis_update(self.order, north, east, fh, fho)
+    }
+
+    /// The values of the grid cells, row-major: Q where accepted, `+∞`
+    /// elsewhere. The padded `value` array is compacted in place (every
+    /// cell moves to a lower index, read before anything is written over it)
+    /// and reused, so no second grid is allocated.
+    fn into_values(self) -> Vec<f64> {
+        let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
+        let mut value = self.value;
+        if self.reached < self.passable {
+            // Cells cut off by obstacles still hold −F h.
+            for (v, &s) in value.iter_mut().zip(&self.state) {
+                if s & STATE_MASK < ACCEPTED {
+                    *v = f64::INFINITY;
+                }
+            }
+        }
+        for i in 0..rows {
+            let src = (i + PAD) * self.width + PAD;
+            value.copy_within(src..src + cols, i * cols);
+        }
+        value.truncate(rows * cols);
+        value
+    }
+}
+
+/// Solves `|∇Q| = F` on the grid by fast marching from the center of cell
+/// `source` (clamped into the grid), where `F = slowness` is the cost per
+/// meter. Returns Q in cost units (meters × slowness), `+∞` on obstacle cells
+/// (infinite, negative or NaN slowness) and cells they cut off.
+///
+/// Source initialization: the cells whose centers lie within 5 cells of
+/// the source center are accepted at the exact `F_source · distance`, but
+/// only those whose slowness — and that of every cell in the row/column box
+/// between them and the source — equals the source's, so the straight
+/// segment is known to cost exactly that. This keeps the point-source
+/// singularity out of the second-order stencil (what is left of it shrinks
+/// like `1/radius`: 0.30 h of maximum error with radius 2, 0.11 h with 5);
+/// the rest is marched.
+///
+/// The result is deterministic, bit for bit: cells are accepted in the
+/// order of (Q, row-major index). A cell size that is negative, NaN or
+/// infinite gives `Q = 0` at the source and `+∞` everywhere else.
+///
+/// ```
+/// use rhplan::grid::Grid;
+/// use rhplan::levelset::{fast_marching, Order};
+/// let slowness = Grid::new(41, 41, 0.5, 1.0);
+/// let q = fast_marching(&slowness, (20, 20), Order::Second);
+/// assert_eq!(*q.get(20, 20), 0.0);
+/// // 15 cells of 0.5 m due east: 7.5 m at unit slowness.
+/// assert!((q.get(20, 35) - 7.5).abs() < 1e-9);
+/// // A diagonal: the Euclidean 10·√2·0.5 m to within 0.4 of a cell.
+/// assert!((q.get(30, 30) - 50f64.sqrt()).abs() < 0.2);
+/// ```
+pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order) -> Grid<f64> {
+    march(slowness, source, order).0
+}
+
+/// [`fast_marching`], and whether the march accepted its cells in
+/// increasing (Q, index) order (see [`Marcher::monotone`]); `false` for the
+/// degenerate grids that are not marched.
+pub(super) fn march(
+    slowness: &Grid<f64>,
+    source: (usize, usize),
+    order: Order,
+) -> (Grid<f64>, bool) {
+    let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+    if slowness.is_empty() {
+        return (Grid::new(rows, cols, h, f64::INFINITY), false);
+    }
+    let source = (source.0.min(rows - 1), source.1.min(cols - 1));
+    if !(h.is_finite() && h >= 0.0) {
+        let mut q = Grid::new(rows, cols, h, f64::INFINITY);
+        q.set(source.0, source.1, 0.0);
+        return (q, false);
+    }
+    let mut marcher = Marcher::new(slowness, order);
+    marcher.init_source(source);
+    marcher.run();
+    let monotone = marcher.monotone;
+    let q = Grid::from_vec(rows, cols, h, marcher.into_values())
+        .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
+    (q, monotone)
+}

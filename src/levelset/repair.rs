@@ -1,0 +1,516 @@
+//! The incremental repair of a level set for a changed map.
+
+use crate::grid::Grid;
+
+use super::band::{Band, BandKey, PUSH_BITS};
+use super::march::SOURCE_INIT_RADIUS;
+use super::stencil::{two_axis_update, FhOver};
+use super::{fallback, passable, Order};
+
+/// Repair flag: the cell is in the repair region R.
+const IN_R: u8 = 1;
+/// Repair flag: the cell (of R) has been accepted by the repair.
+const DONE: u8 = 2;
+/// Repair flag: an event entry has been pushed for the cell.
+const EVENT: u8 = 4;
+/// Repair flag: the cell is set by the source initialization.
+const DISC: u8 = 8;
+/// Repair flag: the cell is an obstacle in the new map (never accepted).
+const WALL: u8 = 16;
+/// Kind of a repair band entry (in the push bits of its key): the
+/// tentative value of a cell of R. At equal (Q, index), a cell's own entry
+/// pops before its sentinel.
+const CELL_ENTRY: u8 = 0;
+/// Kind of a repair band entry: a cell outside R is accepted (at its old
+/// key), which relaxes its neighbours in R.
+const EVENT_ENTRY: u8 = 1;
+/// Kind of a repair band entry: the old key of a cell of R has come.
+const SENTINEL_ENTRY: u8 = 2;
+/// Acceptance time of the cells the source initialization sets.
+const INIT: u128 = 0;
+/// Just after the source initialization, before the first pop.
+const AFTER_INIT: u128 = 1;
+/// Acceptance time of a cell of R not accepted yet.
+const NEVER: u128 = u128::MAX;
+
+/// The acceptance time of the cell `idx` accepted at `q`: its band key
+/// (kind bits zero). Every such time is above [`AFTER_INIT`].
+#[inline]
+fn time(q: f64, idx: usize) -> u128 {
+    BandKey::new(q, idx, 0).0
+}
+
+/// The exact repair of a monotone march (see [`fast_marching_repair`]).
+struct Repair<'a> {
+    rows: usize,
+    cols: usize,
+    /// Cell size, as [`Marcher`](super::march::Marcher) has it.
+    h: f64,
+    order: Order,
+    /// The new slowness.
+    slowness: &'a [f64],
+    /// Old Q outside R and at cells of R not accepted yet; new Q at
+    /// accepted cells of R.
+    q: &'a mut [f64],
+    /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`], [`WALL`].
+    flags: Vec<u8>,
+    /// Per cell of R: the tentative value of its last relaxation (`+∞`
+    /// before the first).
+    tent: Vec<f64>,
+    /// The cells of R, in the order they joined it.
+    region: Vec<usize>,
+    /// The cells whose Q has changed so far, with their old Q.
+    changed_q: Vec<(usize, f64)>,
+    /// The tentative values of the cells of R ([`CELL_ENTRY`]).
+    band: Band,
+    /// Event and sentinel entries, at old keys: a band of their own, as
+    /// they follow the old front while `band` follows the new one.
+    old_band: Band,
+    /// The repair gives up when R grows larger than this.
+    limit: usize,
+}
+
+/// True when the repair band entry `key` is still to be processed.
+#[inline]
+fn repair_live(flags: &[u8], tent: &[f64], key: BandKey) -> bool {
+    let (k, f) = (key.idx(), flags[key.idx()]);
+    match key.pushes() {
+        CELL_ENTRY => f & (IN_R | DONE) == IN_R && tent[k].to_bits() == key.q().to_bits(),
+        EVENT_ENTRY => f & IN_R == 0,
+        _ => f & (IN_R | DONE) == IN_R,
+    }
+}
+
+impl<'a> Repair<'a> {
+    /// The cells at distance `d` along the axes of `k`: south, north, west,
+    /// east (`None` outside the grid).
+    #[inline]
+    fn at(&self, k: usize, d: usize) -> [Option<usize>; 4] {
+        let (i, j) = (k / self.cols, k % self.cols);
+        [
+            (i >= d).then(|| k - d * self.cols),
+            (i + d < self.rows).then(|| k + d * self.cols),
+            (j >= d).then(|| k - d),
+            (j + d < self.cols).then(|| k + d),
+        ]
+    }
+
+    /// When cell `z` is accepted in the new march, as far as known now:
+    /// [`INIT`] for the source initialization, its new key for an accepted
+    /// cell of R, [`NEVER`] for the other cells of R, its old key elsewhere
+    /// (`+∞` keys for cells never reached, which no finite time reaches).
+    #[inline]
+    fn time_of(&self, z: usize) -> u128 {
+        let f = self.flags[z];
+        if f & (IN_R | DONE) == IN_R {
+            NEVER
+        } else if f & DISC != 0 {
+            INIT
+        } else {
+            time(self.q[z], z)
+        }
+    }
+
+    /// Upwind data along one axis (as [`Marcher::axis_upwind`](super::march::Marcher::axis_upwind)) of cell `k`
+    /// at coordinate `pos` of `len` with flat step `stride`, counting as
+    /// accepted the cells accepted at time `r` or before.
+    #[inline]
+    fn axis(&self, k: usize, pos: usize, len: usize, stride: usize, r: u128) -> (f64, f64) {
+        let acc = |z: usize| self.time_of(z) <= r;
+        let minus = pos >= 1 && acc(k - stride);
+        let plus = pos + 1 < len && acc(k + stride);
+        let q_minus = if minus {
+            self.q[k - stride]
+        } else {
+            f64::INFINITY
+        };
+        let q_plus = if plus {
+            self.q[k + stride]
+        } else {
+            f64::INFINITY
+        };
+        if q_minus <= q_plus {
+            let behind = minus && pos >= 2 && acc(k - 2 * stride);
+            (
+                q_minus,
+                if behind {
+                    self.q[k - 2 * stride]
+                } else {
+                    f64::INFINITY
+                },
+            )
+        } else {
+            let behind = plus && pos + 2 < len && acc(k + 2 * stride);
+            (
+                q_plus,
+                if behind {
+                    self.q[k + 2 * stride]
+                } else {
+                    f64::INFINITY
+                },
+            )
+        }
+    }
+
+    /// [`Marcher::candidate`](super::march::Marcher::candidate) of cell `k` (which has an accepted
+    /// 4-neighbour) relaxed at time `r`: its stencil reads the cells
+    /// accepted at `r` or before. The same arithmetic in the same order
+    /// (the one-neighbour shortcut there gives what the two-axis code gives
+    /// here), so the same bits.
+    fn candidate(&self, k: usize, r: u128) -> f64 {
+        let (i, j) = (k / self.cols, k % self.cols);
+        let north = self.axis(k, i, self.rows, self.cols, r);
+        let east = self.axis(k, j, self.cols, 1, r);
+        let fh = self.slowness[k] * self.h + 0.0;
+        two_axis_update(self.order, north, east, fh, FhOver::new(fh))
+    }
+
+    /// Relaxes the passable cell `k` of R at time `r` (its tentative value
+    /// becomes its candidate at `r`) and pushes it, at the current time
+    /// `now`. An error when the new march would be non-monotone there.
+    fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), &'static str> {
+        let c = self.candidate(k, r);
+        self.tent[k] = c;
+        if c < f64::INFINITY {
+            let key = BandKey::new(c, k, CELL_ENTRY);
+            if key.0 <= now {
+                return Err(fallback::NEW_ORDER);
+            }
+            self.band.push(key, c);
+        } else if c.is_nan() {
+            return Err(fallback::NAN);
+        }
+        // A value of +∞ is never accepted at a finite time: the cell ends at
+        // +∞ as in the full march, and its older entries are stale.
+        Ok(())
+    }
+
+    /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
+    fn relax_around(&mut self, x: usize, t: u128) -> Result<(), &'static str> {
+        for w in self.at(x, 1).into_iter().flatten() {
+            if self.flags[w] & (IN_R | DONE | WALL) == IN_R {
+                self.relax(w, t, t)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds `d` to R.
+    fn enter(&mut self, d: usize) {
+        self.flags[d] |= IN_R;
+        self.tent[d] = f64::INFINITY;
+        self.region.push(d);
+    }
+
+    /// Sets up the cell `d` that joined R at time `t` (before anything
+    /// happens at `t`): its tentative value as the full march has it just
+    /// before `t` (its candidate at the latest time one of its 4-neighbours
+    /// was accepted), the sentinel at its old key, and event entries for
+    /// its 4-neighbours outside R not accepted yet.
+    /// (`relaxed_now`: the cell is relaxed at `t` right after, which
+    /// replaces that tentative value, so it is not computed.)
+    fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), &'static str> {
+        if self.region.len() > self.limit {
+            return Err(fallback::LARGE);
+        }
+        if self.flags[d] & WALL == 0 {
+            let nbrs = self.at(d, 1);
+            if !relaxed_now {
+                let last = nbrs
+                    .iter()
+                    .flatten()
+                    .map(|&x| self.time_of(x))
+                    .filter(|&tx| tx < t)
+                    .max();
+                if let Some(r) = last {
+                    self.relax(d, r, t)?;
+                }
+            }
+            // An event for a neighbour x accepted after `d` in the old march
+            // is never needed: by then `d` is either accepted, or known to
+            // have changed (accepted early, or not at its old key), and that
+            // brings x into R.
+            let t_d = time(self.q[d], d);
+            for x in nbrs.into_iter().flatten() {
+                let qx = self.q[x];
+                if self.flags[x] & (IN_R | DISC | EVENT) == 0
+                    && qx < f64::INFINITY
+                    && time(qx, x) > t
+                    && time(qx, x) < t_d
+                {
+                    self.flags[x] |= EVENT;
+                    self.old_band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
+                }
+            }
+        }
+        let q_old = self.q[d];
+        if q_old < f64::INFINITY {
+            self.old_band
+                .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
+        }
+        Ok(())
+    }
+
+    /// The key of `z` has changed and that is known at time `t`: every cell
+    /// whose stencil reads `z` (4 at distance 1 and 4 at distance 2 along
+    /// the axes) and which was accepted after `t` in the old march joins R.
+    /// (`accepted`: `z` was accepted at `t` and relaxes its 4-neighbours
+    /// next.)
+    fn grow(&mut self, z: usize, t: u128, accepted: bool) -> Result<(), &'static str> {
+        let mut joined = [(0usize, false); 8];
+        let mut n = 0;
+        for d in [1, 2] {
+            for y in self.at(z, d).into_iter().flatten() {
+                if self.flags[y] & (IN_R | DISC | WALL) == 0 && time(self.q[y], y) > t {
+                    self.enter(y);
+                    joined[n] = (y, accepted && d == 1);
+                    n += 1;
+                }
+            }
+        }
+        for &(y, relaxed_now) in &joined[..n] {
+            self.seed(y, t, relaxed_now)?;
+        }
+        Ok(())
+    }
+
+    /// Pops the repair bands, smallest entry first, until they are empty.
+    fn run(&mut self) -> Result<(), &'static str> {
+        loop {
+            let (flags, tent) = (&self.flags, &self.tent);
+            let live = |k| repair_live(flags, tent, k);
+            let next = match (self.band.peek(live), self.old_band.peek(live)) {
+                (None, None) => return Ok(()),
+                (Some(a), Some(b)) if b < a => self.old_band.pop(live),
+                (Some(_), _) => self.band.pop(live),
+                (None, Some(_)) => self.old_band.pop(live),
+            };
+            let Some(key) = next.filter(|&k| live(k)) else {
+                continue;
+            };
+            let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
+            match key.pushes() {
+                CELL_ENTRY => {
+                    let q_old = self.q[k];
+                    let t_old = time(q_old, k);
+                    if q_old.to_bits() != key.q().to_bits() {
+                        self.changed_q.push((k, q_old));
+                    }
+                    self.q[k] = key.q();
+                    self.flags[k] |= DONE;
+                    if t < t_old {
+                        self.grow(k, t, true)?;
+                    }
+                    self.relax_around(k, t)?;
+                }
+                EVENT_ENTRY => self.relax_around(k, t)?,
+                _ => self.grow(k, t, false)?,
+            }
+        }
+    }
+}
+
+/// The cells [`Marcher::init_source`](super::march::Marcher::init_source) sets for `source` (in the grid):
+/// the source, and the disc cells whose box to the source has the source's
+/// slowness, in row-major order.
+fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
+    let (rows, cols) = (slowness.rows(), slowness.cols());
+    let r = SOURCE_INIT_RADIUS as usize;
+    let fs = *slowness.get(si, sj);
+    let mut disc = Vec::new();
+    for i in si.saturating_sub(r)..(si + r + 1).min(rows) {
+        for j in sj.saturating_sub(r)..(sj + r + 1).min(cols) {
+            let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
+            let dist = (di * di + dj * dj).sqrt();
+            let uniform = (i.min(si)..=i.max(si))
+                .all(|a| (j.min(sj)..=j.max(sj)).all(|b| *slowness.get(a, b) == fs));
+            if (i, j) == (si, sj)
+                || (passable(fs) && dist > 0.0 && dist <= SOURCE_INIT_RADIUS && uniform)
+            {
+                disc.push(i * cols + j);
+            }
+        }
+    }
+    disc
+}
+
+/// Repairs `q = fast_marching(old_slowness, source, order)` (row-major)
+/// in place for a new slowness that differs from the old one at the cells
+/// `changed` (sorted or not, no duplicates; `flags` has [`WALL`] on the
+/// obstacles of the new map and nothing else): `q` becomes
+/// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
+/// size of the repair region R (the cells whose Q was recomputed) and the
+/// cells whose Q changed; on an error `q` is left as it was.
+///
+/// Preconditions: the grids have the same shape, a valid cell size and at
+/// least one cell, and the old march was monotone ([`Marcher::monotone`](super::march::Marcher::monotone)),
+/// so a cell was accepted before another exactly when its (Q, index) key is
+/// smaller (the source initialization's cells before all).
+///
+/// The repair replays the new march restricted to R with every other cell
+/// frozen at its old value and old acceptance time, in the spirit of the
+/// dynamic repairs of D*/E* (Philippsen & Siegwart, "An interpolated
+/// dynamic navigation function", ICRA 2005) and the local level-set
+/// recomputation of Xu, Stilwell & Kurdila ("Efficient computation of
+/// level sets for path planning", IROS 2009), but replicating this FMM's
+/// arithmetic and acceptance order exactly. Times are (Q, index) keys; the
+/// source initialization's cells come at time 0, before all.
+///
+/// A cell's value is the candidate of its last relaxation, which reads its
+/// 4-neighbours and second neighbours accepted by then. So a cell outside R
+/// keeps its old value and key as long as every cell of its stencil (the 8
+/// cells at distance 1 and 2 along the axes) is accepted at the same key in
+/// both marches, or after it in both. R starts as the changed cells and
+/// grows, at the moment that is first known to fail:
+/// - a cell of R accepted at a new key below its old one: every dependent
+///   with an old key above the new one joins R;
+/// - a cell of R not accepted when its old key comes (its sentinel pops):
+///   every dependent with an old key above it joins R.
+///
+/// A cell joining R at time t gets the tentative value the full march has
+/// for it just before t: its candidate at the latest time one of its
+/// 4-neighbours was accepted, reading the cells accepted by then. Events
+/// (cells outside R, accepted at their old keys) relax their neighbours in
+/// R, as the march would. Errors (the caller recomputes in full): a change
+/// that alters the source initialization disc, a push at or below the
+/// current time (the new march would not be monotone), or R passing half
+/// of a large grid.
+pub(super) fn fast_marching_repair(
+    q: &mut [f64],
+    old_slowness: &Grid<f64>,
+    new_slowness: &Grid<f64>,
+    source: (usize, usize),
+    order: Order,
+    changed: &[usize],
+    flags: Vec<u8>,
+) -> Result<(usize, Vec<usize>), &'static str> {
+    let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
+    let source = (source.0.min(rows - 1), source.1.min(cols - 1));
+    let r = SOURCE_INIT_RADIUS as usize;
+    let in_box = |k: usize| {
+        let (i, j) = (k / cols, k % cols);
+        i.abs_diff(source.0) <= r && j.abs_diff(source.1) <= r
+    };
+    // The cells `Marcher::init_source` sets: the same in both marches unless
+    // a change in the box alters the disc.
+    // (Their values are `F_source · distance`: the same when the source's
+    // slowness is.)
+    let disc = source_disc(new_slowness, source);
+    let same_source = {
+        let k = source.0 * cols + source.1;
+        old_slowness.data()[k].to_bits() == new_slowness.data()[k].to_bits()
+    };
+    if changed.iter().any(|&k| in_box(k))
+        && (disc != source_disc(old_slowness, source) || (disc.len() > 1 && !same_source))
+    {
+        return Err(fallback::SOURCE_DISC);
+    }
+    let n = rows * cols;
+    let mut rep = Repair {
+        rows,
+        cols,
+        h: new_slowness.cell() + 0.0,
+        order,
+        slowness: new_slowness.data(),
+        q,
+        flags,
+        tent: vec![0.0; n],
+        region: Vec::with_capacity(changed.len() * 4),
+        changed_q: Vec::new(),
+        band: Band::default(),
+        old_band: Band::default(),
+        limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
+    };
+    for &k in &disc {
+        rep.flags[k] |= DISC;
+    }
+    // A changed cell of the box outside the disc is marched as any other;
+    // the source itself (when its change leaves the disc as it was) is set
+    // at 0 in both marches.
+    let changed: Vec<usize> = changed
+        .iter()
+        .copied()
+        .filter(|&k| rep.flags[k] & DISC == 0)
+        .collect();
+    for &k in &changed {
+        rep.enter(k);
+    }
+    let mut done = changed
+        .iter()
+        .try_for_each(|&k| rep.seed(k, AFTER_INIT, false));
+    if done.is_ok() {
+        done = rep.run();
+    }
+    if let Err(why) = done {
+        for &(k, v) in &rep.changed_q {
+            rep.q[k] = v;
+        }
+        return Err(why);
+    }
+    for &k in &rep.region {
+        if rep.flags[k] & DONE == 0 {
+            let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
+            if v.to_bits() != f64::INFINITY.to_bits() {
+                rep.changed_q.push((k, v));
+            }
+        }
+    }
+    Ok((
+        rep.region.len(),
+        rep.changed_q.iter().map(|&(k, _)| k).collect(),
+    ))
+}
+
+/// The cells where the slowness `old` and `new` differ bit for bit, the
+/// repair's initial flags ([`WALL`] on the obstacles of `new`), and
+/// whether `old` matches `copy` (its `f32` copy). Compared by blocks, which
+/// vectorizes; only the blocks that differ are searched cell by cell.
+pub(super) fn scan_maps(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, Vec<u8>, bool) {
+    const BLOCK: usize = 256;
+    let mut changed = Vec::new();
+    let mut flags = Vec::with_capacity(new.len());
+    let mut same_old = old.len() == copy.len() && old.len() == new.len();
+    let blocks = old
+        .chunks(BLOCK)
+        .zip(new.chunks(BLOCK))
+        .zip(copy.chunks(BLOCK));
+    for (b, ((o, n), c)) in blocks.enumerate() {
+        let same_copy = o.iter().zip(c).fold(true, |acc, (&x, &y)| {
+            acc & ((x as f32).to_bits() == y.to_bits())
+        });
+        same_old &= same_copy;
+        flags.extend(n.iter().map(|&f| if passable(f) { 0 } else { WALL }));
+        let differ = o
+            .iter()
+            .zip(n)
+            .fold(false, |acc, (x, y)| acc | (x.to_bits() != y.to_bits()));
+        if differ {
+            let cells = o.iter().zip(n).enumerate();
+            changed.extend(
+                cells
+                    .filter(|(_, (x, y))| x.to_bits() != y.to_bits())
+                    .map(|(k, _)| b * BLOCK + k),
+            );
+        }
+    }
+    (changed, flags, same_old)
+}
+
+/// The repair's initial flags for the new slowness `new` (see
+/// [`scan_maps`]).
+#[cfg(test)]
+pub(super) fn wall_flags(new: &[f64]) -> Vec<u8> {
+    new.iter()
+        .map(|&f| if passable(f) { 0 } else { WALL })
+        .collect()
+}
+
+/// Number of cells where `a` and `b` differ bit for bit (all of them when
+/// their sizes differ).
+pub(super) fn changed_q_cells(a: &Grid<f64>, b: &Grid<f64>) -> usize {
+    if a.len() != b.len() {
+        return b.len();
+    }
+    let same = |(x, y): (&f64, &f64)| x.to_bits() == y.to_bits();
+    a.data().iter().zip(b.data()).filter(|&p| !same(p)).count()
+}
