@@ -1,0 +1,401 @@
+//! The level set Q (cost-to-go) of the paper, computed by fast marching.
+//!
+//! Q solves the Eikonal equation `|∇Q| = F(z)` with `Q = 0` at the goal,
+//! where `F` is the *slowness* (cost per meter of travel, `1 + g` for a risk
+//! map `g`). Q(z) is the cost of the cheapest path from `z` to the goal, and
+//! `−∇Q(z)` is the direction of that path (the paper's "global path").
+//!
+//! - [`fast_marching`] is the solver: Sethian's fast marching method,
+//!   first- or second-order upwind differences. The narrow band is an
+//!   exact bucketed priority queue and the grid is padded, 9 bytes a cell;
+//!   this is about 2.5× the speed of the textbook binary heap, with the
+//!   same result bit for bit (see `Marcher` and `Band` in the source).
+//! - [`LevelSet`] holds Q together with per-cell upwind gradients, samples
+//!   both bilinearly and follows `−∇Q` to produce the global path.
+//! - [`LevelSet::update`] (and [`LevelSet::update_in_place`]) bring a level
+//!   set to a changed map exactly — the same bits as a full
+//!   [`LevelSet::compute`] — recomputing only the cells whose value can
+//!   change ([`UpdateStats`] says how many, or why it recomputed in full).
+//!
+//! Slowness conventions: finite non-negative values are costs per meter;
+//! `f64::INFINITY` (and any NaN or negative value) marks an obstacle, a cell
+//! that is never reached and keeps `Q = +∞`.
+
+mod band;
+mod march;
+mod repair;
+mod sample;
+mod stencil;
+#[cfg(test)]
+mod tests;
+
+pub use march::fast_marching;
+
+use crate::grid::{Grid, Pos};
+
+use march::march;
+use repair::{changed_q_cells, fast_marching_repair, scan_maps};
+use sample::{clamped_cell, upwind_derivative, upwind_gradients};
+
+/// Accuracy of the upwind finite differences used by [`fast_marching`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// First-order upwind differences (Sethian's original scheme).
+    First,
+    /// Second-order upwind differences wherever the upwind data allows them,
+    /// first order elsewhere.
+    Second,
+}
+
+/// True when a cell of slowness `f` can be traversed.
+#[inline]
+fn passable(f: f64) -> bool {
+    f.is_finite() && f >= 0.0
+}
+
+/// Why [`LevelSet::update`] fell back to a full recompute (the values of
+/// [`UpdateStats::full_recompute`]).
+pub mod fallback {
+    /// The level set was not made by [`super::LevelSet::compute`] (or by an
+    /// update of one), so the march it came from is unknown.
+    pub const NOT_MARCHED: &str = "the level set was not computed by LevelSet::compute";
+    /// The grids differ in rows, columns or cell size.
+    pub const SHAPE: &str = "the slowness grids differ in size or cell size from the level set";
+    /// `old_slowness` is not the map the level set was computed on (checked
+    /// against the level set's `f32` copy of it).
+    pub const OLD_MAP: &str = "old_slowness is not the map the level set was computed on";
+    /// The previous march did not accept its cells in increasing (Q, index)
+    /// order (a tentative value fell below the last accepted one, which
+    /// ties at slowness 0 can cause), so acceptance times are not known from
+    /// Q alone.
+    pub const OLD_ORDER: &str =
+        "the previous march did not accept cells in increasing (Q, index) order";
+    /// A change near the source alters the disc of cells the source
+    /// initialization sets to their exact distance.
+    pub const SOURCE_DISC: &str = "a change alters the source initialization disc";
+    /// The new march would not accept its cells in increasing (Q, index)
+    /// order.
+    pub const NEW_ORDER: &str =
+        "the new march would not accept cells in increasing (Q, index) order";
+    /// A recomputed value came out NaN (never seen; a guard).
+    pub const NAN: &str = "a recomputed value is NaN";
+    /// The repair region grew past half of a large grid (65,536 cells or
+    /// more), where a full recompute costs less than the rest of the
+    /// repair.
+    pub const LARGE: &str = "the repair region grew past half of the grid";
+}
+
+/// What [`LevelSet::update`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct UpdateStats {
+    /// Cells whose slowness differs (bit for bit) between the two maps.
+    pub changed_cells: usize,
+    /// Cells whose Q was recomputed: the repair region, or every cell when
+    /// the update fell back to a full recompute.
+    pub recomputed_cells: usize,
+    /// Cells whose Q differs (bit for bit) from the previous level set's.
+    pub changed_q_cells: usize,
+    /// Why the update fell back to a full recompute; `None` when it
+    /// repaired.
+    pub full_recompute: Option<&'static str>,
+}
+
+/// The level set Q (cost-to-go to a goal) with its upwind gradient.
+#[derive(Clone, Debug)]
+pub struct LevelSet {
+    /// Q per cell (cost units), `+∞` where unreachable.
+    q: Grid<f64>,
+    /// Upwind `∂Q/∂s` (north) per cell.
+    grad_s: Grid<f64>,
+    /// Upwind `∂Q/∂e` (east) per cell.
+    grad_e: Grid<f64>,
+    /// Center of the source (goal) cell.
+    source: Pos,
+    /// Slowness per cell (when known): the gradient at a point blends only
+    /// the corners of its own cell's slowness, so a land neighbour's huge
+    /// gradient does not bend −∇Q next to a shore.
+    slowness: Option<Vec<f32>>,
+    /// How Q was marched, when [`LevelSet::compute`] (or an update) made it.
+    march: Option<MarchInfo>,
+}
+
+/// How a [`LevelSet`]'s Q was marched, for [`LevelSet::update`].
+#[derive(Clone, Copy, Debug)]
+struct MarchInfo {
+    /// The goal [`LevelSet::compute`] was given.
+    goal: Pos,
+    /// The source cell.
+    cell: (usize, usize),
+    /// Whether the march accepted its cells in increasing (Q, index) order.
+    monotone: bool,
+}
+
+impl LevelSet {
+    /// Computes Q by second-order fast marching from the cell containing
+    /// `goal` (clamped into the grid), for the given slowness (cost per
+    /// meter).
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let ls = LevelSet::compute(&Grid::new(50, 50, 2.0, 1.0), Pos::new(51.0, 51.0));
+    /// assert_eq!(ls.source(), Pos::new(51.0, 51.0));
+    /// assert_eq!(ls.value(ls.source()), 0.0);
+    /// // 30 m due north of the goal costs 30 at unit slowness.
+    /// assert!((ls.value(Pos::new(81.0, 51.0)) - 30.0).abs() < 1e-9);
+    /// ```
+    pub fn compute(slowness: &Grid<f64>, goal: Pos) -> LevelSet {
+        if slowness.is_empty() {
+            return Self::from_parts(
+                Grid::new(
+                    slowness.rows(),
+                    slowness.cols(),
+                    slowness.cell(),
+                    f64::INFINITY,
+                ),
+                goal,
+            );
+        }
+        let (i, j) = clamped_cell(slowness, goal);
+        let (q, monotone) = march(slowness, (i, j), Order::Second);
+        let mut ls = Self::from_parts(q, slowness.center(i, j));
+        ls.slowness = Some(slowness.data().iter().map(|&f| f as f32).collect());
+        ls.march = Some(MarchInfo {
+            goal,
+            cell: (i, j),
+            monotone,
+        });
+        ls
+    }
+
+    /// The level set of `new_slowness` for the same goal, from this one
+    /// (computed on `old_slowness`): equal to
+    /// `LevelSet::compute(new_slowness, goal)` bit for bit — Q, gradient
+    /// grids and everything sampled from them — but only the cells whose
+    /// value can change are recomputed, and the gradients only around the
+    /// cells whose Q changed.
+    ///
+    /// The repair replays the fast march restricted to a region R with
+    /// every other cell frozen at its old value and acceptance time (an
+    /// exact, E*-style repair, after Philippsen & Siegwart's dynamic
+    /// navigation functions and Xu, Stilwell & Kurdila's local level-set
+    /// recomputation). R starts as the cells whose slowness changed and
+    /// grows, as the replay goes, by every cell whose stencil (the cells at
+    /// distance 1 and 2 along the axes) reads a cell whose (Q, index) key
+    /// changed and that was accepted after the moment the change became
+    /// known. Its cost is about that of marching R, plus a few linear passes
+    /// (comparing the maps, copying the grids).
+    ///
+    /// It recomputes in full instead, and says why in
+    /// [`UpdateStats::full_recompute`] (see [`fallback`]), when the level
+    /// set did not come from [`LevelSet::compute`], the grids do not match,
+    /// a change lies within 5 cells (the exactly initialized disc's box) of
+    /// the source, or the old or new march does not accept its cells in
+    /// increasing (Q, index) order (ties at slowness 0 can do that).
+    /// `old_slowness` must be the map this level set was computed on; that
+    /// is checked against its `f32` copy of the map.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let old = Grid::new(60, 60, 1.0, 1.0);
+    /// let goal = Pos::new(10.5, 10.5);
+    /// let ls = LevelSet::compute(&old, goal);
+    /// // A 5×5 island.
+    /// let mut new = old.clone();
+    /// for i in 30..35 {
+    ///     for j in 40..45 {
+    ///         new.set(i, j, f64::INFINITY);
+    ///     }
+    /// }
+    /// let (updated, stats) = ls.update(&old, &new);
+    /// assert_eq!(stats.full_recompute, None);
+    /// assert_eq!(stats.changed_cells, 25);
+    /// assert!(stats.recomputed_cells < 3600);
+    /// assert_eq!(updated.q(), LevelSet::compute(&new, goal).q());
+    /// ```
+    pub fn update(
+        &self,
+        old_slowness: &Grid<f64>,
+        new_slowness: &Grid<f64>,
+    ) -> (LevelSet, UpdateStats) {
+        let mut ls = self.clone();
+        let stats = ls.update_in_place(old_slowness, new_slowness);
+        (ls, stats)
+    }
+
+    /// [`LevelSet::update`] in place: the same result, without copying the
+    /// grids (on a small repair, copying them is most of the work).
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let old = Grid::new(60, 60, 1.0, 1.0);
+    /// let goal = Pos::new(10.5, 10.5);
+    /// let mut ls = LevelSet::compute(&old, goal);
+    /// let mut new = old.clone();
+    /// new.set(40, 40, 1e6);
+    /// let stats = ls.update_in_place(&old, &new);
+    /// assert_eq!(stats.full_recompute, None);
+    /// assert_eq!(ls.q(), LevelSet::compute(&new, goal).q());
+    /// ```
+    pub fn update_in_place(
+        &mut self,
+        old_slowness: &Grid<f64>,
+        new_slowness: &Grid<f64>,
+    ) -> UpdateStats {
+        let full = |ls: &mut LevelSet, reason: &'static str, changed: usize| {
+            let goal = ls.march.map_or(ls.source, |m| m.goal);
+            let new = LevelSet::compute(new_slowness, goal);
+            let stats = UpdateStats {
+                changed_cells: changed,
+                recomputed_cells: new_slowness.len(),
+                changed_q_cells: changed_q_cells(&ls.q, &new.q),
+                full_recompute: Some(reason),
+            };
+            *ls = new;
+            stats
+        };
+        let same_shape = |g: &Grid<f64>| {
+            g.rows() == self.q.rows()
+                && g.cols() == self.q.cols()
+                && g.cell().to_bits() == self.q.cell().to_bits()
+        };
+        let n = new_slowness.len();
+        if !(same_shape(old_slowness) && same_shape(new_slowness)) {
+            return full(self, fallback::SHAPE, n);
+        }
+        let (Some(info), Some(copy)) = (self.march, &self.slowness) else {
+            return full(self, fallback::NOT_MARCHED, n);
+        };
+        let h = self.q.cell();
+        if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
+            return full(self, fallback::NOT_MARCHED, n);
+        }
+        let (changed, flags, same_old) = scan_maps(old_slowness.data(), new_slowness.data(), copy);
+        if !same_old {
+            return full(self, fallback::OLD_MAP, changed.len());
+        }
+        if changed.is_empty() {
+            return UpdateStats::default();
+        }
+        if !info.monotone {
+            return full(self, fallback::OLD_ORDER, changed.len());
+        }
+        let repaired = fast_marching_repair(
+            self.q.data_mut(),
+            old_slowness,
+            new_slowness,
+            info.cell,
+            Order::Second,
+            &changed,
+            flags,
+        );
+        let (region, changed_q) = match repaired {
+            Ok(r) => r,
+            Err(reason) => return full(self, reason, changed.len()),
+        };
+        let (rows, cols) = (self.q.rows(), self.q.cols());
+        let q = self.q.data();
+        let (gs, ge) = (self.grad_s.data_mut(), self.grad_e.data_mut());
+        // Upwind gradients read one neighbour each way: recompute them over
+        // each row's span of changed cells and their 4-neighbours, in order.
+        let mut spans = vec![(usize::MAX, 0usize); rows];
+        for &k in &changed_q {
+            let (i, j) = (k / cols, k % cols);
+            let widen = |s: &mut (usize, usize), lo: usize, hi: usize| {
+                *s = (s.0.min(lo), s.1.max(hi));
+            };
+            widen(&mut spans[i], j.saturating_sub(1), (j + 1).min(cols - 1));
+            if i >= 1 {
+                widen(&mut spans[i - 1], j, j);
+            }
+            if i + 1 < rows {
+                widen(&mut spans[i + 1], j, j);
+            }
+        }
+        for (i, &(lo, hi)) in spans.iter().enumerate() {
+            for j in lo..=hi.min(cols - 1) {
+                let c = i * cols + j;
+                gs[c] = upwind_derivative(q, c, i, rows, cols, h);
+                ge[c] = upwind_derivative(q, c, j, cols, 1, h);
+            }
+        }
+        if let Some(copy) = &mut self.slowness {
+            for &k in &changed {
+                copy[k] = new_slowness.data()[k] as f32;
+            }
+        }
+        // The repair checked that the new march is monotone.
+        self.march = Some(MarchInfo {
+            monotone: true,
+            ..info
+        });
+        UpdateStats {
+            changed_cells: changed.len(),
+            recomputed_cells: region,
+            changed_q_cells: changed_q.len(),
+            full_recompute: None,
+        }
+    }
+
+    /// Wraps an already computed Q and builds its gradient grids; the source
+    /// is the center of the first cell with the smallest Q.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// // Q = distance east of column 0 on a 1 m grid.
+    /// let q = Grid::from_vec(1, 4, 1.0, vec![0.0, 1.0, 2.0, 3.0]).unwrap();
+    /// let ls = LevelSet::from_q(q);
+    /// assert_eq!(ls.source(), Pos::new(0.5, 0.5));
+    /// assert_eq!(ls.gradient(Pos::new(0.5, 2.5)), nalgebra::Vector2::new(0.0, 1.0));
+    /// ```
+    pub fn from_q(q: Grid<f64>) -> LevelSet {
+        let best = q
+            .data()
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| !v.is_nan())
+            .fold(None, |best: Option<(usize, f64)>, (k, &v)| match best {
+                Some((_, bv)) if v >= bv => best,
+                _ => Some((k, v)),
+            });
+        let source = match best {
+            Some((k, _)) => {
+                let (i, j) = q.rc(k);
+                q.center(i, j)
+            }
+            None => Pos::zeros(),
+        };
+        Self::from_parts(q, source)
+    }
+
+    /// Builds the gradient grids of `q` and stores `source`.
+    fn from_parts(q: Grid<f64>, source: Pos) -> LevelSet {
+        let (grad_s, grad_e) = upwind_gradients(&q);
+        LevelSet {
+            q,
+            grad_s,
+            grad_e,
+            source,
+            slowness: None,
+            march: None,
+        }
+    }
+
+    /// The Q grid.
+    pub fn q(&self) -> &Grid<f64> {
+        &self.q
+    }
+
+    /// The per-cell upwind gradient grids `(∂Q/∂s, ∂Q/∂e)`.
+    pub fn gradient_grids(&self) -> (&Grid<f64>, &Grid<f64>) {
+        (&self.grad_s, &self.grad_e)
+    }
+
+    /// The center of the source (goal) cell, where `Q = 0`.
+    pub fn source(&self) -> Pos {
+        self.source
+    }
+}
