@@ -13,7 +13,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use rhplan::config::Scenario;
 use rhplan::sim::{self, NoopObserver, RunOptions, Simulation};
-use rhplan::viz::RerunObserver;
+use rhplan::viz::{sinks, RerunObserver};
 
 fn riverine() -> Simulation {
     let s = Scenario::builtin("riverine").unwrap();
@@ -68,9 +68,7 @@ fn whole_run(c: &mut Criterion) {
     let path = std::env::temp_dir().join("rhplan-bench.rrd");
     c.bench_function("run/riverine_file", |b| {
         b.iter(|| {
-            let rec = rerun::RecordingStreamBuilder::new("rhplan")
-                .save(&path)
-                .unwrap();
+            let rec = sinks::file_stream(&path).unwrap();
             let mut obs = RerunObserver::new(rec);
             let mut sim = riverine();
             sim::run(&mut sim, &mut obs, RunOptions::default())

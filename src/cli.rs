@@ -1,5 +1,5 @@
 //! The command line, as clap parses it: raw values, no I/O. Validation
-//! happens in [`crate::config`] and `main`.
+//! happens in [`crate::config`] and [`crate::app::args`].
 
 use std::path::PathBuf;
 

@@ -7,9 +7,11 @@
 //! when Q must be recomputed. Everything streams to the Rerun viewer.
 //!
 //! The core ([`sim`] and below) is pure; [`viz`] is the only module that
-//! talks to Rerun.
+//! talks to Rerun; [`app`] is the command line's application layer (one
+//! function per subcommand), which the `rhplan` binary only dispatches to.
 #![warn(missing_docs)]
 
+pub mod app;
 pub mod batch;
 pub mod cli;
 pub mod config;

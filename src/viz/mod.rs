@@ -13,6 +13,7 @@ pub mod blueprint;
 pub mod figures;
 pub mod layout;
 pub mod paths;
+pub mod sinks;
 
 use image::{RgbImage, Rgba, RgbaImage};
 use rerun::RecordingStream;

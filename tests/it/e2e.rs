@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use crate::decode::{decode, Decoded};
 use rhplan::config::Scenario;
 use rhplan::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
-use rhplan::viz::{blueprint::blueprint, paths, RerunObserver};
+use rhplan::viz::{paths, sinks, RerunObserver};
 
 fn riverine() -> Simulation {
     let scenario = Scenario::builtin("riverine").unwrap();
@@ -14,10 +14,7 @@ fn riverine() -> Simulation {
 }
 
 fn record_riverine() -> (Summary, Decoded) {
-    let (rec, storage) = rerun::RecordingStreamBuilder::new("rhplan")
-        .with_blueprint(blueprint())
-        .memory()
-        .unwrap();
+    let (rec, storage) = sinks::memory_stream().unwrap();
     let mut sim = riverine();
     let mut obs = RerunObserver::new(rec);
     let summary = sim::run(&mut sim, &mut obs, RunOptions::default());

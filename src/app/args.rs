@@ -1,0 +1,277 @@
+//! Validated configurations from the raw flags of [`crate::cli`]: every
+//! check of a flag's value happens here, before anything runs, and fails
+//! as bad input (exit 2).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+
+use crate::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
+use crate::config::{LevelSetUpdate, Policy, Scenario};
+use crate::grid::Grid;
+use crate::viz::sinks::{proxy_uri, Sinks};
+
+/// `--policy P`, parsed (the one place that does).
+pub fn policy(p: Option<&str>) -> anyhow::Result<Option<Policy>> {
+    p.map(|p| {
+        p.parse::<Policy>()
+            .map_err(|e| anyhow::anyhow!("--policy {p}: {e}"))
+    })
+    .transpose()
+}
+
+/// The scenario the flags name, with `--set`, `--seed`, `--policy` and
+/// `--level-set-update` applied and validated.
+pub fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
+    let mut s = Scenario::resolve(&a.scenario, &a.sets)?;
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    if let Some(p) = policy(a.policy.as_deref())? {
+        s.replanning.policy = p;
+    }
+    if let Some(u) = &a.level_set_update {
+        s.replanning.level_set_update = u
+            .parse::<LevelSetUpdate>()
+            .map_err(|e| anyhow::anyhow!("--level-set-update {u}: {e}"))?;
+    }
+    Ok(s)
+}
+
+/// An output file can be written: not a directory, in a directory that exists.
+pub fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!(
+            "{flag} {}: is a directory; give a file name",
+            path.display()
+        );
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            bail!(
+                "{flag} {}: the directory {} does not exist",
+                path.display(),
+                parent.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// A validated `run`.
+pub struct RunConfig {
+    /// The scenario, overrides applied.
+    pub scenario: Scenario,
+    /// `--pace`.
+    pub pace: Option<f64>,
+    /// `--max-steps`.
+    pub max_steps: Option<u64>,
+    /// `--summary-json`.
+    pub summary_json: Option<PathBuf>,
+    /// `--track-csv`.
+    pub track_csv: Option<PathBuf>,
+    /// Where the recording goes.
+    pub sinks: Sinks,
+}
+
+impl RunConfig {
+    /// Checks the flags of `run`.
+    pub fn from_cli(args: RunArgs) -> anyhow::Result<Self> {
+        let scenario = scenario_from(&args.scenario)?;
+        if let Some(p) = args.pace {
+            if !(p.is_finite() && (1e-3..=1e6).contains(&p)) {
+                let shown = if format!("{p}").len() > 16 {
+                    format!("{p:e}")
+                } else {
+                    format!("{p}")
+                };
+                bail!("--pace {shown}: must be a number of times real time between 0.001 and 1e6");
+            }
+        }
+        if let Some(url) = &args.sink.connect {
+            proxy_uri(url)?;
+        }
+        for (flag, path) in [
+            ("--save", &args.sink.save),
+            ("--summary-json", &args.summary_json),
+            ("--track-csv", &args.track_csv),
+        ] {
+            if let Some(path) = path {
+                check_output_file(flag, path)?;
+            }
+        }
+        let sinks = resolve_sinks(&args.sink, &scenario.name);
+        Ok(Self {
+            scenario,
+            pace: args.pace,
+            max_steps: args.max_steps,
+            summary_json: args.summary_json,
+            track_csv: args.track_csv,
+            sinks,
+        })
+    }
+}
+
+/// The sinks the flags ask for. With no sink flag: always save
+/// `recordings/<scenario>.rrd`, and also stream to a viewer when there is a
+/// screen and `rerun` on PATH.
+pub fn resolve_sinks(a: &SinkArgs, scenario: &str) -> Sinks {
+    if !a.is_default() {
+        return Sinks {
+            save: a.save.clone(),
+            connect: a.connect.clone(),
+            spawn: a.spawn,
+            stdout: a.stdout,
+        };
+    }
+    Sinks {
+        save: Some(Path::new("recordings").join(format!("{scenario}.rrd"))),
+        connect: None,
+        spawn: has_screen() && on_path("rerun"),
+        stdout: false,
+    }
+}
+
+fn has_screen() -> bool {
+    cfg!(target_os = "macos")
+        || cfg!(windows)
+        || std::env::var_os("DISPLAY").is_some_and(|v| !v.is_empty())
+        || std::env::var_os("WAYLAND_DISPLAY").is_some_and(|v| !v.is_empty())
+}
+
+fn on_path(bin: &str) -> bool {
+    std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).any(|d| d.join(bin).is_file()))
+        .unwrap_or(false)
+}
+
+/// A validated `compare`.
+pub struct CompareConfig {
+    /// The scenario (its policy is replaced by each compared one).
+    pub base: Scenario,
+    /// The recordings' directory.
+    pub out: PathBuf,
+    /// `--summary-json`.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl CompareConfig {
+    /// Checks the flags of `compare`.
+    pub fn from_cli(a: CompareArgs) -> anyhow::Result<Self> {
+        let base = scenario_from(&a.scenario)?;
+        if a.out.is_file() {
+            bail!("--out {}: is a file; give a directory", a.out.display());
+        }
+        if let Some(path) = &a.summary_json {
+            check_output_file("--summary-json", path)?;
+        }
+        Ok(Self {
+            base,
+            out: a.out,
+            summary_json: a.summary_json,
+        })
+    }
+}
+
+/// A validated `batch`.
+pub struct BatchConfig {
+    /// One scenario per run (a row's error when it cannot be built).
+    pub scenarios: Vec<anyhow::Result<Scenario>>,
+    /// `--jobs` (0: the number of cores).
+    pub jobs: usize,
+    /// `--csv`.
+    pub csv: PathBuf,
+    /// `--summary-json`.
+    pub summary_json: Option<PathBuf>,
+}
+
+impl BatchConfig {
+    /// Checks the flags of `batch` and builds its scenarios.
+    pub fn from_cli(a: BatchArgs) -> anyhow::Result<Self> {
+        if a.count == 0 || a.count > 100_000 {
+            bail!("--count {}: must be between 1 and 100000", a.count);
+        }
+        if a.jobs == Some(0) {
+            bail!("--jobs 0: must be at least 1");
+        }
+        check_output_file("--csv", &a.csv)?;
+        if let Some(p) = &a.summary_json {
+            check_output_file("--summary-json", p)?;
+        }
+        let policy = policy(a.policy.as_deref())?;
+        let make = |k: u64| -> anyhow::Result<Scenario> {
+            let seed = a.seed.checked_add(k).context("--seed: seeds overflow")?;
+            let mut s = match &a.scenario {
+                Some(name) => Scenario::resolve(name, &a.sets)?,
+                None => Scenario::resolve(&format!("random-{seed}"), &a.sets)?,
+            };
+            s.seed = seed;
+            if let Some(p) = policy {
+                s.replanning.policy = p;
+            }
+            Ok(s)
+        };
+        // Bad flags or a bad scenario file fail at once, not in every row.
+        make(0)?;
+        let scenarios = (0..a.count as u64).map(make).collect();
+        Ok(Self {
+            scenarios,
+            jobs: a.jobs.unwrap_or(0),
+            csv: a.csv,
+            summary_json: a.summary_json,
+        })
+    }
+}
+
+/// A validated `levelset`: the slowness grid read and checked.
+pub struct LevelsetConfig {
+    /// The slowness grid.
+    pub slowness: Grid<f64>,
+    /// The source cell (row, column).
+    pub source: (usize, usize),
+    /// Where Q goes.
+    pub out: PathBuf,
+    /// Finite-difference order (1 or 2).
+    pub order: u8,
+}
+
+impl LevelsetConfig {
+    /// Checks the flags of `levelset` and reads the grid.
+    pub fn from_cli(a: LevelsetArgs) -> anyhow::Result<Self> {
+        if !(a.cell_size.is_finite() && a.cell_size > 0.0) {
+            bail!(
+                "--cell-size {}: must be a positive number of meters",
+                a.cell_size
+            );
+        }
+        let (r, c) = a
+            .goal
+            .split_once(',')
+            .and_then(|(r, c)| {
+                Some((
+                    r.trim().parse::<usize>().ok()?,
+                    c.trim().parse::<usize>().ok()?,
+                ))
+            })
+            .with_context(|| format!("--goal {}: expected ROW,COL (two cell indices)", a.goal))?;
+        let g = crate::npy::read_grid(&a.slowness, a.cell_size)?;
+        crate::npy::check_slowness(&a.slowness, &g)?;
+        if r >= g.rows() || c >= g.cols() {
+            bail!(
+                "--goal {r},{c}: outside the {} × {} grid",
+                g.rows(),
+                g.cols()
+            );
+        }
+        if g.get(r, c).is_infinite() {
+            bail!("--goal {r},{c}: the source is on an obstacle (inf slowness)");
+        }
+        check_output_file("--out", &a.out)?;
+        Ok(Self {
+            slowness: g,
+            source: (r, c),
+            out: a.out,
+            order: a.order,
+        })
+    }
+}

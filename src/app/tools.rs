@@ -1,0 +1,137 @@
+//! The commands that do not run the planner: `levelset`, `figures`,
+//! `generate`, `scenarios` and `scenario`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use super::args::LevelsetConfig;
+use super::Failure;
+use crate::cli::{LevelsetArgs, ScenarioCommand};
+use crate::config::{self, Scenario};
+use crate::viz::sinks;
+
+/// `rhplan levelset`: Q of a .npy slowness grid, written as .npy.
+pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
+    use crate::levelset::{fast_marching, Order};
+    let a = LevelsetConfig::from_cli(a).map_err(Failure::Input)?;
+    let order = if a.order == 1 {
+        Order::First
+    } else {
+        Order::Second
+    };
+    let t0 = Instant::now();
+    let q = fast_marching(&a.slowness, a.source, order);
+    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    crate::npy::write_grid(&a.out, &q).map_err(Failure::Runtime)?;
+    println!("solve_ms={solve_ms:.3}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rhplan figures`: the paper's Figures 2–6 as recordings in `out`.
+pub fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
+    use crate::viz::figures::{record_figures, Figure};
+    let scenario = Scenario::builtin(name).map_err(Failure::Input)?;
+    let assets = scenario.load_assets().map_err(Failure::Input)?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("creating {}", out.display()))
+        .map_err(Failure::Runtime)?;
+    let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
+    let report = record_figures(&scenario, assets, |f| {
+        sinks::file_stream(&sinks::partial_path(&path(f)))
+    })
+    .map_err(Failure::Runtime)?;
+    if let Some((f, e)) = report.errors.first() {
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "recording {} failed: {e}",
+            f.name()
+        )));
+    }
+    let m = &report.moments;
+    for f in Figure::ALL {
+        let final_path = path(f);
+        sinks::publish(&final_path)
+            .with_context(|| format!("writing {}", final_path.display()))
+            .map_err(Failure::Runtime)?;
+        let when = match f {
+            Figure::Fig2 => "at the start".to_owned(),
+            Figure::Fig3 => format!("step {}, first check", m.fail_step),
+            Figure::Fig4 => format!("step {}, after the update", m.fail_step),
+            Figure::Fig5 => format!("step {}", m.circumvent_step),
+            Figure::Fig6 => format!("{} steps, {:?}", m.summary.steps, m.summary.result),
+        };
+        println!("{}  ({when}): {}", final_path.display(), f.caption());
+    }
+    println!("open one with: rerun {}", path(Figure::Fig3).display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rhplan scenarios`: the built-in scenarios, one a line.
+pub fn scenarios() -> Result<ExitCode, Failure> {
+    for name in config::builtin_names() {
+        let s = Scenario::builtin(name).expect("built-in scenarios are valid");
+        println!("{name}\t{}", s.description);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `rhplan scenario show|doc`.
+pub fn scenario(what: ScenarioCommand) -> Result<ExitCode, Failure> {
+    match what {
+        ScenarioCommand::Show { name, sets } => Scenario::resolve(&name, &sets)
+            .map(|s| {
+                print!("{}", s.annotated_toml());
+                ExitCode::SUCCESS
+            })
+            .map_err(Failure::Input),
+        ScenarioCommand::Doc => {
+            print!("{}", Scenario::reference_markdown());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// `rhplan generate`: the built-in scenarios' pictures, or a random river
+/// as a scenario directory.
+pub fn generate(
+    out: Option<PathBuf>,
+    scenario: Option<String>,
+    river: Option<u64>,
+) -> Result<ExitCode, Failure> {
+    use crate::generate;
+    if let Some(seed) = river {
+        let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
+        let r = generate::random_river(&generate::RiverSpec::random(seed));
+        r.write(&dir).map_err(Failure::Runtime)?;
+        println!(
+            "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
+            dir.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let names: Vec<&str> = match &scenario {
+        Some(n) if generate::BUILTIN_PICTURES.contains(&n.as_str()) => vec![n.as_str()],
+        Some(n) => {
+            return Err(Failure::Input(anyhow::anyhow!(
+                "--scenario {n}: no generator; built-in pictures: {}",
+                generate::BUILTIN_PICTURES.join(", ")
+            )))
+        }
+        None => generate::BUILTIN_PICTURES.to_vec(),
+    };
+    if out.is_some() && names.len() > 1 {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--out needs --scenario NAME (one scenario per directory)"
+        )));
+    }
+    for name in names {
+        let dir = out
+            .clone()
+            .unwrap_or_else(|| Path::new("assets").join(name));
+        generate::write_builtin(name, &dir).map_err(Failure::Runtime)?;
+        println!("wrote {}/imagery.png and truth.png", dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,153 @@
+//! Where recordings go: the run's streams (a saved file or stdout, and live
+//! viewers), viewer URL checks, and the saved file's lifecycle — written
+//! under `NAME.partial` and renamed to `NAME` only once complete, so a crash
+//! never leaves a half-written file under the real name.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use rerun::external::re_uri::{ProxyUri, RedapUri};
+use rerun::sink::MemorySinkStorage;
+use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::{RecordingStream, RecordingStreamBuilder};
+
+use super::blueprint::blueprint;
+use super::RerunObserver;
+
+/// The application id every rhplan recording carries.
+const APP_ID: &str = "rhplan";
+
+/// Where a run's recording goes.
+#[derive(Clone, Debug, Default)]
+pub struct Sinks {
+    /// Save to this file (written as [`partial_path`], renamed by [`publish`]).
+    pub save: Option<PathBuf>,
+    /// Stream to the viewer at this URL.
+    pub connect: Option<String>,
+    /// Start a viewer and stream to it.
+    pub spawn: bool,
+    /// Write the recording to standard output.
+    pub stdout: bool,
+}
+
+impl Sinks {
+    /// Only a saved file at `path`.
+    pub fn file(path: Option<PathBuf>) -> Self {
+        Self {
+            save: path,
+            ..Self::default()
+        }
+    }
+}
+
+/// The temporary name a recording file is written under until complete.
+pub fn partial_path(p: &Path) -> PathBuf {
+    let mut s = p.as_os_str().to_owned();
+    s.push(".partial");
+    PathBuf::from(s)
+}
+
+/// Renames the complete recording [`partial_path`]`(path)` to `path`.
+pub fn publish(path: &Path) -> std::io::Result<()> {
+    std::fs::rename(partial_path(path), path)
+}
+
+/// A viewer URL, checked: `rerun+http(s)://HOST:PORT/proxy`.
+pub fn proxy_uri(url: &str) -> anyhow::Result<ProxyUri> {
+    match url.parse::<RedapUri>() {
+        Ok(RedapUri::Proxy(uri)) => Ok(uri),
+        Ok(_) => bail!("--connect {url}: not a viewer URL; it must end in /proxy"),
+        Err(e) => bail!("--connect {url}: {e} (expected rerun+http://HOST:PORT/proxy)"),
+    }
+}
+
+/// A recording written to the file `path` as is (no blueprint).
+pub fn file_stream(path: &Path) -> anyhow::Result<RecordingStream> {
+    let sink = FileSink::new(path).with_context(|| format!("opening {}", path.display()))?;
+    Ok(RecordingStreamBuilder::new(APP_ID).set_sinks((sink,))?)
+}
+
+/// A run's recording kept in memory, with the run blueprint, and the
+/// storage to take its bytes from.
+pub fn memory_stream() -> anyhow::Result<(RecordingStream, MemorySinkStorage)> {
+    Ok(RecordingStreamBuilder::new(APP_ID)
+        .with_blueprint(blueprint())
+        .memory()?)
+}
+
+/// The recording observers of a run: the saved file (or stdout), whose
+/// failure is the run's, and the live viewers, whose failure (a viewer
+/// closed mid-run) is only a warning. Both carry the same recording id.
+pub struct Streams {
+    /// The file or stdout stream.
+    pub primary: Option<RerunObserver>,
+    /// The live viewers' stream (a 2 s flush timeout).
+    pub live: Option<RerunObserver>,
+    /// Where the recording goes, for the summary.
+    pub names: Vec<String>,
+}
+
+/// Opens the streams `sinks` ask for: creates the save file's directory,
+/// opens it under its [`partial_path`], starts a viewer for `spawn` (a
+/// warning and saving only when that fails).
+pub fn open(sinks: &Sinks) -> anyhow::Result<Streams> {
+    let id = format!(
+        "rhplan-{:x}",
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    );
+    let builder = || {
+        RecordingStreamBuilder::new(APP_ID)
+            .recording_id(id.clone())
+            .with_blueprint(blueprint())
+    };
+    if sinks.stdout {
+        return Ok(Streams {
+            primary: Some(RerunObserver::new(builder().stdout()?)),
+            live: None,
+            names: vec!["stdout".into()],
+        });
+    }
+    let mut names = Vec::new();
+    let mut primary = None;
+    if let Some(path) = &sinks.save {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let tmp = partial_path(path);
+        let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
+        primary = Some(RerunObserver::new(builder().set_sinks((sink,))?));
+        names.push(path.display().to_string());
+    }
+    let mut urls = Vec::new();
+    if let Some(url) = &sinks.connect {
+        urls.push(url.clone());
+    }
+    if sinks.spawn {
+        match rerun::spawn(&rerun::SpawnOptions::default()) {
+            Ok(info) => urls.push(format!("rerun+http://127.0.0.1:{}/proxy", info.port)),
+            Err(e) => eprintln!("rhplan: warning: could not start the viewer ({e}); saving only"),
+        }
+    }
+    let mut out: Vec<Box<dyn LogSink>> = Vec::new();
+    for url in urls {
+        out.push(Box::new(GrpcSink::new(proxy_uri(&url)?)));
+        names.push(url);
+    }
+    let live = if out.is_empty() {
+        None
+    } else {
+        Some(
+            RerunObserver::new(builder().set_sinks(out)?)
+                .with_flush_timeout(Duration::from_secs(2)),
+        )
+    };
+    Ok(Streams {
+        primary,
+        live,
+        names,
+    })
+}
