@@ -55,34 +55,52 @@ fn passable(f: f64) -> bool {
 
 /// Why [`LevelSet::update`] fell back to a full recompute (the values of
 /// [`UpdateStats::full_recompute`]).
-pub mod fallback {
-    /// The level set was not made by [`super::LevelSet::compute`] (or by an
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Fallback {
+    /// The level set was not made by [`LevelSet::compute`] (or by an
     /// update of one), so the march it came from is unknown.
-    pub const NOT_MARCHED: &str = "the level set was not computed by LevelSet::compute";
+    NotMarched,
     /// The grids differ in rows, columns or cell size.
-    pub const SHAPE: &str = "the slowness grids differ in size or cell size from the level set";
+    Shape,
     /// `old_slowness` is not the map the level set was computed on (checked
     /// against the level set's `f32` copy of it).
-    pub const OLD_MAP: &str = "old_slowness is not the map the level set was computed on";
+    OldMap,
     /// The previous march did not accept its cells in increasing (Q, index)
     /// order (a tentative value fell below the last accepted one, which
     /// ties at slowness 0 can cause), so acceptance times are not known from
     /// Q alone.
-    pub const OLD_ORDER: &str =
-        "the previous march did not accept cells in increasing (Q, index) order";
+    OldOrder,
     /// A change near the source alters the disc of cells the source
     /// initialization sets to their exact distance.
-    pub const SOURCE_DISC: &str = "a change alters the source initialization disc";
+    SourceDisc,
     /// The new march would not accept its cells in increasing (Q, index)
     /// order.
-    pub const NEW_ORDER: &str =
-        "the new march would not accept cells in increasing (Q, index) order";
+    NewOrder,
     /// A recomputed value came out NaN (never seen; a guard).
-    pub const NAN: &str = "a recomputed value is NaN";
+    Nan,
     /// The repair region grew past half of a large grid (65,536 cells or
     /// more), where a full recompute costs less than the rest of the
     /// repair.
-    pub const LARGE: &str = "the repair region grew past half of the grid";
+    Large,
+}
+
+impl std::fmt::Display for Fallback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Fallback::NotMarched => "the level set was not computed by LevelSet::compute",
+            Fallback::Shape => "the slowness grids differ in size or cell size from the level set",
+            Fallback::OldMap => "old_slowness is not the map the level set was computed on",
+            Fallback::OldOrder => {
+                "the previous march did not accept cells in increasing (Q, index) order"
+            }
+            Fallback::SourceDisc => "a change alters the source initialization disc",
+            Fallback::NewOrder => {
+                "the new march would not accept cells in increasing (Q, index) order"
+            }
+            Fallback::Nan => "a recomputed value is NaN",
+            Fallback::Large => "the repair region grew past half of the grid",
+        })
+    }
 }
 
 /// What [`LevelSet::update`] did.
@@ -97,7 +115,7 @@ pub struct UpdateStats {
     pub changed_q_cells: usize,
     /// Why the update fell back to a full recompute; `None` when it
     /// repaired.
-    pub full_recompute: Option<&'static str>,
+    pub full_recompute: Option<Fallback>,
 }
 
 /// The level set Q (cost-to-go to a goal) with its upwind gradient.
@@ -187,7 +205,7 @@ impl LevelSet {
     /// (comparing the maps, copying the grids).
     ///
     /// It recomputes in full instead, and says why in
-    /// [`UpdateStats::full_recompute`] (see [`fallback`]), when the level
+    /// [`UpdateStats::full_recompute`] (see [`Fallback`]), when the level
     /// set did not come from [`LevelSet::compute`], the grids do not match,
     /// a change lies within 5 cells (the exactly initialized disc's box) of
     /// the source, or the old or new march does not accept its cells in
@@ -244,7 +262,7 @@ impl LevelSet {
         old_slowness: &Grid<f64>,
         new_slowness: &Grid<f64>,
     ) -> UpdateStats {
-        let full = |ls: &mut LevelSet, reason: &'static str, changed: usize| {
+        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize| {
             let goal = ls.march.map_or(ls.source, |m| m.goal);
             let new = LevelSet::compute(new_slowness, goal);
             let stats = UpdateStats {
@@ -263,24 +281,24 @@ impl LevelSet {
         };
         let n = new_slowness.len();
         if !(same_shape(old_slowness) && same_shape(new_slowness)) {
-            return full(self, fallback::SHAPE, n);
+            return full(self, Fallback::Shape, n);
         }
         let (Some(info), Some(copy)) = (self.march, &self.slowness) else {
-            return full(self, fallback::NOT_MARCHED, n);
+            return full(self, Fallback::NotMarched, n);
         };
         let h = self.q.cell();
         if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
-            return full(self, fallback::NOT_MARCHED, n);
+            return full(self, Fallback::NotMarched, n);
         }
         let (changed, flags, same_old) = scan_maps(old_slowness.data(), new_slowness.data(), copy);
         if !same_old {
-            return full(self, fallback::OLD_MAP, changed.len());
+            return full(self, Fallback::OldMap, changed.len());
         }
         if changed.is_empty() {
             return UpdateStats::default();
         }
         if !info.monotone {
-            return full(self, fallback::OLD_ORDER, changed.len());
+            return full(self, Fallback::OldOrder, changed.len());
         }
         let repaired = fast_marching_repair(
             self.q.data_mut(),

@@ -5,7 +5,7 @@ use crate::grid::Grid;
 use super::band::{Band, BandKey, PUSH_BITS};
 use super::march::SOURCE_INIT_RADIUS;
 use super::stencil::{two_axis_update, FhOver};
-use super::{fallback, passable, Order};
+use super::{passable, Fallback, Order};
 
 /// Repair flag: the cell is in the repair region R.
 const IN_R: u8 = 1;
@@ -168,17 +168,17 @@ impl<'a> Repair<'a> {
     /// Relaxes the passable cell `k` of R at time `r` (its tentative value
     /// becomes its candidate at `r`) and pushes it, at the current time
     /// `now`. An error when the new march would be non-monotone there.
-    fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), &'static str> {
+    fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), Fallback> {
         let c = self.candidate(k, r);
         self.tent[k] = c;
         if c < f64::INFINITY {
             let key = BandKey::new(c, k, CELL_ENTRY);
             if key.0 <= now {
-                return Err(fallback::NEW_ORDER);
+                return Err(Fallback::NewOrder);
             }
             self.band.push(key, c);
         } else if c.is_nan() {
-            return Err(fallback::NAN);
+            return Err(Fallback::Nan);
         }
         // A value of +∞ is never accepted at a finite time: the cell ends at
         // +∞ as in the full march, and its older entries are stale.
@@ -186,7 +186,7 @@ impl<'a> Repair<'a> {
     }
 
     /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
-    fn relax_around(&mut self, x: usize, t: u128) -> Result<(), &'static str> {
+    fn relax_around(&mut self, x: usize, t: u128) -> Result<(), Fallback> {
         for w in self.at(x, 1).into_iter().flatten() {
             if self.flags[w] & (IN_R | DONE | WALL) == IN_R {
                 self.relax(w, t, t)?;
@@ -209,9 +209,9 @@ impl<'a> Repair<'a> {
     /// its 4-neighbours outside R not accepted yet.
     /// (`relaxed_now`: the cell is relaxed at `t` right after, which
     /// replaces that tentative value, so it is not computed.)
-    fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), &'static str> {
+    fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), Fallback> {
         if self.region.len() > self.limit {
-            return Err(fallback::LARGE);
+            return Err(Fallback::Large);
         }
         if self.flags[d] & WALL == 0 {
             let nbrs = self.at(d, 1);
@@ -256,7 +256,7 @@ impl<'a> Repair<'a> {
     /// the axes) and which was accepted after `t` in the old march joins R.
     /// (`accepted`: `z` was accepted at `t` and relaxes its 4-neighbours
     /// next.)
-    fn grow(&mut self, z: usize, t: u128, accepted: bool) -> Result<(), &'static str> {
+    fn grow(&mut self, z: usize, t: u128, accepted: bool) -> Result<(), Fallback> {
         let mut joined = [(0usize, false); 8];
         let mut n = 0;
         for d in [1, 2] {
@@ -275,7 +275,7 @@ impl<'a> Repair<'a> {
     }
 
     /// Pops the repair bands, smallest entry first, until they are empty.
-    fn run(&mut self) -> Result<(), &'static str> {
+    fn run(&mut self) -> Result<(), Fallback> {
         loop {
             let (flags, tent) = (&self.flags, &self.tent);
             let live = |k| repair_live(flags, tent, k);
@@ -383,7 +383,7 @@ pub(super) fn fast_marching_repair(
     order: Order,
     changed: &[usize],
     flags: Vec<u8>,
-) -> Result<(usize, Vec<usize>), &'static str> {
+) -> Result<(usize, Vec<usize>), Fallback> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     let r = SOURCE_INIT_RADIUS as usize;
@@ -403,7 +403,7 @@ pub(super) fn fast_marching_repair(
     if changed.iter().any(|&k| in_box(k))
         && (disc != source_disc(old_slowness, source) || (disc.len() > 1 && !same_source))
     {
-        return Err(fallback::SOURCE_DISC);
+        return Err(Fallback::SourceDisc);
     }
     let n = rows * cols;
     let mut rep = Repair {

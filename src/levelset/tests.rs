@@ -688,18 +688,18 @@ fn update_falls_back_and_says_why() {
     };
     // A level set from `from_q` does not know its march.
     let bare = LevelSet::from_q(ls.q().clone());
-    assert_eq!(reason(&bare, &water, &island), Some(fallback::NOT_MARCHED));
+    assert_eq!(reason(&bare, &water, &island), Some(Fallback::NotMarched));
     // Grids of another size or cell size.
     let small = uniform(40, 49, 1.0, 1.0);
-    assert_eq!(reason(&ls, &small, &small), Some(fallback::SHAPE));
+    assert_eq!(reason(&ls, &small, &small), Some(Fallback::Shape));
     let coarse = uniform(40, 50, 2.0, 1.0);
-    assert_eq!(reason(&ls, &water, &coarse), Some(fallback::SHAPE));
+    assert_eq!(reason(&ls, &water, &coarse), Some(Fallback::Shape));
     // `old` is not the map `ls` was computed on.
-    assert_eq!(reason(&ls, &island, &water), Some(fallback::OLD_MAP));
+    assert_eq!(reason(&ls, &island, &water), Some(Fallback::OldMap));
     // An obstacle 4 cells from the source cuts the exact disc.
     let mut near = water.clone();
     near.set(24, 20, f64::INFINITY);
-    assert_eq!(reason(&ls, &water, &near), Some(fallback::SOURCE_DISC));
+    assert_eq!(reason(&ls, &water, &near), Some(Fallback::SourceDisc));
     // A change in the source's box that leaves the disc as it is (the
     // box corner, 7.07 cells away) is repaired.
     let mut corner = water.clone();
@@ -713,11 +713,11 @@ fn update_falls_back_and_says_why() {
             zeros.set(i, j, 0.0);
         }
     }
-    assert_eq!(reason(&ls, &water, &zeros), Some(fallback::NEW_ORDER));
+    assert_eq!(reason(&ls, &water, &zeros), Some(Fallback::NewOrder));
     // ... and then the old one is not, when that map is changed again.
     let ls_zeros = LevelSet::compute(&zeros, goal);
     assert!(!ls_zeros.march.unwrap().monotone);
-    assert_eq!(reason(&ls_zeros, &zeros, &water), Some(fallback::OLD_ORDER));
+    assert_eq!(reason(&ls_zeros, &zeros, &water), Some(Fallback::OldOrder));
     // On a large grid, a change of Q on most of it gives up at half.
     let goal = Pos::new(128.5, 128.5);
     let open = uniform(256, 256, 1.0, 1.0);
@@ -731,7 +731,7 @@ fn update_falls_back_and_says_why() {
         }
     }
     let stats = check_update(&ls, &open, &slower, goal);
-    assert_eq!(stats.full_recompute, Some(fallback::LARGE));
+    assert_eq!(stats.full_recompute, Some(Fallback::Large));
     assert_eq!(stats.recomputed_cells, 256 * 256);
 }
 

@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
-use rhplan::levelset::{fallback, LevelSet, UpdateStats};
+use rhplan::levelset::{Fallback, LevelSet, UpdateStats};
 use rhplan::map::Layers;
 
 /// Slowness of land at the default level-set risk (`1 + 1e6`).
@@ -367,6 +367,6 @@ fn riverine_whole_truth_is_exact() {
     // repaired exactly too: 962,020 cells recomputed.)
     let (goal, layers, _, truth) = riverine();
     let stats = riverine_update(goal, &layers, &truth);
-    assert_eq!(stats.full_recompute, Some(fallback::LARGE));
+    assert_eq!(stats.full_recompute, Some(Fallback::Large));
     assert!(stats.changed_q_cells > 900_000, "{stats:?}");
 }
