@@ -46,8 +46,12 @@ pub struct Recording {
     pub truth: Option<Vec<u8>>,
     /// TextLog texts at `events/*`, ordered by step then log order.
     pub events: Vec<Logged>,
-    /// Rows per entity path.
+    /// Rows per entity path (static rows included), without the leading `/`.
     pub rows: BTreeMap<String, usize>,
+    /// Every TextLog text per entity path, in log order.
+    pub texts: BTreeMap<String, Vec<String>>,
+    /// The instance count of each Boxes2D row per entity path, in log order.
+    pub boxes: BTreeMap<String, Vec<usize>>,
 }
 
 /// Decodes the recording file at `path`.
@@ -75,6 +79,7 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let text_log = rerun::TextLog::descriptor_text().component;
     let text_doc = rerun::TextDocument::descriptor_text().component;
     let blob = rerun::EncodedImage::descriptor_blob().component;
+    let centers = rerun::Boxes2D::descriptor_centers().component;
     let step = rerun::TimelineName::from_static_str(paths::STEP);
     let mut r = Recording::default();
     let mut events: Vec<(i64, usize, Logged)> = Vec::new();
@@ -91,6 +96,19 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         *r.rows.entry(path.clone()).or_default() += chunk.num_rows();
+        for batch in chunk.iter_slices::<String>(text_log) {
+            r.texts
+                .entry(path.clone())
+                .or_default()
+                .extend(batch.iter().map(|s| s.to_string()));
+        }
+        let spans: Vec<usize> = chunk
+            .iter_component_offsets(centers)
+            .map(|s| s.len)
+            .collect();
+        if !spans.is_empty() {
+            r.boxes.entry(path.clone()).or_default().extend(spans);
+        }
         let last_text = |c: &Chunk| {
             c.iter_slices::<String>(text_doc)
                 .flat_map(|b| b.into_iter().map(|s| s.to_string()).collect::<Vec<_>>())
@@ -146,6 +164,16 @@ fn recorded_picture(png: &Option<Vec<u8>>, path: &str) -> anyhow::Result<image::
 }
 
 impl Recording {
+    /// Rows logged at `path` (0 when none).
+    pub fn rows(&self, path: &str) -> usize {
+        self.rows.get(path).copied().unwrap_or(0)
+    }
+
+    /// The TextLog texts logged at `path`, in log order.
+    pub fn texts(&self, path: &str) -> &[String] {
+        self.texts.get(path).map_or(&[], Vec::as_slice)
+    }
+
     /// The scenario TOML inside `meta/scenario`.
     pub fn scenario_toml(&self) -> Option<&str> {
         let doc = self.scenario_doc.as_deref()?;
