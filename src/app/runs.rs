@@ -3,7 +3,8 @@
 
 use std::path::Path;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 
@@ -59,12 +60,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         .context("installing the signal handlers")
         .map_err(Failure::Runtime)?;
     let console = Console::new(cfg.sinks.stdout, true);
+    let wall0 = Instant::now();
+    let stop = &signals.stop;
+    let pacer = cfg
+        .pace
+        .map(|p| move |sim: &Simulation| pace_until(wall0, sim.time() / p, stop));
     let summary = recorded_run(
         cfg.scenario.clone(),
         assets,
         &cfg.sinks,
         RunOptions {
-            pace: cfg.pace,
+            after_step: pacer.as_ref().map(|f| f as &dyn Fn(&Simulation)),
             stop: Some(&signals.stop),
             max_steps: cfg.max_steps,
         },
@@ -79,6 +85,20 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         Outcome::Interrupted => ExitCode::from(signals.exit_code()),
         Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
     })
+}
+
+/// Sleeps until `seconds` after `start` (`--pace`: the run at a multiple of
+/// real time), in slices of 50 ms so that a stop request is seen at once.
+fn pace_until(start: Instant, seconds: f64, stop: &AtomicBool) {
+    let Ok(due) = Duration::try_from_secs_f64(seconds) else {
+        return;
+    };
+    while let Some(wait) = due.checked_sub(start.elapsed()) {
+        if wait.is_zero() || stop.load(Ordering::Relaxed) {
+            break;
+        }
+        std::thread::sleep(wait.min(Duration::from_millis(50)));
+    }
 }
 
 /// Writes `value` as pretty JSON.
@@ -222,7 +242,7 @@ pub fn replay(path: &Path, save: Option<&Path>) -> Result<ExitCode, Failure> {
         max_steps.map_or(String::new(), |n| format!(", {n} steps"))
     );
     let opts = RunOptions {
-        pace: None,
+        after_step: None,
         stop: None,
         max_steps,
     };

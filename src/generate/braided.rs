@@ -233,7 +233,7 @@ mod tests {
         let s = Scenario::from_toml(TOML).unwrap();
         let mut sim = Simulation::new(s, assets()).unwrap();
         let opts = RunOptions {
-            pace: None,
+            after_step: None,
             stop: None,
             max_steps: None,
         };

@@ -989,7 +989,7 @@ mod tests {
             let (scenario, assets) = river.scenario().unwrap();
             let mut sim = Simulation::new(scenario, assets).unwrap();
             let opts = RunOptions {
-                pace: None,
+                after_step: None,
                 stop: None,
                 max_steps: None,
             };

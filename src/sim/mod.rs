@@ -691,10 +691,11 @@ struct Applied {
 }
 
 /// Options of [`run`].
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Default)]
 pub struct RunOptions<'a> {
-    /// Run at this many times real time (None = as fast as possible).
-    pub pace: Option<f64>,
+    /// Called after every step: where a caller paces the run (the core
+    /// never sleeps). It should return promptly once `stop` is set.
+    pub after_step: Option<&'a dyn Fn(&Simulation)>,
     /// Checked between steps; when set the run ends as `interrupted`.
     pub stop: Option<&'a AtomicBool>,
     /// Stop (as `interrupted`) after this many steps, to look at one moment.
@@ -717,14 +718,8 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
             break;
         }
         sim.step(obs);
-        if let Some(Ok(due)) = opts.pace.map(|p| Duration::try_from_secs_f64(sim.t / p)) {
-            // In slices, so that a stop request is seen within 50 ms.
-            while let Some(wait) = due.checked_sub(wall0.elapsed()) {
-                if wait.is_zero() || opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                    break;
-                }
-                std::thread::sleep(wait.min(Duration::from_millis(50)));
-            }
+        if let Some(after) = opts.after_step {
+            after(sim);
         }
     }
     let summary = sim.summary(wall0.elapsed(), "");
