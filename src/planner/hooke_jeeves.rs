@@ -89,6 +89,27 @@ impl<F: FnMut(&[f64]) -> f64> Objective for Exact<F> {
     }
 }
 
+/// A setting of [`HookeJeeves`] that would not let the search terminate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InvalidSearch {
+    /// `initial_step` is not finite and > 0.
+    InitialStep,
+    /// `shrink` is not in (0, 1).
+    Shrink,
+    /// `min_step` is not finite and > 0.
+    MinStep,
+}
+
+impl std::fmt::Display for InvalidSearch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            InvalidSearch::InitialStep => "Hooke-Jeeves initial_step must be finite and > 0",
+            InvalidSearch::Shrink => "Hooke-Jeeves shrink must lie in (0, 1)",
+            InvalidSearch::MinStep => "Hooke-Jeeves min_step must be finite and > 0",
+        })
+    }
+}
+
 impl HookeJeeves {
     /// Checks the settings: `initial_step` finite and > 0, `0 < shrink < 1`,
     /// `min_step` finite and > 0. These guarantee termination.
@@ -96,17 +117,19 @@ impl HookeJeeves {
     /// ```
     /// use rhplan::planner::hooke_jeeves::HookeJeeves;
     /// assert!(HookeJeeves::default().validate().is_ok());
-    /// assert!(HookeJeeves { shrink: 1.0, ..HookeJeeves::default() }.validate().is_err());
+    /// use rhplan::planner::hooke_jeeves::InvalidSearch;
+    /// let bad = HookeJeeves { shrink: 1.0, ..HookeJeeves::default() };
+    /// assert_eq!(bad.validate(), Err(InvalidSearch::Shrink));
     /// ```
-    pub fn validate(&self) -> Result<(), &'static str> {
+    pub fn validate(&self) -> Result<(), InvalidSearch> {
         if !(self.initial_step.is_finite() && self.initial_step > 0.0) {
-            return Err("Hooke-Jeeves initial_step must be finite and > 0");
+            return Err(InvalidSearch::InitialStep);
         }
         if !(self.shrink > 0.0 && self.shrink < 1.0) {
-            return Err("Hooke-Jeeves shrink must lie in (0, 1)");
+            return Err(InvalidSearch::Shrink);
         }
         if !(self.min_step.is_finite() && self.min_step > 0.0) {
-            return Err("Hooke-Jeeves min_step must be finite and > 0");
+            return Err(InvalidSearch::MinStep);
         }
         Ok(())
     }
