@@ -402,8 +402,9 @@ pub struct Simulation {
     /// Q at the end of each applied plan since the latest level-set
     /// computation (plans that reach the goal excluded): the stall rule.
     terminal_history: Vec<f64>,
-    /// Centers of the cells that changed class since Q was computed: the
-    /// stall rule's gate looks for one within sensor range.
+    /// Centers of the cells that changed class since Q was computed (kept
+    /// under a policy with the stall rule only): the rule's gate looks for
+    /// one within sensor range.
     changed_since_q: Vec<Pos>,
     /// The previous applied plan, for Theorem 3.2 across steps.
     previous: Option<Applied>,

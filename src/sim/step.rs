@@ -78,9 +78,12 @@ impl Simulation {
         if !changed.is_empty() {
             self.layers.update(self.belief.land(), &changed);
             self.map_version += 1;
-            let grid = &self.layers.q;
-            self.changed_since_q
-                .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
+            // Only the stall rule's gate reads them.
+            if self.scenario.replanning.policy.has_stall_rule() {
+                let grid = &self.layers.q;
+                self.changed_since_q
+                    .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
+            }
         }
         times.fuse_ms = ms(t0.elapsed());
         obs.sensed(self, &scan, &changed);
@@ -320,9 +323,9 @@ impl Simulation {
         self.previous.zip(j_warm).map(|(prev, j_warm)| {
             let j_now = plan.cost.total();
             let excess = j_now - (prev.j - prev.running_applied);
+            let reach = self.vehicle.speed * plan.segments.horizon()
+                + self.scenario.cost.near_land_distance;
             let near = start.changed.iter().any(|&(r, c)| {
-                let reach = self.vehicle.speed * plan.segments.horizon()
-                    + self.scenario.cost.near_land_distance;
                 (self.layers.q.center(r, c) - start.state.position()).norm() <= reach
             });
             let cause = if self.stats.level_set_updates > start.updates_before {
