@@ -13,12 +13,12 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use rhplan::config::Scenario;
 use rhplan::sim::{self, NoopObserver, RunOptions, Simulation};
-use rhplan::viz::{sinks, RerunObserver};
+use rhplan::viz::{sinks, RerunObserver, Scenery};
 
 fn riverine() -> Simulation {
     let s = Scenario::builtin("riverine").unwrap();
     let a = s.load_assets().unwrap();
-    Simulation::new(s, a).unwrap()
+    s.simulation(a).unwrap()
 }
 
 /// The simulation after `steps` steps.
@@ -69,8 +69,10 @@ fn whole_run(c: &mut Criterion) {
     c.bench_function("run/riverine_file", |b| {
         b.iter(|| {
             let rec = sinks::file_stream(&path).unwrap();
-            let mut obs = RerunObserver::new(rec);
-            let mut sim = riverine();
+            let s = Scenario::builtin("riverine").unwrap();
+            let a = s.load_assets().unwrap();
+            let (mut sim, scenery) = Scenery::simulation(s, a).unwrap();
+            let mut obs = RerunObserver::new(rec, scenery);
             sim::run(&mut sim, &mut obs, RunOptions::default())
         })
     });
@@ -90,7 +92,7 @@ fn scaling(c: &mut Criterion) {
         eprintln!("scale {name}: {} cells", assets.truth.len());
         c.bench_function(&format!("run/scale_{name}"), |b| {
             b.iter(|| {
-                let mut sim = Simulation::new(s.clone(), assets.resampled(cell)).unwrap();
+                let mut sim = s.simulation(assets.resampled(cell)).unwrap();
                 sim::run(&mut sim, &mut NoopObserver, RunOptions::default())
             })
         });

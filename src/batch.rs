@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use crate::config::Scenario;
 use crate::grid::Grid;
 use crate::levelset::{fast_marching, Order};
-use crate::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
+use crate::sim::{self, NoopObserver, Outcome, RunOptions, Summary};
 
 /// One run of a batch.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -50,7 +50,7 @@ pub fn run_one(index: usize, scenario: anyhow::Result<Scenario>) -> Row {
         let assets = s.load_assets()?;
         let shortest =
             (shortest_path(&assets.truth, s.start(), s.goal()) - s.mission.goal_radius).max(0.0);
-        Ok((Simulation::new(s, assets)?, shortest))
+        Ok((s.simulation(assets)?, shortest))
     });
     match built {
         Ok((mut sim, shortest)) => {

@@ -15,7 +15,8 @@ use crate::planner::hooke_jeeves::HookeJeeves;
 use crate::sensor::LaserScanner;
 use crate::vehicle::VehicleParams;
 
-pub use crate::sim::policy::{LevelSetUpdate, Policy};
+pub use crate::sim::policy::{LevelSetUpdate, Policy, Replanning};
+pub use crate::sim::Horizon;
 
 /// The built-in scenarios: (name, TOML, imagery PNG, truth PNG).
 const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[
@@ -92,44 +93,6 @@ pub struct Scenario {
     pub base_dir: Option<std::path::PathBuf>,
 }
 
-/// The `[replanning]` section.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Replanning {
-    /// When Q is recomputed.
-    pub policy: Policy,
-    /// How Q is recomputed.
-    pub level_set_update: LevelSetUpdate,
-    /// The no-progress ("stall") rule of the `matching+stall` policy, which
-    /// is rhplan's, not the paper's (ignored by every other policy; 0 turns
-    /// it off): a check that passes (6) also fails when Q at the end of the
-    /// applied trajectories fell by less than `stall_fraction · ν · δ` per
-    /// step over the last `stall_steps` steps while cells within the sensor
-    /// range of the vehicle have changed since Q was computed — a vehicle
-    /// loitering in front of shore that Q does not know, which (6) lets
-    /// pass (with q = 0 on water, (6) only asks the trajectory's end to head
-    /// downhill on Q).
-    pub stall_steps: usize,
-    /// See `stall_steps`.
-    pub stall_fraction: f64,
-}
-
-impl Default for Replanning {
-    fn default() -> Self {
-        Self {
-            // Measured (issue 10): on riverine the paper's rule alone makes
-            // the path 17% longer than recomputing every step (the vessel
-            // waits in front of shore Q does not know), and on a 90 m river
-            // with an unmapped island it times out; with the stall rule:
-            // +3% and reached. See the README.
-            policy: Policy::MatchingStall,
-            level_set_update: LevelSetUpdate::Incremental,
-            stall_steps: 6,
-            stall_fraction: 0.2,
-        }
-    }
-}
-
 /// Where the maps come from.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -176,31 +139,6 @@ fn default_goal_radius() -> f64 {
 }
 fn default_max_sim_time() -> f64 {
     3000.0
-}
-
-/// Optimization and implementation horizons.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Horizon {
-    /// Optimization horizon T, seconds (paper: 60).
-    pub t: f64,
-    /// Implementation horizon δ = length of one control segment, seconds (paper: 6).
-    pub delta: f64,
-    /// T may be lengthened by δ up to this when matching fails on a fresh level set.
-    pub t_max: f64,
-    /// Integration sub-steps per segment (cost and matching are sampled there).
-    pub substeps: usize,
-}
-
-impl Default for Horizon {
-    fn default() -> Self {
-        Self {
-            t: 60.0,
-            delta: 6.0,
-            t_max: 120.0,
-            substeps: 6,
-        }
-    }
 }
 
 /// Alias kept for scenario files: the cost section is [`CostParams`].
@@ -340,6 +278,14 @@ pub struct Assets {
 }
 
 impl Assets {
+    /// The prior and the truth, without the imagery.
+    pub fn into_maps(self) -> crate::sim::Maps {
+        crate::sim::Maps {
+            prior: self.prior,
+            truth: self.truth,
+        }
+    }
+
     /// The same maps on a grid of cell size `cell` (nearest-neighbour
     /// resampling; the picture keeps its pixels). Used to measure how the
     /// cost grows with the number of cells for the same river.
@@ -630,6 +576,38 @@ impl Scenario {
     /// Goal position.
     pub fn goal(&self) -> Pos {
         Pos::new(self.mission.goal[0], self.mission.goal[1])
+    }
+
+    /// The run's parameters in the core's types (the masses validated).
+    pub fn setup(&self) -> anyhow::Result<crate::sim::Setup> {
+        Ok(crate::sim::Setup {
+            name: self.name.clone(),
+            seed: self.seed,
+            mission: crate::sim::Mission {
+                start: self.start(),
+                heading: self.mission.start_heading_deg.to_radians(),
+                goal: self.goal(),
+                goal_radius: self.mission.goal_radius,
+                max_sim_time: self.mission.max_sim_time,
+            },
+            vehicle: self.vehicle,
+            horizon: self.horizon,
+            cost: self.cost,
+            search: self.optimizer.hooke_jeeves(),
+            starts: self.optimizer.starts,
+            scanner: self.sensor.scanner(),
+            fusion: self.fusion.params()?,
+            replanning: self.replanning,
+        })
+    }
+
+    /// A simulation of this scenario on its loaded maps (the imagery is
+    /// left out: only a recording shows it).
+    pub fn simulation(&self, assets: Assets) -> anyhow::Result<crate::sim::Simulation> {
+        Ok(crate::sim::Simulation::new(
+            self.setup()?,
+            assets.into_maps(),
+        ))
     }
 
     /// Loads the pictures (embedded `builtin:` ones or files), classifies the

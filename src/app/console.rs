@@ -122,8 +122,8 @@ impl Observer for Console {
     }
     fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
         let Some(bar) = &self.progress else { return };
-        let goal = sim.scenario().goal();
-        let total = (sim.scenario().start() - goal).norm().max(1e-9);
+        let goal = sim.setup().mission.goal;
+        let total = (sim.setup().mission.start - goal).norm().max(1e-9);
         let left = (sim.state().position() - goal).norm();
         bar.set_position((1000.0 * (1.0 - left / total)).clamp(0.0, 1000.0) as u64);
         let st = sim.stats();

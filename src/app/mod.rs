@@ -6,7 +6,8 @@
 //! - [`args`]: the flags, validated into configurations;
 //! - [`runs`]: `run`, `compare`, `replay`, `inspect`;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
-//! - [`tools`]: `levelset`, `figures`, `generate`, `scenarios`, `scenario`;
+//! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
+//! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
 //! - [`console`]: what is printed while and after a run.
 //!
 //! Recordings are opened through [`crate::viz::sinks`]: this layer does not
@@ -15,12 +16,14 @@
 pub mod args;
 pub mod batch;
 pub mod console;
+pub mod figures;
 pub mod runs;
 pub mod tools;
 
 pub use batch::batch;
+pub use figures::figures;
 pub use runs::{compare, inspect, replay, run};
-pub use tools::{figures, generate, levelset, scenario, scenarios};
+pub use tools::{generate, levelset, scenario, scenarios};
 
 /// Why a command failed.
 #[derive(Debug)]

@@ -14,8 +14,8 @@ use super::Failure;
 use crate::cli::{CompareArgs, RunArgs};
 use crate::config::{self, Policy, Scenario};
 use crate::sim::{self, Each, Observer, Outcome, RunOptions, Simulation};
-use crate::viz::paths;
 use crate::viz::sinks::{self, partial_path, Sinks};
+use crate::viz::{paths, Scenery};
 
 /// SIGINT and SIGTERM: the first one asks the run to stop at the next step
 /// boundary (the recording and summary are then completed as usual); a
@@ -120,8 +120,8 @@ fn recorded_run(
     track_csv: Option<&Path>,
 ) -> Result<sim::Summary, Failure> {
     let wall0 = Instant::now();
-    let mut sim = Simulation::new(scenario, assets).map_err(Failure::Input)?;
-    let streams = sinks::open(sinks).map_err(Failure::Runtime)?;
+    let (mut sim, scenery) = Scenery::simulation(scenario, assets).map_err(Failure::Input)?;
+    let streams = sinks::open(sinks, &scenery).map_err(Failure::Runtime)?;
     let names = streams.names;
     let mut primary = streams.primary;
     let mut live = streams.live;

@@ -1,17 +1,14 @@
-//! The commands that do not run the planner: `levelset`, `figures`,
-//! `generate`, `scenarios` and `scenario`.
+//! The commands that do not run the planner: `levelset`, `generate`,
+//! `scenarios` and `scenario`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Context;
-
 use super::args::LevelsetConfig;
 use super::Failure;
 use crate::cli::{LevelsetArgs, ScenarioCommand};
 use crate::config::{self, Scenario};
-use crate::viz::sinks;
 
 /// `rhplan levelset`: Q of a .npy slowness grid, written as .npy.
 pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
@@ -27,44 +24,6 @@ pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
     crate::npy::write_grid(&a.out, &q).map_err(Failure::Runtime)?;
     println!("solve_ms={solve_ms:.3}");
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `rhplan figures`: the paper's Figures 2–6 as recordings in `out`.
-pub fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
-    use crate::viz::figures::{record_figures, Figure};
-    let scenario = Scenario::builtin(name).map_err(Failure::Input)?;
-    let assets = scenario.load_assets().map_err(Failure::Input)?;
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("creating {}", out.display()))
-        .map_err(Failure::Runtime)?;
-    let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
-    let report = record_figures(&scenario, assets, |f| {
-        sinks::file_stream(&sinks::partial_path(&path(f)))
-    })
-    .map_err(Failure::Runtime)?;
-    if let Some((f, e)) = report.errors.first() {
-        return Err(Failure::Runtime(anyhow::anyhow!(
-            "recording {} failed: {e}",
-            f.name()
-        )));
-    }
-    let m = &report.moments;
-    for f in Figure::ALL {
-        let final_path = path(f);
-        sinks::publish(&final_path)
-            .with_context(|| format!("writing {}", final_path.display()))
-            .map_err(Failure::Runtime)?;
-        let when = match f {
-            Figure::Fig2 => "at the start".to_owned(),
-            Figure::Fig3 => format!("step {}, first check", m.fail_step),
-            Figure::Fig4 => format!("step {}, after the update", m.fail_step),
-            Figure::Fig5 => format!("step {}", m.circumvent_step),
-            Figure::Fig6 => format!("{} steps, {:?}", m.summary.steps, m.summary.result),
-        };
-        println!("{}  ({when}): {}", final_path.display(), f.caption());
-    }
-    println!("open one with: rerun {}", path(Figure::Fig3).display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -172,7 +172,7 @@ mod tests {
     use crate::config::{Assets, Scenario};
     use crate::generate::random::connected;
     use crate::map::{classify, mask_from_image};
-    use crate::sim::{self, NoopObserver, Outcome, RunOptions, Simulation};
+    use crate::sim::{self, NoopObserver, Outcome, RunOptions};
 
     const TOML: &str = include_str!("../../assets/braided/scenario.toml");
 
@@ -231,7 +231,7 @@ mod tests {
     #[test]
     fn the_planner_finds_the_closed_arm_and_reaches_the_goal() {
         let s = Scenario::from_toml(TOML).unwrap();
-        let mut sim = Simulation::new(s, assets()).unwrap();
+        let mut sim = s.simulation(assets()).unwrap();
         let opts = RunOptions {
             after_step: None,
             stop: None,

@@ -976,7 +976,7 @@ mod tests {
     #[test]
     #[ignore]
     fn random_rivers_batch() {
-        use crate::sim::{self, NoopObserver, Outcome, RunOptions, Simulation};
+        use crate::sim::{self, NoopObserver, Outcome, RunOptions};
         let range = std::env::var("RHPLAN_SEEDS").unwrap_or("0..50".into());
         let (a, b) = range.split_once("..").expect("RHPLAN_SEEDS=a..b");
         let (a, b): (u64, u64) = (a.parse().unwrap(), b.parse().unwrap());
@@ -987,7 +987,7 @@ mod tests {
             let river = random_river(&RiverSpec::random(seed));
             let navigable = river.navigable(10.0);
             let (scenario, assets) = river.scenario().unwrap();
-            let mut sim = Simulation::new(scenario, assets).unwrap();
+            let mut sim = scenario.simulation(assets).unwrap();
             let opts = RunOptions {
                 after_step: None,
                 stop: None,

@@ -13,16 +13,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 pub mod policy;
+mod setup;
 mod step;
 
-use crate::config::{Assets, Scenario};
+pub use setup::{Horizon, Maps, Mission, Setup};
+
 use crate::grid::{Grid, Pos};
 use crate::levelset::{LevelSet, UpdateStats};
-use crate::map::belief::{Belief, FusionParams};
+use crate::map::belief::Belief;
 use crate::map::Layers;
 use crate::planner::matching::MatchingCheck;
 use crate::planner::{shift_controls, CostInputs, LocalPlanner, Plan, Sample, Segments};
-use crate::sensor::{LaserScanner, Scan};
+use crate::sensor::Scan;
 use crate::vehicle::{State, VehicleParams};
 use policy::LevelSetUpdate;
 
@@ -379,11 +381,8 @@ const FINE_CHECKS: usize = 60;
 
 /// The whole simulated world and planner state.
 pub struct Simulation {
-    scenario: Scenario,
-    assets: Assets,
-    vehicle: VehicleParams,
-    scanner: LaserScanner,
-    fusion: FusionParams,
+    setup: Setup,
+    maps: Maps,
     planner: LocalPlanner,
     belief: Belief,
     layers: Layers,
@@ -420,43 +419,37 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Builds the world from a scenario and its loaded maps, and computes the
+    /// Builds the world from a run's parameters and maps, and computes the
     /// initial level set on the prior map.
-    pub fn new(scenario: Scenario, assets: Assets) -> anyhow::Result<Self> {
-        let fusion = scenario.fusion.params()?;
-        let belief = Belief::from_prior(&assets.prior, fusion);
-        let layers = Layers::new(belief.land(), scenario.cost, scenario.vehicle.speed)
-            .with_goal(scenario.goal());
-        let vehicle = scenario.vehicle;
-        let heading = scenario.mission.start_heading_deg.to_radians();
-        let start = scenario.start();
+    pub fn new(setup: Setup, maps: Maps) -> Self {
+        let belief = Belief::from_prior(&maps.prior, setup.fusion);
+        let goal = setup.mission.goal;
+        let layers = Layers::new(belief.land(), setup.cost, setup.vehicle.speed).with_goal(goal);
+        let start = setup.mission.start;
         let state = State {
             s: start.x,
             e: start.y,
             beta: 0.0,
-            psi: heading,
+            psi: setup.mission.heading,
             r: 0.0,
         };
         let planner = LocalPlanner {
-            vehicle,
-            search: scenario.optimizer.hooke_jeeves(),
-            starts: scenario.optimizer.starts,
-            seed: scenario.seed,
+            vehicle: setup.vehicle,
+            search: setup.search,
+            starts: setup.starts,
+            seed: setup.seed,
         };
-        let count = (scenario.horizon.t / scenario.horizon.delta).round() as usize;
+        let count = (setup.horizon.t / setup.horizon.delta).round() as usize;
         let t0 = Instant::now();
         let level_set_slowness = layers.slowness();
-        let level_set = LevelSet::compute(&level_set_slowness, scenario.goal());
+        let level_set = LevelSet::compute(&level_set_slowness, goal);
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
-            min_clearance: clearance(&assets.truth, start, CLEARANCE_CAP),
+            min_clearance: clearance(&maps.truth, start, CLEARANCE_CAP),
             level_set_ms: vec![ls_ms],
             ..Stats::default()
         };
-        Ok(Self {
-            scanner: scenario.sensor.scanner(),
-            vehicle,
-            fusion,
+        Self {
             planner,
             belief,
             layers,
@@ -481,18 +474,18 @@ impl Simulation {
             track_steps: vec![0],
             stats,
             outcome: None,
-            scenario,
-            assets,
-        })
+            setup,
+            maps,
+        }
     }
 
-    /// The scenario.
-    pub fn scenario(&self) -> &Scenario {
-        &self.scenario
+    /// The run's parameters.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
     }
-    /// Imagery, prior and truth.
-    pub fn assets(&self) -> &Assets {
-        &self.assets
+    /// The prior map and the truth.
+    pub fn maps(&self) -> &Maps {
+        &self.maps
     }
     /// The fused map.
     pub fn belief(&self) -> &Belief {
@@ -517,7 +510,7 @@ impl Simulation {
     }
     /// The vehicle model.
     pub fn vehicle(&self) -> &VehicleParams {
-        &self.vehicle
+        &self.setup.vehicle
     }
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
@@ -561,8 +554,8 @@ impl Simulation {
     fn segments(&self, count: usize) -> Segments {
         Segments {
             count,
-            delta: self.scenario.horizon.delta,
-            substeps: self.scenario.horizon.substeps,
+            delta: self.setup.horizon.delta,
+            substeps: self.setup.horizon.substeps,
         }
     }
 
@@ -572,9 +565,9 @@ impl Simulation {
         CostInputs {
             q: &self.layers.q,
             level_set: &self.level_set,
-            goal: self.scenario.goal(),
-            goal_radius: self.scenario.mission.goal_radius,
-            q_outside: self.scenario.cost.land,
+            goal: self.setup.mission.goal,
+            goal_radius: self.setup.mission.goal_radius,
+            q_outside: self.setup.cost.land,
         }
     }
 
@@ -582,9 +575,9 @@ impl Simulation {
     fn update_level_set(&mut self, obs: &mut dyn Observer, reason: UpdateReason) -> f64 {
         let t0 = Instant::now();
         let slowness = self.layers.slowness();
-        match self.scenario.replanning.level_set_update {
+        match self.setup.replanning.level_set_update {
             LevelSetUpdate::Full => {
-                self.level_set = LevelSet::compute(&slowness, self.scenario.goal());
+                self.level_set = LevelSet::compute(&slowness, self.setup.mission.goal);
                 self.last_update = None;
             }
             LevelSetUpdate::Incremental => {
@@ -615,14 +608,14 @@ impl Simulation {
     pub fn goal_unreachable(&self) -> bool {
         let q = &self.layers.q;
         let (Some(goal), Some((r0, c0))) = (
-            q.cell_of(self.scenario.goal()),
+            q.cell_of(self.setup.mission.goal),
             q.cell_of(self.state.position()),
         ) else {
             return true;
         };
         let reach_set = self.layers.water_component(goal);
         let h = q.cell();
-        let reach = ((self.scenario.cost.inflate + 2.0 * h) / h).ceil() as isize;
+        let reach = ((self.setup.cost.inflate + 2.0 * h) / h).ceil() as isize;
         for dr in -reach..=reach {
             for dc in -reach..=reach {
                 let (r, c) = (r0 as isize + dr, c0 as isize + dc);
@@ -638,7 +631,7 @@ impl Simulation {
     /// from the last plan), without changing anything: for benchmarks and
     /// debugging.
     pub fn replan(&self) -> Plan {
-        let count = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
+        let count = (self.setup.horizon.t / self.setup.horizon.delta).round() as usize;
         let warm = shift_controls(&self.controls, count);
         self.planner.solve(
             &self.state,
@@ -653,9 +646,9 @@ impl Simulation {
     pub fn summary(&self, wall: Duration, recording: &str) -> Summary {
         let s = &self.stats;
         Summary {
-            scenario: self.scenario.name.clone(),
-            seed: self.scenario.seed,
-            policy: self.scenario.replanning.policy.to_string(),
+            scenario: self.setup.name.clone(),
+            seed: self.setup.seed,
+            policy: self.setup.replanning.policy.to_string(),
             result: self.outcome.unwrap_or_default(),
             sim_time_s: self.t,
             steps: self.step,
@@ -672,7 +665,7 @@ impl Simulation {
             level_set_update_ms_total: s.level_set_ms.iter().skip(1).fold(0.0, |a, b| a + b),
             evals_per_step_median: percentile(&s.evals, 0.5),
             recording: recording.to_owned(),
-            final_distance_to_goal_m: (self.state.position() - self.scenario.goal()).norm(),
+            final_distance_to_goal_m: (self.state.position() - self.setup.mission.goal).norm(),
         }
     }
 }
@@ -780,6 +773,8 @@ pub fn percentile(v: &[f64], q: f64) -> f64 {
 mod tests {
     use super::policy::Policy;
     use super::*;
+    use crate::map::belief::FusionParams;
+    use crate::sensor::LaserScanner;
 
     #[test]
     fn clearance_is_the_distance_to_the_nearest_land_square() {
@@ -800,17 +795,33 @@ mod tests {
             prior.set(0, c, true);
             prior.set(119, c, true);
         }
-        let mut s = Scenario::builtin("riverine").unwrap();
-        s.mission.start = [60.0, 100.0];
-        s.mission.start_heading_deg = 90.0;
-        s.mission.goal = [60.0, 380.0];
-        s.replanning.policy = policy;
-        let assets = Assets {
-            imagery: image::RgbImage::new(400, 120),
+        let setup = Setup {
+            name: "open water".into(),
+            seed: 1,
+            mission: Mission {
+                start: Pos::new(60.0, 100.0),
+                heading: std::f64::consts::FRAC_PI_2,
+                goal: Pos::new(60.0, 380.0),
+                goal_radius: 10.0,
+                max_sim_time: 3000.0,
+            },
+            vehicle: VehicleParams::default(),
+            horizon: Horizon::default(),
+            cost: crate::map::CostParams::default(),
+            search: crate::planner::hooke_jeeves::HookeJeeves::default(),
+            starts: 6,
+            scanner: LaserScanner::default(),
+            fusion: FusionParams::default(),
+            replanning: policy::Replanning {
+                policy,
+                ..Default::default()
+            },
+        };
+        let maps = Maps {
             truth: prior.clone(),
             prior,
         };
-        Simulation::new(s, assets).unwrap()
+        Simulation::new(setup, maps)
     }
 
     /// The stall rule's gate: Q at the trajectory end has not fallen over

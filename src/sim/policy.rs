@@ -15,7 +15,7 @@ pub enum Policy {
     /// that passes (6) also fails when Q at the end of the applied
     /// trajectories has not fallen enough over the last
     /// `replanning.stall_steps` steps while the map has changed near the
-    /// vehicle since Q was computed (see [`crate::config::Replanning::stall_steps`]).
+    /// vehicle since Q was computed (see [`Replanning::stall_steps`]).
     MatchingStall,
     /// At the start of every step.
     EveryStep,
@@ -164,6 +164,44 @@ impl std::str::FromStr for LevelSetUpdate {
             _ => Err(format!(
                 "unknown level-set update {s:?}: expected full or incremental"
             )),
+        }
+    }
+}
+
+/// The `[replanning]` section.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Replanning {
+    /// When Q is recomputed.
+    pub policy: Policy,
+    /// How Q is recomputed.
+    pub level_set_update: LevelSetUpdate,
+    /// The no-progress ("stall") rule of the `matching+stall` policy, which
+    /// is rhplan's, not the paper's (ignored by every other policy; 0 turns
+    /// it off): a check that passes (6) also fails when Q at the end of the
+    /// applied trajectories fell by less than `stall_fraction · ν · δ` per
+    /// step over the last `stall_steps` steps while cells within the sensor
+    /// range of the vehicle have changed since Q was computed — a vehicle
+    /// loitering in front of shore that Q does not know, which (6) lets
+    /// pass (with q = 0 on water, (6) only asks the trajectory's end to head
+    /// downhill on Q).
+    pub stall_steps: usize,
+    /// See `stall_steps`.
+    pub stall_fraction: f64,
+}
+
+impl Default for Replanning {
+    fn default() -> Self {
+        Self {
+            // Measured (issue 10): on riverine the paper's rule alone makes
+            // the path 17% longer than recomputing every step (the vessel
+            // waits in front of shore Q does not know), and on a 90 m river
+            // with an unmapped island it times out; with the stall rule:
+            // +3% and reached. See the README.
+            policy: Policy::MatchingStall,
+            level_set_update: LevelSetUpdate::Incremental,
+            stall_steps: 6,
+            stall_fraction: 0.2,
         }
     }
 }

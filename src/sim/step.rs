@@ -69,17 +69,22 @@ impl Simulation {
     fn sense(&mut self, obs: &mut dyn Observer, times: &mut StageTimes) -> Vec<(usize, usize)> {
         let t0 = Instant::now();
         let scan = self
+            .setup
             .scanner
-            .scan(&self.assets.truth, self.state.position(), self.state.psi);
+            .scan(&self.maps.truth, self.state.position(), self.state.psi);
         times.sense_ms = ms(t0.elapsed());
         let t0 = Instant::now();
-        let evidence = scan.evidence(self.belief.land(), self.fusion.free, self.fusion.hit);
+        let evidence = scan.evidence(
+            self.belief.land(),
+            self.setup.fusion.free,
+            self.setup.fusion.hit,
+        );
         let changed = self.belief.fuse(&evidence);
         if !changed.is_empty() {
             self.layers.update(self.belief.land(), &changed);
             self.map_version += 1;
             // Only the stall rule's gate reads them.
-            if self.scenario.replanning.policy.has_stall_rule() {
+            if self.setup.replanning.policy.has_stall_rule() {
                 let grid = &self.layers.q;
                 self.changed_since_q
                     .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
@@ -93,12 +98,7 @@ impl Simulation {
     /// The policy's schedule (the paper's policy has none). `Err` when the
     /// recomputed Q shows the goal unreachable (the run has ended).
     fn schedule(&mut self, obs: &mut dyn Observer, times: &mut StageTimes) -> Result<(), ()> {
-        if self
-            .scenario
-            .replanning
-            .policy
-            .due(self.t - self.level_set_t)
-        {
+        if self.setup.replanning.policy.due(self.t - self.level_set_t) {
             times.level_set_ms += self.update_level_set(obs, UpdateReason::Scheduled);
             if self.goal_unreachable() {
                 self.outcome = Some(Outcome::Unreachable);
@@ -115,15 +115,15 @@ impl Simulation {
         obs: &mut dyn Observer,
         times: &mut StageTimes,
     ) -> Option<Solved> {
-        let base = (self.scenario.horizon.t / self.scenario.horizon.delta).round() as usize;
-        let max = (self.scenario.horizon.t_max / self.scenario.horizon.delta).floor() as usize;
+        let base = (self.setup.horizon.t / self.setup.horizon.delta).round() as usize;
+        let max = (self.setup.horizon.t_max / self.setup.horizon.delta).floor() as usize;
         let mut count = base;
         let salt = self.step;
         let mut warm = shift_controls(&self.controls, count);
         // The warm start's own cost: Theorem 3.2's candidate.
         let j_warm = self.previous.map(|_| {
             crate::planner::rollout_cost(
-                &self.vehicle,
+                &self.setup.vehicle,
                 self.segments(count),
                 &self.cost_inputs(),
                 &self.state,
@@ -144,12 +144,12 @@ impl Simulation {
             );
             times.replan_ms += ms(t0.elapsed());
             evals += plan.evals;
-            let mut check = matching::check(&plan, &self.cost_inputs(), &self.vehicle);
+            let mut check = matching::check(&plan, &self.cost_inputs(), &self.setup.vehicle);
             let stall = if check.pass { self.stall(&plan) } else { None };
             if stall.is_some() {
                 check.pass = false;
             }
-            let action = self.scenario.replanning.policy.on_check(
+            let action = self.setup.replanning.policy.on_check(
                 check.pass,
                 self.level_set_is_stale(),
                 count < max,
@@ -216,9 +216,9 @@ impl Simulation {
         } = solved;
         let t_start = start.t;
         let x_start = start.state;
-        let per_seg = self.scenario.horizon.substeps;
-        let goal = self.scenario.goal();
-        let r = self.scenario.mission.goal_radius;
+        let per_seg = self.setup.horizon.substeps;
+        let goal = self.setup.mission.goal;
+        let r = self.setup.mission.goal_radius;
         let mut executed = Vec::with_capacity(per_seg);
         let mut reached = false;
         for s in plan.samples.iter().take(per_seg) {
@@ -240,32 +240,32 @@ impl Simulation {
         let u0 = plan.controls[0];
         let mut fine = Vec::with_capacity(FINE_CHECKS);
         propagate_segment(
-            &self.vehicle,
+            &self.setup.vehicle,
             &self.state,
             u0,
-            self.scenario.horizon.delta,
+            self.setup.horizon.delta,
             FINE_CHECKS,
             &mut fine,
         );
         let executed_time = last.t - t_start;
-        let dt_fine = self.scenario.horizon.delta / FINE_CHECKS as f64;
+        let dt_fine = self.setup.horizon.delta / FINE_CHECKS as f64;
         let collided = fine
             .iter()
             .enumerate()
             .take_while(|(k, _)| (*k + 1) as f64 * dt_fine <= executed_time + 1e-9)
-            .any(|(_, x)| is_land(&self.assets.truth, x.position()));
+            .any(|(_, x)| is_land(&self.maps.truth, x.position()));
         if collided {
             self.stats.collisions += 1;
         }
         for s in &executed {
             self.stats.min_clearance = self.stats.min_clearance.min(clearance(
-                &self.assets.truth,
+                &self.maps.truth,
                 s.x.position(),
                 CLEARANCE_CAP,
             ));
         }
         // Constant speed: the arc length is exact.
-        self.stats.path_length += self.vehicle.speed * executed_time;
+        self.stats.path_length += self.setup.vehicle.speed * executed_time;
         let theorem = self.theorem_step(j_warm, &plan, &start);
         self.previous = (!plan.cost.reaches_goal).then(|| {
             let inputs = self.cost_inputs();
@@ -305,7 +305,7 @@ impl Simulation {
         obs.step(self, &report);
         if reached {
             self.outcome = Some(Outcome::Reached);
-        } else if self.t >= self.scenario.mission.max_sim_time {
+        } else if self.t >= self.setup.mission.max_sim_time {
             self.outcome = Some(Outcome::Timeout);
         }
         self.outcome
@@ -323,8 +323,8 @@ impl Simulation {
         self.previous.zip(j_warm).map(|(prev, j_warm)| {
             let j_now = plan.cost.total();
             let excess = j_now - (prev.j - prev.running_applied);
-            let reach = self.vehicle.speed * plan.segments.horizon()
-                + self.scenario.cost.near_land_distance;
+            let reach = self.setup.vehicle.speed * plan.segments.horizon()
+                + self.setup.cost.near_land_distance;
             let near = start.changed.iter().any(|&(r, c)| {
                 (self.layers.q.center(r, c) - start.state.position()).norm() <= reach
             });
@@ -357,7 +357,7 @@ impl Simulation {
     /// The stall rule on a plan that passed (6): see
     /// [`crate::config::Replanning::stall_steps`].
     pub(super) fn stall(&self, plan: &Plan) -> Option<Stall> {
-        let r = &self.scenario.replanning;
+        let r = &self.setup.replanning;
         let k = r.stall_steps;
         if !r.policy.has_stall_rule()
             || k == 0
@@ -369,7 +369,8 @@ impl Simulation {
         }
         let before = self.terminal_history[self.terminal_history.len() - k];
         let fell = before - plan.cost.terminal;
-        let need = r.stall_fraction * self.vehicle.speed * self.scenario.horizon.delta * k as f64;
+        let need =
+            r.stall_fraction * self.setup.vehicle.speed * self.setup.horizon.delta * k as f64;
         (fell < need).then_some(Stall {
             steps: k,
             fell,
@@ -380,7 +381,7 @@ impl Simulation {
     /// True when a cell within sensor range of the vehicle changed class
     /// since Q was computed (the stall rule's gate).
     fn map_changed_near_vehicle(&self) -> bool {
-        let (p, range) = (self.state.position(), self.scenario.sensor.range);
+        let (p, range) = (self.state.position(), self.setup.scanner.range);
         self.changed_since_q
             .iter()
             .any(|c| (c - p).norm_squared() <= range * range)

@@ -15,13 +15,17 @@ pub mod layout;
 pub mod paths;
 pub mod sinks;
 
+use std::sync::Arc;
+
 use image::{RgbImage, Rgba, RgbaImage};
 use rerun::RecordingStream;
+
+use crate::config::{Assets, Scenario};
 
 use crate::grid::{Grid, Pos};
 use crate::planner::Sample;
 use crate::sensor::Scan;
-use crate::sim::{MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
+use crate::sim::{Maps, MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
 
 /// The belief map is logged at most every this many steps (and always at
 /// failed checks, updates and the end).
@@ -115,8 +119,45 @@ impl Default for Style {
     }
 }
 
+/// What a recording shows that the simulation does not hold: the scenario
+/// as resolved (logged as `meta/scenario`, so `rhplan replay` can re-run
+/// it) and the picture the prior map was classified from.
+pub struct Scenery {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Its imagery, north up.
+    pub imagery: RgbImage,
+}
+
+impl Scenery {
+    /// A scenario and its loaded maps, split into the scenery (shared by a
+    /// run's streams) and the simulation's maps.
+    pub fn split(scenario: Scenario, assets: Assets) -> (Arc<Scenery>, Maps) {
+        let Assets {
+            imagery,
+            prior,
+            truth,
+        } = assets;
+        (
+            Arc::new(Scenery { scenario, imagery }),
+            Maps { prior, truth },
+        )
+    }
+
+    /// A scenario's simulation, and the scenery its recordings show.
+    pub fn simulation(
+        scenario: Scenario,
+        assets: Assets,
+    ) -> anyhow::Result<(Simulation, Arc<Scenery>)> {
+        let setup = scenario.setup()?;
+        let (scenery, maps) = Scenery::split(scenario, assets);
+        Ok((Simulation::new(setup, maps), scenery))
+    }
+}
+
 /// Streams a simulation to a recording.
 pub struct RerunObserver {
+    scenery: Arc<Scenery>,
     style: Style,
     rec: RecordingStream,
     f: Frame,
@@ -138,10 +179,11 @@ pub struct RerunObserver {
 impl RerunObserver {
     /// Wraps a recording stream; disables the wall-clock timelines so the
     /// recording only depends on the scenario and seed.
-    pub fn new(rec: RecordingStream) -> Self {
+    pub fn new(rec: RecordingStream, scenery: Arc<Scenery>) -> Self {
         rec.disable_timeline("log_time");
         rec.disable_timeline("log_tick");
         Self {
+            scenery,
             rec,
             style: Style::default(),
             f: Frame { north: 0.0 },
@@ -219,13 +261,20 @@ impl RerunObserver {
     }
 
     fn log_scenery(&mut self, sim: &Simulation) {
-        let a = sim.assets();
+        let scenery = std::sync::Arc::clone(&self.scenery);
+        let a = sim.maps();
         let h = a.truth.cell();
         self.f = Frame {
             north: a.truth.extent().x,
         };
         let f = self.f;
-        self.log_grid_image(paths::IMAGERY, png_rgb(&a.imagery), order::IMAGERY, h, true);
+        self.log_grid_image(
+            paths::IMAGERY,
+            png_rgb(&scenery.imagery),
+            order::IMAGERY,
+            h,
+            true,
+        );
         self.log_grid_image(
             paths::MAP_PRIOR,
             png_rgba(&mask_picture(&a.prior, [70, 50, 30, 150])),
@@ -248,8 +297,8 @@ impl RerunObserver {
             h,
             true,
         );
-        let sc = sim.scenario();
-        let start = sc.start();
+        let sc = &scenery.scenario;
+        let start = sim.setup().mission.start;
         let s = 14.0;
         let tri = [
             start + Pos::new(s, 0.0),
@@ -265,8 +314,8 @@ impl RerunObserver {
                 .with_labels(["start"])
                 .with_draw_order(order::MARKERS),
         );
-        let g = sc.goal();
-        let r = sc.mission.goal_radius;
+        let g = sim.setup().mission.goal;
+        let r = sim.setup().mission.goal_radius;
         let circle: Vec<[f32; 2]> = (0..=48)
             .map(|k| {
                 let a = k as f64 / 48.0 * std::f64::consts::TAU;
@@ -327,10 +376,10 @@ impl RerunObserver {
     }
 
     fn log_belief(&mut self, sim: &Simulation) {
-        let a = sim.assets();
+        let a = sim.maps();
         let b = sim.belief().land();
         let q = &sim.layers().q;
-        let near = sim.scenario().cost.near_land as f32;
+        let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
         let img = RgbaImage::from_fn(cols as u32, rows as u32, |x, y| {
             let i = rows - 1 - y as usize;

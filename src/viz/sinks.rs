@@ -13,7 +13,8 @@ use rerun::sink::{FileSink, GrpcSink, LogSink};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 use super::blueprint::blueprint;
-use super::RerunObserver;
+use super::{RerunObserver, Scenery};
+use std::sync::Arc;
 
 /// The application id every rhplan recording carries.
 const APP_ID: &str = "rhplan";
@@ -91,7 +92,7 @@ pub struct Streams {
 /// Opens the streams `sinks` ask for: creates the save file's directory,
 /// opens it under its [`partial_path`], starts a viewer for `spawn` (a
 /// warning and saving only when that fails).
-pub fn open(sinks: &Sinks) -> anyhow::Result<Streams> {
+pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     let id = format!(
         "rhplan-{:x}",
         std::time::SystemTime::now()
@@ -106,7 +107,7 @@ pub fn open(sinks: &Sinks) -> anyhow::Result<Streams> {
     };
     if sinks.stdout {
         return Ok(Streams {
-            primary: Some(RerunObserver::new(builder().stdout()?)),
+            primary: Some(RerunObserver::new(builder().stdout()?, Arc::clone(scenery))),
             live: None,
             names: vec!["stdout".into()],
         });
@@ -119,7 +120,10 @@ pub fn open(sinks: &Sinks) -> anyhow::Result<Streams> {
         }
         let tmp = partial_path(path);
         let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
-        primary = Some(RerunObserver::new(builder().set_sinks((sink,))?));
+        primary = Some(RerunObserver::new(
+            builder().set_sinks((sink,))?,
+            Arc::clone(scenery),
+        ));
         names.push(path.display().to_string());
     }
     let mut urls = Vec::new();
@@ -141,7 +145,7 @@ pub fn open(sinks: &Sinks) -> anyhow::Result<Streams> {
         None
     } else {
         Some(
-            RerunObserver::new(builder().set_sinks(out)?)
+            RerunObserver::new(builder().set_sinks(out)?, Arc::clone(scenery))
                 .with_flush_timeout(Duration::from_secs(2)),
         )
     };

@@ -5,18 +5,19 @@ use std::collections::BTreeSet;
 use crate::decode::{decode, Decoded};
 use rhplan::config::Scenario;
 use rhplan::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
-use rhplan::viz::{paths, sinks, RerunObserver};
+use rhplan::viz::{paths, sinks, RerunObserver, Scenery};
+use std::sync::Arc;
 
-fn riverine() -> Simulation {
+fn riverine() -> (Simulation, Arc<Scenery>) {
     let scenario = Scenario::builtin("riverine").unwrap();
     let assets = scenario.load_assets().unwrap();
-    Simulation::new(scenario, assets).unwrap()
+    Scenery::simulation(scenario, assets).unwrap()
 }
 
 fn record_riverine() -> (Summary, Decoded) {
     let (rec, storage) = sinks::memory_stream().unwrap();
-    let mut sim = riverine();
-    let mut obs = RerunObserver::new(rec);
+    let (mut sim, scenery) = riverine();
+    let mut obs = RerunObserver::new(rec, scenery);
     let summary = sim::run(&mut sim, &mut obs, RunOptions::default());
     assert!(obs.error().is_none(), "{:?}", obs.error());
     drop(obs);
@@ -77,7 +78,7 @@ fn same_scenario_and_seed_give_the_same_trajectory_whatever_the_thread_count() {
             .build()
             .unwrap();
         pool.install(|| {
-            let mut sim = riverine();
+            let (mut sim, _) = riverine();
             sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
             sim.track()
                 .iter()
@@ -103,7 +104,7 @@ fn incremental_and_full_level_set_updates_give_the_same_run() {
         let mut s = Scenario::builtin("riverine").unwrap();
         s.replanning.level_set_update = mode;
         let assets = s.load_assets().unwrap();
-        let mut sim = Simulation::new(s, assets).unwrap();
+        let mut sim = s.simulation(assets).unwrap();
         let summary = sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
         (summary, sim.track_csv(), sim.last_update().cloned())
     };

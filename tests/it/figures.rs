@@ -4,9 +4,10 @@
 use std::sync::OnceLock;
 
 use rerun::sink::MemorySinkStorage;
+use rhplan::app::figures::{record_figures, FiguresReport};
 use rhplan::config::Scenario;
 use rhplan::sim::Outcome;
-use rhplan::viz::figures::{record_figures, Figure, FiguresReport};
+use rhplan::viz::figures::Figure;
 use rhplan::viz::paths;
 
 use crate::decode::{decode, number_after, Decoded};

@@ -45,7 +45,7 @@ fn channel_with(
         prior,
         truth,
     };
-    Simulation::new(s, assets).unwrap()
+    s.simulation(assets).unwrap()
 }
 
 #[derive(Default)]
@@ -154,7 +154,7 @@ fn riverine_matching_needs_ten_times_fewer_updates_for_a_path_within_five_percen
         .map(|&p| {
             let mut s = base.clone();
             s.replanning.policy = p;
-            let mut sim = Simulation::new(s, assets.clone()).unwrap();
+            let mut sim = s.simulation(assets.clone()).unwrap();
             sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default())
         })
         .collect();
@@ -206,7 +206,7 @@ fn narrow_water_passes_on_a_perfect_map_and_is_crossed_with_a_wrong_prior() {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let s = Scenario::resolve(name, &sets).unwrap();
         let assets = s.load_assets().unwrap();
-        let mut sim = Simulation::new(s, assets).unwrap();
+        let mut sim = s.simulation(assets).unwrap();
         sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default())
     };
     for name in ["narrow", crate::workflow::CHANNEL18] {
@@ -234,14 +234,14 @@ fn narrow_water_passes_on_a_perfect_map_and_is_crossed_with_a_wrong_prior() {
 fn a_river_with_an_unmapped_island_is_crossed_by_the_default_policy() {
     let s = Scenario::resolve(crate::workflow::ISLAND90, &[]).unwrap();
     let assets = s.load_assets().unwrap();
-    let mut sim = Simulation::new(s.clone(), assets.clone()).unwrap();
+    let mut sim = s.simulation(assets.clone()).unwrap();
     let summary = sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default());
     assert_eq!(summary.policy, "matching+stall");
     assert_eq!(summary.result, Outcome::Reached, "{summary:?}");
     assert_eq!(summary.collisions, 0, "{summary:?}");
     let mut paper = s;
     paper.replanning.policy = rhplan::config::Policy::Matching;
-    let mut sim = Simulation::new(paper, assets).unwrap();
+    let mut sim = paper.simulation(assets).unwrap();
     let summary = sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default());
     assert_eq!(
         summary.result,

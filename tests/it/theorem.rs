@@ -30,7 +30,7 @@ fn run(name: &str, sets: &[&str]) -> (sim::Summary, Vec<(u64, TheoremStep)>) {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let s = Scenario::resolve(name, &sets).unwrap();
     let assets = s.load_assets().unwrap();
-    let mut sim = Simulation::new(s, assets).unwrap();
+    let mut sim = s.simulation(assets).unwrap();
     let mut rec = Records::default();
     let summary = sim::run(&mut sim, &mut rec, RunOptions::default());
     (summary, rec.0)
