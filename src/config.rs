@@ -8,6 +8,9 @@
 use anyhow::{bail, Context};
 use image::RgbImage;
 
+use std::path::Path;
+
+use crate::generate::GeneratedRiver;
 use crate::grid::{Grid, Pos};
 use crate::map::belief::{FusionParams, Mass};
 use crate::map::{Classifier, CostParams};
@@ -278,6 +281,15 @@ pub struct Assets {
 }
 
 impl Assets {
+    /// The prior (classified from the picture with `classifier`) and the truth.
+    pub fn of_river(river: &GeneratedRiver, classifier: &Classifier) -> Assets {
+        Assets {
+            imagery: river.imagery.clone(),
+            prior: crate::map::classify(&river.imagery, river.cell_size, classifier),
+            truth: crate::map::mask_from_image(&river.truth, river.cell_size),
+        }
+    }
+
     /// The prior and the truth, without the imagery.
     pub fn into_maps(self) -> crate::sim::Maps {
         crate::sim::Maps {
@@ -364,7 +376,7 @@ impl Scenario {
     /// whenever the scenario is loaded.
     pub fn random_river(seed: u64) -> anyhow::Result<Self> {
         let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
-        let (mut s, _) = river.scenario()?;
+        let (mut s, _) = Scenario::of_river(&river)?;
         s.seed = seed;
         s.validate()?;
         Ok(s)
@@ -790,6 +802,52 @@ impl Scenario {
             ));
         }
         out
+    }
+}
+
+/// Generated rivers ([`crate::generate`]) as scenarios.
+impl Scenario {
+    /// The built-in `riverine` scenario with `river`'s map and mission
+    /// (name `random-<seed>`; the map paths are labels, not files), its
+    /// simulated-time limit 2.5 × the centerline time plus 10 minutes, and
+    /// the assets.
+    pub fn of_river(river: &GeneratedRiver) -> anyhow::Result<(Scenario, Assets)> {
+        let mut s = Scenario::builtin("riverine")?;
+        let seed = river.spec.seed;
+        s.name = format!("random-{seed}");
+        s.description = format!("Random river {seed} (rhplan::generate::random_river)");
+        s.map.imagery = format!("generated:random-{seed}/imagery.png");
+        s.map.truth = format!("generated:random-{seed}/truth.png");
+        s.map.cell_size = river.cell_size;
+        s.mission.start = river.start;
+        s.mission.start_heading_deg = river.start_heading_deg;
+        s.mission.goal = river.goal;
+        s.mission.max_sim_time = (2.5 * river.channel_length / s.vehicle.speed + 600.0).round();
+        let assets = Assets::of_river(river, &s.map.classifier);
+        Ok((s, assets))
+    }
+
+    /// Writes `imagery.png`, `truth.png` and `scenario.toml` into `dir`; the
+    /// scenario (returned) names the two pictures by their paths, so
+    /// `Scenario::from_toml` + `load_assets` reload exactly this river.
+    pub fn write_river(river: &GeneratedRiver, dir: &Path) -> anyhow::Result<Scenario> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (mut s, _) = Scenario::of_river(river)?;
+        let (imagery, truth) = (dir.join("imagery.png"), dir.join("truth.png"));
+        river
+            .imagery
+            .save(&imagery)
+            .with_context(|| format!("writing {}", imagery.display()))?;
+        river
+            .truth
+            .save(&truth)
+            .with_context(|| format!("writing {}", truth.display()))?;
+        s.map.imagery = imagery.display().to_string();
+        s.map.truth = truth.display().to_string();
+        let toml = dir.join("scenario.toml");
+        std::fs::write(&toml, s.to_toml())
+            .with_context(|| format!("writing {}", toml.display()))?;
+        Ok(s)
     }
 }
 

@@ -24,7 +24,7 @@
 //! - [`random`]: seeded random rivers for batch runs —
 //!   [`RiverSpec::random`]`(seed)` → [`random_river`] → [`GeneratedRiver`]
 //!   (pictures, start, heading, goal, the placed [`Feature`]s, and
-//!   [`GeneratedRiver::scenario`] for a ready-to-run scenario);
+//!   [`crate::config::Scenario::of_river`] for a ready-to-run scenario);
 //! - [`braided()`]: the built-in `braided` scenario's pictures ([`braided` module](mod@braided));
 //! - [`narrow()`]: the built-in `narrow` scenario's pictures, and the
 //!   `tests/data` rivers [`island90()`] and [`channel18()`]

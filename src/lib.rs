@@ -6,23 +6,32 @@
 //! Hooke–Jeeves with Q as terminal cost; the *matching condition* decides
 //! when Q must be recomputed. Everything streams to the Rerun viewer.
 //!
-//! The core ([`sim`] and below) is pure; [`viz`] is the only module that
-//! talks to Rerun; [`app`] is the command line's application layer (one
-//! function per subcommand), which the `rhplan` binary only dispatches to.
+//! Four layers, each importing only from those below it:
+//! 1. the core — [`grid`], [`vehicle`], [`sensor`], [`map`],
+//!    [`levelset`], [`planner`], [`sim`] — is pure: no files, no Rerun; a
+//!    run is a [`sim::Simulation`] of a [`sim::Setup`] and [`sim::Maps`];
+//! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`] —
+//!    reads scenario files and pictures into a setup and maps;
+//! 3. the recording layer — [`paths`] (the contract), [`viz`] (writing) and
+//!    [`rrd`] (reading) — is the only Rerun code;
+//! 4. [`app`] is the command line's application layer (one function per
+//!    subcommand), which the `rhplan` binary only dispatches to.
 #![warn(missing_docs)]
 
 pub mod app;
 pub mod batch;
-pub mod cli;
 pub mod config;
 pub mod generate;
 pub mod grid;
 pub mod levelset;
 pub mod map;
 pub mod npy;
+pub mod paths;
 pub mod planner;
 pub mod rrd;
 pub mod sensor;
 pub mod sim;
+#[cfg(test)]
+mod testkit;
 pub mod vehicle;
 pub mod viz;

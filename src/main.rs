@@ -6,8 +6,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+use rhplan::app::cli::{Cli, Command};
 use rhplan::app::{self, Failure};
-use rhplan::cli::{Cli, Command};
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {

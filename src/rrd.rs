@@ -18,7 +18,7 @@ use rerun::log::{Chunk, LogMsg};
 
 use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
-use crate::viz::paths;
+use crate::paths;
 
 /// One text logged on a timeline (a matching event, the end of the run).
 #[derive(Clone, Debug, PartialEq)]

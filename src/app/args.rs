@@ -1,4 +1,4 @@
-//! Validated configurations from the raw flags of [`crate::cli`]: every
+//! Validated configurations from the raw flags of [`super::cli`]: every
 //! check of a flag's value happens here, before anything runs, and fails
 //! as bad input (exit 2).
 
@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
-use crate::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
+use super::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
 use crate::config::{LevelSetUpdate, Policy, Scenario};
 use crate::grid::Grid;
 use crate::viz::sinks::{proxy_uri, Sinks};

@@ -6,10 +6,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use super::args::BatchConfig;
+use super::cli::BatchArgs;
 use super::runs::write_json;
 use super::Failure;
 use crate::batch::{self, Aggregate};
-use crate::cli::BatchArgs;
 use crate::sim::Outcome;
 
 /// `rhplan batch`.

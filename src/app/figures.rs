@@ -12,19 +12,20 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::{bail, Context};
-use rerun::RecordingStream;
 
 use super::Failure;
 use crate::config::{Assets, Scenario};
 use crate::grid::Pos;
 use crate::map::near_land::NearLand;
+use crate::paths;
 use crate::sim::{
     self, Action, Each, MatchingEvent, Observer, Outcome, RunOptions, Simulation, StepReport,
     UpdateReason,
 };
 use crate::viz::figures::{Cut, Figure, Moments};
 use crate::viz::layout::send_vertical;
-use crate::viz::{paths, sinks, Scenery};
+use crate::viz::sinks::{self, RecordingStream};
+use crate::viz::Scenery;
 /// Newly sensed obstacle cells lie this far from any prior land, at least
 /// (closer ones are bank corrections, not obstacles).
 const OBSTACLE_MARGIN_M: f64 = 5.0;

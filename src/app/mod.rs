@@ -1,5 +1,5 @@
 //! The application layer behind the `rhplan` binary: one function per
-//! subcommand, each taking the raw flags of [`crate::cli`] and returning
+//! subcommand, each taking the raw flags of [`cli`] and returning
 //! the process's exit code, or a [`Failure`] that says whether the input
 //! was bad (exit 2) or something failed while running (exit 1).
 //!
@@ -15,6 +15,7 @@
 
 pub mod args;
 pub mod batch;
+pub mod cli;
 pub mod console;
 pub mod figures;
 pub mod runs;

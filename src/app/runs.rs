@@ -9,13 +9,14 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 
 use super::args::{check_output_file, CompareConfig, RunConfig};
+use super::cli::{CompareArgs, RunArgs};
 use super::console::{compare_table, summary_text, Console};
 use super::Failure;
-use crate::cli::{CompareArgs, RunArgs};
 use crate::config::{self, Policy, Scenario};
+use crate::paths;
 use crate::sim::{self, Each, Observer, Outcome, RunOptions, Simulation};
 use crate::viz::sinks::{self, partial_path, Sinks};
-use crate::viz::{paths, Scenery};
+use crate::viz::Scenery;
 
 /// SIGINT and SIGTERM: the first one asks the run to stop at the next step
 /// boundary (the recording and summary are then completed as usual); a

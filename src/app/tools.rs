@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use super::args::LevelsetConfig;
+use super::cli::{LevelsetArgs, ScenarioCommand};
 use super::Failure;
-use crate::cli::{LevelsetArgs, ScenarioCommand};
 use crate::config::{self, Scenario};
 
 /// `rhplan levelset`: Q of a .npy slowness grid, written as .npy.
@@ -63,7 +63,7 @@ pub fn generate(
     if let Some(seed) = river {
         let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
         let r = generate::random_river(&generate::RiverSpec::random(seed));
-        r.write(&dir).map_err(Failure::Runtime)?;
+        Scenario::write_river(&r, &dir).map_err(Failure::Runtime)?;
         println!(
             "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
             dir.display()

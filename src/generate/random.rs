@@ -28,14 +28,10 @@
 //! [`GeneratedRiver::navigable`] reports.
 
 use std::f64::consts::{PI, TAU};
-use std::path::Path;
-
-use anyhow::Context;
 
 use image::{GrayImage, RgbImage};
 
 use super::layout::{render, Layer, Layout, Look, Shape, Stroke, Vertex, BANK_WOBBLE, RIM_WOBBLE};
-use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
 use crate::map::near_land::NearLand;
 
@@ -764,56 +760,6 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
 }
 
 impl GeneratedRiver {
-    /// The prior (classified from the picture with `classifier`) and the truth.
-    pub fn assets(&self, classifier: &crate::map::Classifier) -> Assets {
-        Assets {
-            imagery: self.imagery.clone(),
-            prior: crate::map::classify(&self.imagery, self.cell_size, classifier),
-            truth: crate::map::mask_from_image(&self.truth, self.cell_size),
-        }
-    }
-
-    /// The built-in `riverine` scenario with this river's map and mission
-    /// (name `random-<seed>`; the map paths are labels, not files), its
-    /// simulated-time limit 2.5 × the centerline time plus 10 minutes, and
-    /// the assets.
-    pub fn scenario(&self) -> anyhow::Result<(Scenario, Assets)> {
-        let mut s = Scenario::builtin("riverine")?;
-        let seed = self.spec.seed;
-        s.name = format!("random-{seed}");
-        s.description = format!("Random river {seed} (rhplan::generate::random_river)");
-        s.map.imagery = format!("generated:random-{seed}/imagery.png");
-        s.map.truth = format!("generated:random-{seed}/truth.png");
-        s.map.cell_size = self.cell_size;
-        s.mission.start = self.start;
-        s.mission.start_heading_deg = self.start_heading_deg;
-        s.mission.goal = self.goal;
-        s.mission.max_sim_time = (2.5 * self.channel_length / s.vehicle.speed + 600.0).round();
-        let assets = self.assets(&s.map.classifier);
-        Ok((s, assets))
-    }
-
-    /// Writes `imagery.png`, `truth.png` and `scenario.toml` into `dir`; the
-    /// scenario (returned) names the two pictures by their paths, so
-    /// `Scenario::from_toml` + `load_assets` reload exactly this river.
-    pub fn write(&self, dir: &Path) -> anyhow::Result<Scenario> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let (mut s, _) = self.scenario()?;
-        let (imagery, truth) = (dir.join("imagery.png"), dir.join("truth.png"));
-        self.imagery
-            .save(&imagery)
-            .with_context(|| format!("writing {}", imagery.display()))?;
-        self.truth
-            .save(&truth)
-            .with_context(|| format!("writing {}", truth.display()))?;
-        s.map.imagery = imagery.display().to_string();
-        s.map.truth = truth.display().to_string();
-        let toml = dir.join("scenario.toml");
-        std::fs::write(&toml, s.to_toml())
-            .with_context(|| format!("writing {}", toml.display()))?;
-        Ok(s)
-    }
-
     /// True when a path of water cells at least `clearance` meters from true
     /// land joins the start to the goal.
     pub fn navigable(&self, clearance: f64) -> bool {
@@ -916,7 +862,7 @@ mod tests {
         let mut missing_total = 0;
         for seed in 0..8 {
             let river = random_river(&RiverSpec::random(seed));
-            let assets = river.assets(&Classifier::default());
+            let assets = crate::config::Assets::of_river(&river, &Classifier::default());
             // Missing shore: true land the prior calls water, ≥ 3 m from prior land.
             let missing = unseen_land(&assets.prior, &assets.truth, 3.0);
             let missing = missing.data().iter().filter(|&&v| v).count();
@@ -961,7 +907,7 @@ mod tests {
         for seed in 0..12 {
             let river = random_river(&RiverSpec::random(seed));
             assert!(river.navigable(15.0), "seed {seed}: truth blocked");
-            let (scenario, assets) = river.scenario().unwrap();
+            let (scenario, assets) = crate::config::Scenario::of_river(&river).unwrap();
             assert!(
                 connected(&assets.prior, river.start, river.goal, 15.0),
                 "seed {seed}: prior blocked"
@@ -986,7 +932,7 @@ mod tests {
         for seed in a..b {
             let river = random_river(&RiverSpec::random(seed));
             let navigable = river.navigable(10.0);
-            let (scenario, assets) = river.scenario().unwrap();
+            let (scenario, assets) = crate::config::Scenario::of_river(&river).unwrap();
             let mut sim = scenario.simulation(assets).unwrap();
             let opts = RunOptions {
                 after_step: None,
@@ -1031,13 +977,13 @@ mod tests {
     fn a_written_river_reloads_as_the_same_scenario_and_maps() {
         let river = random_river(&RiverSpec::random(3));
         let dir = std::env::temp_dir().join(format!("rhplan-random-{}", std::process::id()));
-        let written = river.write(&dir).unwrap();
+        let written = crate::config::Scenario::write_river(&river, &dir).unwrap();
         let text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
-        let again = Scenario::from_toml(&text).unwrap();
+        let again = crate::config::Scenario::from_toml(&text).unwrap();
         let loaded = again.load_assets().unwrap();
         std::fs::remove_dir_all(&dir).ok();
         assert_eq!(again, written);
-        let (_, assets) = river.scenario().unwrap();
+        let (_, assets) = crate::config::Scenario::of_river(&river).unwrap();
         assert_eq!(loaded.prior, assets.prior);
         assert_eq!(loaded.truth, assets.truth);
     }

@@ -89,16 +89,13 @@ pub fn angle_deg(a: Pos, b: Pos) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid;
-    use crate::levelset::LevelSet;
     use crate::planner::{CostTerms, Sample, Segments};
+    use crate::testkit::CostField;
     use crate::vehicle::State;
 
     /// A 400 m × 400 m open-water map, goal at the far east, so −∇Q ≈ east.
-    fn setup() -> (Grid<f32>, LevelSet) {
-        let q = Grid::new(400, 400, 1.0, 0.0f32);
-        let slow = Grid::new(400, 400, 1.0, 1.0);
-        (q, LevelSet::compute(&slow, Pos::new(200.0, 395.0)))
+    fn setup() -> CostField {
+        CostField::open_water(400, 400, Pos::new(200.0, 395.0))
     }
 
     /// A straight 60 s trajectory at course `course` (rad from north) from (200, 100).
@@ -136,25 +133,18 @@ mod tests {
         }
     }
 
-    fn run(q: &Grid<f32>, ls: &LevelSet, course_deg: f64) -> MatchingCheck {
-        let inputs = CostInputs {
-            q,
-            level_set: ls,
-            goal: Pos::new(200.0, 395.0),
-            goal_radius: 10.0,
-            q_outside: 1e6,
-        };
+    fn run(field: &CostField, course_deg: f64) -> MatchingCheck {
         check(
             &straight_plan(course_deg.to_radians()),
-            &inputs,
+            &field.inputs(),
             &VehicleParams::default(),
         )
     }
 
     #[test]
     fn aligned_passes_with_margin_near_speed() {
-        let (q, ls) = setup();
-        let c = run(&q, &ls, 90.0);
+        let field = setup();
+        let c = run(&field, 90.0);
         assert!(c.pass);
         // |∇Q| = 1 on water, so the margin is ν·cos(angle) ≈ 1.5 m/s.
         assert!((c.margin - 1.5).abs() < 0.05, "{c:?}");
@@ -163,29 +153,29 @@ mod tests {
 
     #[test]
     fn perpendicular_is_the_boundary_and_reversed_fails() {
-        let (q, ls) = setup();
+        let field = setup();
         // Heading north from (200, 100) to (290, 100) while the goal is at
         // (200, 395): at the end −∇Q points to the goal, acos(−90/308) ≈ 107°
         // from north, so the margin is 1.5·cos 107° ≈ −0.44 and (6) fails.
-        let c = run(&q, &ls, 0.0);
+        let c = run(&field, 0.0);
         assert!(!c.pass, "{c:?}");
         assert!((c.angle_deg - 107.0).abs() < 3.0, "{c:?}");
         assert!((c.margin + 0.44).abs() < 0.1, "{c:?}");
-        let c = run(&q, &ls, 270.0);
+        let c = run(&field, 270.0);
         assert!(!c.pass && c.angle_deg > 170.0, "{c:?}");
         assert!((c.margin + 1.5).abs() < 0.05, "{c:?}");
     }
 
     #[test]
     fn near_land_fails_even_when_aligned() {
-        let (mut q, ls) = setup();
+        let mut field = setup();
         // A band of q = 1e3 (within 10 m of land) across the end of the trajectory.
         for r in 0..400 {
             for c in 180..192 {
-                q.set(r, c, 1e3);
+                field.q.set(r, c, 1e3);
             }
         }
-        let c = run(&q, &ls, 90.0);
+        let c = run(&field, 90.0);
         assert!(!c.pass && c.q_max == 1e3, "{c:?}");
         assert!(c.angle_deg < 3.0);
         assert!(c.margin < -990.0);

@@ -475,24 +475,17 @@ impl SplitMix64 {
 mod tests {
     use super::hooke_jeeves::HjResult;
     use super::*;
+    use crate::testkit::CostField;
 
-    fn open_water(rows: usize, cols: usize) -> (Grid<f32>, LevelSet, Pos) {
-        let q = Grid::new(rows, cols, 1.0, 0.0f32);
-        let slow = Grid::new(rows, cols, 1.0, 1.0);
-        let goal = Pos::new(rows as f64 / 2.0, cols as f64 - 20.0);
-        (q, LevelSet::compute(&slow, goal), goal)
+    /// Open water with the goal near the east edge, mid-height.
+    fn open_water(rows: usize, cols: usize) -> CostField {
+        CostField::open_water(rows, cols, Pos::new(rows as f64 / 2.0, cols as f64 - 20.0))
     }
 
     #[test]
     fn planner_heads_for_the_goal_in_open_water() {
-        let (q, ls, goal) = open_water(200, 400);
-        let inputs = CostInputs {
-            q: &q,
-            level_set: &ls,
-            goal,
-            goal_radius: 10.0,
-            q_outside: 1e6,
-        };
+        let field = open_water(200, 400);
+        let (inputs, ls) = (field.inputs(), &field.level_set);
         let seg = Segments {
             count: 10,
             delta: 6.0,
@@ -524,14 +517,8 @@ mod tests {
 
     #[test]
     fn rollout_stops_at_the_goal_with_zero_terminal_cost() {
-        let (q, ls, goal) = open_water(100, 200);
-        let inputs = CostInputs {
-            q: &q,
-            level_set: &ls,
-            goal,
-            goal_radius: 10.0,
-            q_outside: 1e6,
-        };
+        let field = open_water(100, 200);
+        let (inputs, goal) = (field.inputs(), field.goal);
         let x0 = State {
             s: goal.x,
             e: goal.y - 40.0,
@@ -558,63 +545,30 @@ mod tests {
         assert_eq!(out.len(), 20);
     }
 
-    /// The riverine scenario's prior map: its q grid, level set and goal.
-    struct River {
-        scenario: crate::config::Scenario,
-        layers: crate::map::Layers,
-        level_set: LevelSet,
-    }
-
-    impl River {
-        fn new() -> Self {
-            let scenario = crate::config::Scenario::builtin("riverine").unwrap();
-            let assets = scenario.load_assets().unwrap();
-            let layers =
-                crate::map::Layers::new(&assets.prior, scenario.cost, scenario.vehicle.speed)
-                    .with_goal(scenario.goal());
-            let level_set = LevelSet::compute(&layers.slowness(), scenario.goal());
-            Self {
-                scenario,
-                layers,
-                level_set,
+    /// `n` random states on water (open water and the near-land band) of
+    /// `field`, a quarter of them within 60 m of the goal.
+    fn states(field: &CostField, n: usize, rng: &mut SplitMix64) -> Vec<State> {
+        let q = &field.q;
+        let goal = field.goal;
+        let mut out = Vec::new();
+        while out.len() < n {
+            let p = if out.len() % 4 == 0 {
+                goal + Pos::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) * 120.0
+            } else {
+                let e = q.extent();
+                Pos::new(rng.next_f64() * e.x, rng.next_f64() * e.y)
+            };
+            if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
+                out.push(State {
+                    s: p.x,
+                    e: p.y,
+                    beta: (rng.next_f64() - 0.5) * 0.6,
+                    psi: (rng.next_f64() - 0.5) * 4.0 * std::f64::consts::PI,
+                    r: (rng.next_f64() - 0.5) * 1.2,
+                });
             }
         }
-
-        fn inputs(&self) -> CostInputs<'_> {
-            CostInputs {
-                q: &self.layers.q,
-                level_set: &self.level_set,
-                goal: self.scenario.goal(),
-                goal_radius: self.scenario.mission.goal_radius,
-                q_outside: self.scenario.cost.land,
-            }
-        }
-
-        /// `n` random states on water (open water and the near-land band),
-        /// a quarter of them within 60 m of the goal.
-        fn states(&self, n: usize, rng: &mut SplitMix64) -> Vec<State> {
-            let q = &self.layers.q;
-            let goal = self.scenario.goal();
-            let mut out = Vec::new();
-            while out.len() < n {
-                let p = if out.len() % 4 == 0 {
-                    goal + Pos::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) * 120.0
-                } else {
-                    let e = q.extent();
-                    Pos::new(rng.next_f64() * e.x, rng.next_f64() * e.y)
-                };
-                if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
-                    out.push(State {
-                        s: p.x,
-                        e: p.y,
-                        beta: (rng.next_f64() - 0.5) * 0.6,
-                        psi: (rng.next_f64() - 0.5) * 4.0 * std::f64::consts::PI,
-                        r: (rng.next_f64() - 0.5) * 1.2,
-                    });
-                }
-            }
-            out
-        }
+        out
     }
 
     fn riverine_segments() -> Segments {
@@ -678,12 +632,12 @@ mod tests {
     fn prefix_cost_is_exact_below_the_bound_and_at_least_the_bound_above_it() {
         // Hooke–Jeeves-like sequences: one control changed at a time, with
         // bounds around the exact cost, so every prefix and pruning path runs.
-        let river = River::new();
+        let river = CostField::riverine();
         let inputs = river.inputs();
         let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
         let mut rng = SplitMix64(11);
         let (mut pruned, mut resumed) = (0, 0);
-        for x0 in river.states(30, &mut rng) {
+        for x0 in states(&river, 30, &mut rng) {
             let roller = Roller::new(&vehicle, seg, &inputs, &x0);
             let mut cost = PrefixCost::new(&roller);
             let mut u: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
@@ -721,7 +675,7 @@ mod tests {
     fn pruned_search_equals_the_exact_search_on_the_riverine_map() {
         // The optimizer's result with prefix reuse and pruning is the result
         // of the plain search over the exact cost, to the bit, evals included.
-        let river = River::new();
+        let river = CostField::riverine();
         let inputs = river.inputs();
         let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
         let planner = LocalPlanner {
@@ -732,7 +686,7 @@ mod tests {
         };
         let (lower, upper) = (vec![-0.5; seg.count], vec![0.5; seg.count]);
         let mut rng = SplitMix64(5);
-        for (n, x0) in river.states(24, &mut rng).into_iter().enumerate() {
+        for (n, x0) in states(&river, 24, &mut rng).into_iter().enumerate() {
             let warm: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
             let starts = planner.start_points(&warm, seg.count, n as u64);
             let mut best: Option<(f64, usize, HjResult)> = None;

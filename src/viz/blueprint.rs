@@ -7,7 +7,7 @@ use rerun::blueprint::{
     TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
-use super::paths;
+use crate::paths;
 
 /// The map view (Figs. 2–6), the matching margin and angle, the timings, and
 /// the matching event log; the ground truth and the scenario in tabs. It

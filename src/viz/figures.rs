@@ -1,13 +1,14 @@
 //! The paper's Figures 2–6 as recordings: what each figure shows (its
 //! views, zoom and line styles) and [`Cut`], the observer that records a
 //! run until the figure's moment. Finding the moments and running the
-//! simulations is the application's ([`crate::app::figures`]).
+//! simulations is the application's ([`crate::app::figures`](mod@crate::app::figures)).
 
 use std::sync::Arc;
 
 use super::layout::ViewSpec;
-use super::{paths, RerunObserver, Scenery, Style};
+use super::{RerunObserver, Scenery, Style};
 use crate::grid::Pos;
+use crate::paths;
 use crate::sim::{MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
 
 /// The reproduced figures.

@@ -7,12 +7,11 @@
 //! viewer sizes its default bounds from the untransformed PNG.)
 //!
 //! Entity paths and timelines follow the recording contract in
-//! `ARCHITECTURE.md`; see [`paths`].
+//! `ARCHITECTURE.md`; see [`crate::paths`].
 
 pub mod blueprint;
 pub mod figures;
 pub mod layout;
-pub mod paths;
 pub mod sinks;
 
 use std::sync::Arc;
@@ -21,6 +20,7 @@ use image::{RgbImage, Rgba, RgbaImage};
 use rerun::RecordingStream;
 
 use crate::config::{Assets, Scenario};
+use crate::paths;
 
 use crate::grid::{Grid, Pos};
 use crate::planner::Sample;

@@ -10,7 +10,10 @@ use anyhow::{bail, Context};
 use rerun::external::re_uri::{ProxyUri, RedapUri};
 use rerun::sink::MemorySinkStorage;
 use rerun::sink::{FileSink, GrpcSink, LogSink};
-use rerun::{RecordingStream, RecordingStreamBuilder};
+use rerun::RecordingStreamBuilder;
+
+/// A recording stream (what a figure or a run is logged into).
+pub use rerun::RecordingStream;
 
 use super::blueprint::blueprint;
 use super::{RerunObserver, Scenery};

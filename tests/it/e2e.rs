@@ -4,8 +4,9 @@ use std::collections::BTreeSet;
 
 use crate::decode::{decode, Decoded};
 use rhplan::config::Scenario;
+use rhplan::paths;
 use rhplan::sim::{self, NoopObserver, Outcome, RunOptions, Simulation, Summary};
-use rhplan::viz::{paths, sinks, RerunObserver, Scenery};
+use rhplan::viz::{sinks, RerunObserver, Scenery};
 use std::sync::Arc;
 
 fn riverine() -> (Simulation, Arc<Scenery>) {

@@ -6,9 +6,9 @@ use std::sync::OnceLock;
 use rerun::sink::MemorySinkStorage;
 use rhplan::app::figures::{record_figures, FiguresReport};
 use rhplan::config::Scenario;
+use rhplan::paths;
 use rhplan::sim::Outcome;
 use rhplan::viz::figures::Figure;
-use rhplan::viz::paths;
 
 use crate::decode::{decode, number_after, Decoded};
 

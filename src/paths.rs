@@ -1,5 +1,6 @@
-//! Entity paths and timelines of the recording contract (ARCHITECTURE.md).
-//! Tools and tests read these; keep them stable.
+//! The recording contract (ARCHITECTURE.md): entity paths and timelines.
+//! The writer ([`crate::viz`]) and the reader ([`crate::rrd`]) both take
+//! them from here; tools and tests read them. Keep them stable.
 
 /// Sequence timeline: one tick per receding-horizon step.
 pub const STEP: &str = "step";

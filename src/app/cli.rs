@@ -1,5 +1,5 @@
 //! The command line, as clap parses it: raw values, no I/O. Validation
-//! happens in [`crate::config`] and [`crate::app::args`].
+//! happens in [`crate::config`] and [`super::args`].
 
 use std::path::PathBuf;
 
@@ -152,7 +152,7 @@ pub struct CompareArgs {
     /// The scenario (`--policy` is ignored: all five run).
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Directory for the recordings (<scenario>-<policy>.rrd).
+    /// Directory for the recordings (`<scenario>-<policy>.rrd`).
     #[arg(long, default_value = "recordings/compare")]
     pub out: PathBuf,
     /// Write the five summaries as a JSON array to FILE.
