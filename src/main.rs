@@ -10,7 +10,24 @@ use rhplan::app::cli::{Cli, Command};
 use rhplan::app::{self, Failure};
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version: clap prints them, exit 0.
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        // No subcommand: the help, as clap prints it, exit 2.
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("rhplan: error: {}", one_line(&e));
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
         Ok(code) => code,
         Err(failure) => {
             eprintln!("rhplan: error: {}", chain(failure.error()));
@@ -37,6 +54,24 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
             river,
         } => app::generate(out, scenario, river),
     }
+}
+
+/// A clap error on one line: its message and tips, without the usage.
+fn one_line(e: &clap::Error) -> String {
+    let mut out = String::new();
+    let text = e.to_string();
+    let lines = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty());
+    for l in lines {
+        if !out.is_empty() {
+            out.push_str(if out.ends_with(':') { " " } else { "; " });
+        }
+        out.push_str(l);
+    }
+    out.trim_start_matches("error: ").to_owned()
 }
 
 /// The error and its causes on one line.

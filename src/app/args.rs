@@ -7,18 +7,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 
 use super::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
-use crate::config::{LevelSetUpdate, Policy, Scenario};
+use crate::config::Scenario;
 use crate::grid::Grid;
 use crate::viz::sinks::{proxy_uri, Sinks};
-
-/// `--policy P`, parsed (the one place that does).
-pub fn policy(p: Option<&str>) -> anyhow::Result<Option<Policy>> {
-    p.map(|p| {
-        p.parse::<Policy>()
-            .map_err(|e| anyhow::anyhow!("--policy {p}: {e}"))
-    })
-    .transpose()
-}
 
 /// The scenario the flags name, with `--set`, `--seed`, `--policy` and
 /// `--level-set-update` applied and validated.
@@ -27,13 +18,11 @@ pub fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
     if let Some(seed) = a.seed {
         s.seed = seed;
     }
-    if let Some(p) = policy(a.policy.as_deref())? {
+    if let Some(p) = a.policy {
         s.replanning.policy = p;
     }
-    if let Some(u) = &a.level_set_update {
-        s.replanning.level_set_update = u
-            .parse::<LevelSetUpdate>()
-            .map_err(|e| anyhow::anyhow!("--level-set-update {u}: {e}"))?;
+    if let Some(u) = a.level_set_update {
+        s.replanning.level_set_update = u;
     }
     Ok(s)
 }
@@ -198,7 +187,7 @@ impl BatchConfig {
         if let Some(p) = &a.summary_json {
             check_output_file("--summary-json", p)?;
         }
-        let policy = policy(a.policy.as_deref())?;
+        let policy = a.policy;
         let make = |k: u64| -> anyhow::Result<Scenario> {
             let seed = a.seed.checked_add(k).context("--seed: seeds overflow")?;
             let mut s = match &a.scenario {

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+use crate::sim::policy::{LevelSetUpdate, Policy};
+
 /// Receding-horizon planning for a side-slipping USV, streamed to Rerun.
 #[derive(Debug, Parser)]
 #[command(name = "rhplan", version, about, long_about = None)]
@@ -110,10 +112,10 @@ pub struct ScenarioArgs {
     /// alone), matching+stall (plus rhplan's no-progress rule; the default),
     /// every-step, periodic=SECONDS, never (default: the scenario's).
     #[arg(long, value_name = "POLICY")]
-    pub policy: Option<String>,
+    pub policy: Option<Policy>,
     /// How to recompute it: full or incremental (default: the scenario's).
     #[arg(long, value_name = "full|incremental")]
-    pub level_set_update: Option<String>,
+    pub level_set_update: Option<LevelSetUpdate>,
 }
 
 /// `rhplan batch`.
@@ -134,7 +136,7 @@ pub struct BatchArgs {
     pub sets: Vec<String>,
     /// Replanning policy of every run (default: the scenario's).
     #[arg(long, value_name = "POLICY")]
-    pub policy: Option<String>,
+    pub policy: Option<Policy>,
     /// Runs in parallel (default: the number of cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,

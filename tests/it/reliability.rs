@@ -253,11 +253,20 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         ),
         (
             vec!["run".into(), "--policy".into(), "periodic=-1".into()],
-            "--policy periodic=-1",
+            "invalid value 'periodic=-1' for '--policy",
         ),
         (
             vec!["run".into(), "--level-set-update".into(), "half".into()],
-            "--level-set-update half",
+            "invalid value 'half' for '--level-set-update",
+        ),
+        // clap's own errors are one line too, usage left out.
+        (
+            vec!["batch".into()],
+            "required arguments were not provided: --count <N>; --csv <FILE>",
+        ),
+        (
+            vec!["run".into(), "--bogus".into()],
+            "unexpected argument '--bogus'",
         ),
         (
             vec!["run".into(), "--scenario".into(), "atlantis".into()],
