@@ -21,6 +21,7 @@ pub mod levelset;
 pub mod map;
 pub mod npy;
 pub mod planner;
+pub mod rng;
 pub mod rrd;
 pub mod sensor;
 pub mod sim;

@@ -3,6 +3,7 @@ use nalgebra::Vector2;
 use super::band::{Band, BandKey};
 use super::repair::wall_flags;
 use super::*;
+use crate::rng::{below, seeded, unit, Rng};
 
 mod reference;
 use reference::reference_marching;
@@ -48,38 +49,13 @@ fn heap_pops_smallest_then_lowest_index() {
     assert_eq!(order, vec![2, 7, 0, 1]);
 }
 
-/// A small deterministic generator (64-bit LCG, high bits) for the
-/// randomized tests.
-struct Lcg(u64);
-
-impl Lcg {
-    /// The next 31 random bits.
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        self.0 >> 33
-    }
-
-    /// Uniform in `[0, 1)`.
-    fn unit(&mut self) -> f64 {
-        self.next() as f64 / (1u64 << 31) as f64
-    }
-
-    /// Uniform in `0..n`.
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 #[test]
 fn band_pops_in_exact_order_with_stale_entries() {
     // Values spread over many magnitudes (so pushes land in `below`,
     // the buckets, `overflow` and `far`), many exact ties, infinities,
     // values below the last one popped, pushes interleaved with pops;
     // every third entry is stale.
-    let mut rng = Lcg(7);
+    let rng = &mut seeded(7);
     let mut band = Band::default();
     let mut live = std::collections::BTreeSet::new();
     let mut stale = std::collections::BTreeSet::new();
@@ -91,15 +67,15 @@ fn band_pops_in_exact_order_with_stale_entries() {
         // Every 20th round a burst below the last pop (so that the band
         // refines its window over them), the others mixed.
         let burst = round % 20 == 10;
-        for _ in 0..if burst { 2000 } else { rng.below(400) } {
-            let q = match if burst { 8 } else { rng.below(11) } {
-                0..=1 => floor + rng.below(4) as f64,
-                2..=4 => floor + rng.unit(),
-                5..=6 => floor + 1e6 * rng.unit(),
+        for _ in 0..if burst { 2000 } else { below(rng, 400) } {
+            let q = match if burst { 8 } else { below(rng, 11) } {
+                0..=1 => floor + below(rng, 4) as f64,
+                2..=4 => floor + unit(rng),
+                5..=6 => floor + 1e6 * unit(rng),
                 7 => f64::INFINITY,
-                8 if burst => floor - 1e-3 * rng.unit(),
-                8 => floor - 10.0 * rng.unit(),
-                _ => floor + 1e-9 * rng.below(3) as f64,
+                8 if burst => floor - 1e-3 * unit(rng),
+                8 => floor - 10.0 * unit(rng),
+                _ => floor + 1e-9 * below(rng, 3) as f64,
             };
             let key = BandKey::new(q, idx, (idx % 4) as u8);
             idx += 1;
@@ -110,7 +86,7 @@ fn band_pops_in_exact_order_with_stale_entries() {
             }
             band.push(key, q);
         }
-        for _ in 0..rng.below(300) + usize::from(round == 59) * 100_000 {
+        for _ in 0..below(rng, 300) + usize::from(round == 59) * 100_000 {
             let Some(key) = band.pop(|k| !stale.contains(&k)) else {
                 break;
             };
@@ -136,22 +112,22 @@ fn matches_the_textbook_marcher_bit_for_bit() {
     // slowness levels (water 1, near-shore 1001, land 1e6 + 1), smooth
     // random slowness, zero slowness; sources anywhere (also on
     // obstacles and outside, clamped); grids down to 1×1.
-    let mut rng = Lcg(12345);
+    let rng = &mut seeded(12345);
     let levels = [1.0, 2.0, 1e3 + 1.0, 1e6 + 1.0];
     for case in 0..400 {
-        let rows = 1 + rng.below(if case % 10 == 0 { 3 } else { 48 });
-        let cols = 1 + rng.below(if case % 7 == 0 { 3 } else { 48 });
-        let h = [1.0, 0.5, 2.0, 0.1, 0.0][rng.below(5)];
-        let kind = rng.below(6);
+        let rows = 1 + below(rng, if case % 10 == 0 { 3 } else { 48 });
+        let cols = 1 + below(rng, if case % 7 == 0 { 3 } else { 48 });
+        let h = [1.0, 0.5, 2.0, 0.1, 0.0][below(rng, 5)];
+        let kind = below(rng, 6);
         let data = (0..rows * cols)
             .map(|_| {
-                let u = rng.unit();
+                let u = unit(rng);
                 match kind {
                     0 => 1.0,
                     1 if u < 0.2 => f64::INFINITY,
-                    2 => levels[rng.below(4)],
+                    2 => levels[below(rng, 4)],
                     3 => 0.5 + 3.0 * u,
-                    4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][rng.below(3)],
+                    4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][below(rng, 3)],
                     4 if u < 0.15 => 0.0,
                     5 if u < 0.3 => 1e6 + 1.0,
                     _ => 1.0,
@@ -159,7 +135,7 @@ fn matches_the_textbook_marcher_bit_for_bit() {
             })
             .collect();
         let g = Grid::from_vec(rows, cols, h, data).unwrap();
-        let src = (rng.below(rows + 2), rng.below(cols + 2));
+        let src = (below(rng, rows + 2), below(rng, cols + 2));
         for order in [Order::First, Order::Second] {
             let fast = fast_marching(&g, src, order);
             let slow = reference_marching(&g, src, order);
@@ -487,20 +463,20 @@ fn upwind_gradient_next_to_land_ignores_the_land_cells() {
 
 /// A random map for the tests: `rows × cols` cells of one of a
 /// few kinds (uniform, obstacles, slowness levels, smooth, zeros).
-fn random_map(rng: &mut Lcg, rows: usize, cols: usize, h: f64) -> Grid<f64> {
-    let kind = rng.below(6);
+fn random_map(rng: &mut Rng, rows: usize, cols: usize, h: f64) -> Grid<f64> {
+    let kind = below(rng, 6);
     let levels = [1.0, 2.0, 1e3 + 1.0, 1e6 + 1.0];
-    let (fi, fj) = (0.05 + 0.3 * rng.unit(), 0.05 + 0.3 * rng.unit());
+    let (fi, fj) = (0.05 + 0.3 * unit(rng), 0.05 + 0.3 * unit(rng));
     let mut g = Grid::new(rows, cols, h, 1.0);
     for i in 0..rows {
         for j in 0..cols {
-            let u = rng.unit();
+            let u = unit(rng);
             let v = match kind {
                 0 => 1.0,
                 1 if u < 0.2 => f64::INFINITY,
-                2 => levels[rng.below(4)],
+                2 => levels[below(rng, 4)],
                 3 => 1.5 + (fi * i as f64).sin() * (fj * j as f64).cos(),
-                4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][rng.below(3)],
+                4 if u < 0.1 => [f64::NAN, -1.0, f64::INFINITY][below(rng, 3)],
                 4 if u < 0.13 => 0.0,
                 5 if u < 0.3 => 1e6 + 1.0,
                 _ => 1.0,
@@ -515,17 +491,17 @@ fn random_map(rng: &mut Lcg, rows: usize, cols: usize, h: f64) -> Grid<f64> {
 /// obstacle, water, land, scaled slowness, one ulp more, zero), placed
 /// anywhere (near the source and on the border included), or the whole
 /// grid scaled.
-fn random_edit(rng: &mut Lcg, g: &Grid<f64>, src: (usize, usize)) -> Grid<f64> {
+fn random_edit(rng: &mut Rng, g: &Grid<f64>, src: (usize, usize)) -> Grid<f64> {
     let (rows, cols) = (g.rows(), g.cols());
     let mut out = g.clone();
-    let (ci, cj) = match rng.below(4) {
+    let (ci, cj) = match below(rng, 4) {
         0 => (src.0.min(rows - 1), src.1.min(cols - 1)),
-        1 => ([0, rows - 1][rng.below(2)], rng.below(cols)),
-        _ => (rng.below(rows), rng.below(cols)),
+        1 => ([0, rows - 1][below(rng, 2)], below(rng, cols)),
+        _ => (below(rng, rows), below(rng, cols)),
     };
-    let rad = [0.0, 1.0, 2.5, 4.0, 8.0, 1e9][rng.below(6)];
-    let what = rng.below(8);
-    let level = [1.0, 2.0, 1e6 + 1.0, 0.5][rng.below(4)];
+    let rad = [0.0, 1.0, 2.5, 4.0, 8.0, 1e9][below(rng, 6)];
+    let what = below(rng, 8);
+    let level = [1.0, 2.0, 1e6 + 1.0, 0.5][below(rng, 4)];
     for i in 0..rows {
         for j in 0..cols {
             let (di, dj) = (i as f64 - ci as f64, j as f64 - cj as f64);
@@ -540,8 +516,8 @@ fn random_edit(rng: &mut Lcg, g: &Grid<f64>, src: (usize, usize)) -> Grid<f64> {
                 3 => f * 2.0,
                 4 => f * 0.5,
                 5 => f64::from_bits(f.to_bits() + 1),
-                6 if rng.below(4) == 0 => 0.0,
-                _ => level * (0.5 + rng.unit()),
+                6 if below(rng, 4) == 0 => 0.0,
+                _ => level * (0.5 + unit(rng)),
             };
             out.set(i, j, v);
         }
@@ -561,19 +537,19 @@ fn repair_matches_the_full_march_bit_for_bit() {
     // Both orders, random maps and edits, chains of up to three edits;
     // the repair must give the full march's Q exactly, and it must
     // actually repair (not fall back) most of the time.
-    let mut rng = Lcg(2024);
+    let rng = &mut seeded(2024);
     let (mut repaired, mut fell_back, mut smaller) = (0, 0, 0);
     let mut reasons = std::collections::BTreeMap::new();
     for case in 0..600 {
-        let rows = 1 + rng.below(if case % 10 == 0 { 4 } else { 40 });
-        let cols = 1 + rng.below(if case % 7 == 0 { 4 } else { 40 });
-        let h = [1.0, 0.5, 2.0, 0.1][rng.below(4)];
-        let mut g = random_map(&mut rng, rows, cols, h);
-        let src = (rng.below(rows), rng.below(cols));
+        let rows = 1 + below(rng, if case % 10 == 0 { 4 } else { 40 });
+        let cols = 1 + below(rng, if case % 7 == 0 { 4 } else { 40 });
+        let h = [1.0, 0.5, 2.0, 0.1][below(rng, 4)];
+        let mut g = random_map(rng, rows, cols, h);
+        let src = (below(rng, rows), below(rng, cols));
         let order = [Order::First, Order::Second][case % 2];
         let (mut q, mut monotone) = march(&g, src, order);
-        for step in 0..1 + rng.below(3) {
-            let new = random_edit(&mut rng, &g, src);
+        for step in 0..1 + below(rng, 3) {
+            let new = random_edit(rng, &g, src);
             let changed: Vec<usize> = (0..g.len())
                 .filter(|&k| g.data()[k].to_bits() != new.data()[k].to_bits())
                 .collect();
@@ -630,18 +606,18 @@ fn negative_zero_slowness_marches_as_zero() {
     // A slowness of −0 once stored a Far cell as +0, which the stencil
     // read as accepted at Q = 0; and a −0 source disc read as not
     // accepted. Now both march exactly as +0.
-    let mut rng = Lcg(99);
+    let rng = &mut seeded(99);
     for case in 0..50 {
-        let (rows, cols) = (1 + rng.below(30), 1 + rng.below(30));
-        let mut plus = random_map(&mut rng, rows, cols, 1.0);
+        let (rows, cols) = (1 + below(rng, 30), 1 + below(rng, 30));
+        let mut plus = random_map(rng, rows, cols, 1.0);
         let mut minus = plus.clone();
         for k in 0..plus.len() {
-            if rng.below(3) == 0 || case % 5 == 0 {
+            if below(rng, 3) == 0 || case % 5 == 0 {
                 plus.data_mut()[k] = 0.0;
                 minus.data_mut()[k] = -0.0;
             }
         }
-        let src = (rng.below(rows), rng.below(cols));
+        let src = (below(rng, rows), below(rng, cols));
         for order in [Order::First, Order::Second] {
             let (a, b) = (
                 fast_marching(&plus, src, order),

@@ -298,16 +298,11 @@ mod tests {
         assert!(ok, "{a:?} vs ({land}, {water}, {unknown})");
     }
 
-    /// A small deterministic PRNG (xorshift64*) so tests need no dependency.
-    struct Rng(u64);
-    impl Rng {
-        fn next_f32(&mut self) -> f32 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-            (x >> 40) as f32 / (1u64 << 24) as f32
-        }
+    use crate::rng::{seeded, Rng, RngCore};
+
+    /// Uniform in `[0, 1)` as `f32`: the top 24 bits of the next `u64`.
+    fn unit_f32(rng: &mut Rng) -> f32 {
+        (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32
     }
 
     #[test]
@@ -359,12 +354,12 @@ mod tests {
 
     #[test]
     fn vacuous_is_identity_and_combine_commutes() {
-        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let rng = &mut seeded(0x9e37_79b9_7f4a_7c15);
         for _ in 0..1000 {
-            let l = rng.next_f32();
-            let a = m(l, (1.0 - l) * rng.next_f32());
-            let l = rng.next_f32();
-            let b = m(l, (1.0 - l) * rng.next_f32());
+            let l = unit_f32(rng);
+            let a = m(l, (1.0 - l) * unit_f32(rng));
+            let l = unit_f32(rng);
+            let b = m(l, (1.0 - l) * unit_f32(rng));
             let id = combine(a, Mass::VACUOUS).unwrap();
             // Identity up to the renormalization by a's f32 sum (≤ 2 ulp off 1).
             close(id, a.land as f64, a.water as f64, a.unknown as f64);
@@ -375,11 +370,11 @@ mod tests {
 
     #[test]
     fn long_random_sequence_stays_normalized() {
-        let mut rng = Rng(12345);
+        let rng = &mut seeded(12345);
         let mut cell = FusionParams::default().prior_water;
         for step in 0..100_000 {
-            let l = rng.next_f32();
-            let e = m(l, (1.0 - l) * rng.next_f32());
+            let l = unit_f32(rng);
+            let e = m(l, (1.0 - l) * unit_f32(rng));
             cell = combine(cell, e).unwrap_or(e);
             let parts = [cell.land, cell.water, cell.unknown];
             assert!(

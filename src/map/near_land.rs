@@ -239,19 +239,7 @@ impl NearLand {
 mod tests {
     use super::*;
 
-    /// xorshift64* — deterministic test randomness without a dependency.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() >> 11) as usize % n
-        }
-    }
+    use crate::rng::{below, seeded, Rng};
 
     fn random_land(
         rows: usize,
@@ -261,7 +249,7 @@ mod tests {
         rng: &mut Rng,
     ) -> Grid<bool> {
         let data = (0..rows * cols)
-            .map(|_| rng.below(1000) < per_mille)
+            .map(|_| below(rng, 1000) < per_mille)
             .collect();
         Grid::from_vec(rows, cols, cell, data).unwrap()
     }
@@ -288,14 +276,14 @@ mod tests {
 
     #[test]
     fn matches_brute_force_on_random_maps() {
-        let mut rng = Rng(7);
+        let rng = &mut seeded(7);
         for &(cell, cap, per_mille) in &[
             (1.0, 6.0, 20),
             (0.5, 3.3, 5),
             (2.0, 12.5, 50),
             (1.0, 0.0, 100),
         ] {
-            let land = random_land(37, 29, cell, per_mille, &mut rng);
+            let land = random_land(37, 29, cell, per_mille, rng);
             let got = NearLand::new(&land, cap);
             let want = brute_force(&land, cap);
             // Both take sqrt of the same integer-valued f64 (the brute force's
@@ -348,19 +336,19 @@ mod tests {
 
     #[test]
     fn update_after_random_edits_equals_recompute() {
-        let mut rng = Rng(99);
+        let rng = &mut seeded(99);
         for &(cell, cap) in &[(1.0, 10.0), (0.5, 4.2), (1.5, 15.0)] {
-            let mut land = random_land(120, 90, cell, 15, &mut rng);
+            let mut land = random_land(120, 90, cell, 15, rng);
             let mut field = NearLand::new(&land, cap);
             for round in 0..60 {
                 // A small cluster of edits (as one scan produces), sometimes two far apart.
                 let mut changed = Vec::new();
-                let clusters = 1 + rng.below(2);
+                let clusters = 1 + below(rng, 2);
                 for _ in 0..clusters {
-                    let (r0, c0) = (rng.below(120), rng.below(90));
-                    for _ in 0..rng.below(12) {
-                        let r = (r0 + rng.below(8)).min(119);
-                        let c = (c0 + rng.below(8)).min(89);
+                    let (r0, c0) = (below(rng, 120), below(rng, 90));
+                    for _ in 0..below(rng, 12) {
+                        let r = (r0 + below(rng, 8)).min(119);
+                        let c = (c0 + below(rng, 8)).min(89);
                         let v = !*land.get(r, c);
                         land.set(r, c, v);
                         changed.push((r, c));

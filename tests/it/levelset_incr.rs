@@ -7,32 +7,10 @@ use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
 use rhplan::levelset::{Fallback, LevelSet, UpdateStats};
 use rhplan::map::Layers;
+use rhplan::rng::{below, seeded, unit};
 
 /// Slowness of land at the default level-set risk (`1 + 1e6`).
 const LAND: f64 = 1e6 + 1.0;
-
-/// A small deterministic generator (SplitMix64) for building maps.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)`.
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in `0..n`.
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
 
 /// How the cells of a random map are drawn.
 #[derive(Clone, Copy, Debug)]
@@ -51,18 +29,18 @@ enum MapKind {
 
 /// A `rows × cols` map of cell `h` of kind `kind`.
 fn map(kind: MapKind, rows: usize, cols: usize, h: f64, seed: u64) -> Grid<f64> {
-    let mut rng = Rng(seed);
-    let (fi, fj) = (0.05 + 0.3 * rng.unit(), 0.05 + 0.3 * rng.unit());
+    let rng = &mut seeded(seed);
+    let (fi, fj) = (0.05 + 0.3 * unit(rng), 0.05 + 0.3 * unit(rng));
     let mut g = Grid::new(rows, cols, h, 1.0);
     for i in 0..rows {
         for j in 0..cols {
-            let u = rng.unit();
+            let u = unit(rng);
             let v = match kind {
                 MapKind::Uniform => 1.0,
                 MapKind::Smooth => 1.5 + (fi * i as f64).sin() * (fj * j as f64).cos(),
                 MapKind::Obstacles if u < 0.15 => f64::INFINITY,
                 MapKind::Obstacles => 1.0,
-                MapKind::Levels => [1.0, 1.0, 1001.0, LAND][rng.below(4)],
+                MapKind::Levels => [1.0, 1.0, 1001.0, LAND][below(rng, 4)],
                 MapKind::Channel => {
                     let center = cols as f64 * (0.5 + 0.25 * (fi * i as f64).sin());
                     let island = (i as f64 - rows as f64 / 2.0).abs() < 3.0
@@ -143,7 +121,7 @@ fn apply(g: &Grid<f64>, goal: (usize, usize), edit: Edit, seed: u64) -> Grid<f64
             }
         }
     };
-    let mut rng = Rng(seed);
+    let rng = &mut seeded(seed);
     let mut out = g.clone();
     for i in 0..rows {
         for j in 0..cols {
@@ -158,7 +136,7 @@ fn apply(g: &Grid<f64>, goal: (usize, usize), edit: Edit, seed: u64) -> Grid<f64
                 Change::Water => 1.0,
                 Change::Scale(s) => f * s,
                 Change::Ulp => f64::from_bits(f.to_bits() + 1),
-                Change::Noise => 0.5 + 2.5 * rng.unit(),
+                Change::Noise => 0.5 + 2.5 * unit(rng),
             };
             out.set(i, j, v);
         }
@@ -218,10 +196,10 @@ fn assert_same_level_set(up: &LevelSet, full: &LevelSet, samples: &[Pos], what: 
 
 /// Sample points over the grid of `g`: `n` pseudo-random ones.
 fn samples(g: &Grid<f64>, n: usize, seed: u64) -> Vec<Pos> {
-    let mut rng = Rng(seed);
+    let rng = &mut seeded(seed);
     let ext = g.extent();
     (0..n)
-        .map(|_| Pos::new(rng.unit() * ext.x, rng.unit() * ext.y))
+        .map(|_| Pos::new(unit(rng) * ext.x, unit(rng) * ext.y))
         .collect()
 }
 
