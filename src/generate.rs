@@ -39,7 +39,7 @@ pub mod random;
 
 pub use braided::braided;
 pub use narrow::{channel18, island90, narrow};
-pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec, SplitMix64};
+pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec};
 
 use std::path::Path;
 

@@ -38,36 +38,11 @@ use super::layout::{render, Layer, Layout, Look, Shape, Stroke, Vertex, BANK_WOB
 use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
 use crate::map::near_land::NearLand;
+use crate::rng::{below, range, seeded, unit, Rng};
 
-/// SplitMix64: a tiny, good-enough seeded generator.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator seeded with `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-    /// Uniform integer in lo..=hi.
-    pub fn int(&mut self, lo: usize, hi: usize) -> usize {
-        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
-    }
+/// Uniform integer in `lo..=hi`.
+fn int(rng: &mut Rng, lo: usize, hi: usize) -> usize {
+    lo + below(rng, hi - lo + 1)
 }
 
 /// Everything that decides a random river. [`RiverSpec::random`] draws it
@@ -131,20 +106,20 @@ impl RiverSpec {
     /// phantoms, 2–5 unseen obstacles, 0–2 islands; `rows` (400–700) is what
     /// the river needs.
     pub fn random(seed: u64) -> RiverSpec {
-        let mut rng = SplitMix64::new(seed ^ 0x0005_EED0_FA11_5EED);
-        let w = rng.range(65.0, 105.0);
+        let rng = &mut seeded(seed ^ 0x0005_EED0_FA11_5EED);
+        let w = range(rng, 65.0, 105.0);
         let width = [(0.85 * w).max(60.0), 1.2 * w];
-        let angle = rng.range(45.0, 100.0);
+        let angle = range(rng, 45.0, 100.0);
         // Tightest bend radius 1.3–2.2 widths: λ = 2π θ_m R. Shorter if the
         // meanders would not fit in 700 rows (but no tighter than 1.2 widths).
         let th = angle.to_radians();
-        let drawn = TAU * th * rng.range(1.3, 2.2) * w;
+        let drawn = TAU * th * range(rng, 1.3, 2.2) * w;
         let room = 700.0 - 2.0 * EDGE_MARGIN - width[1];
         let wavelength = drawn
             .min(room / (1.15 * excursion_per_wavelength(th)))
             .max(TAU * th * 1.2 * w);
-        let cols = rng.int(900, 1600);
-        let cutoffs = match rng.f64() {
+        let cols = int(rng, 900, 1600);
+        let cutoffs = match unit(rng) {
             x if x < 0.25 => 0,
             x if x < 0.8 => 1,
             _ => 2,
@@ -158,13 +133,13 @@ impl RiverSpec {
             meander_angle_deg: angle,
             meander_wavelength: wavelength,
             cutoffs,
-            flooded_bars: rng.int(1, 3),
+            flooded_bars: int(rng, 1, 3),
             bar_length: [80.0, 220.0],
-            phantom_shore: rng.int(1, 3),
+            phantom_shore: int(rng, 1, 3),
             phantom_length: [60.0, 160.0],
-            unseen_obstacles: rng.int(2, 5),
+            unseen_obstacles: int(rng, 2, 5),
             obstacle_radius: [3.0, 9.0],
-            islands: rng.int(0, 2),
+            islands: int(rng, 0, 2),
             end_margin: 60.0,
             keep_clear: 80.0,
             min_passage: 50.0,
@@ -307,16 +282,16 @@ fn smooth1(v: &[f64], x: f64) -> f64 {
 
 impl Centerline {
     fn new(spec: &RiverSpec, angle: f64) -> Self {
-        let mut rng = SplitMix64::new(spec.seed ^ 0x243F_6A88_85A3_08D3);
+        let rng = &mut seeded(spec.seed ^ 0x243F_6A88_85A3_08D3);
         let east = spec.cols as f64 * spec.cell_size;
         let lambda = spec.meander_wavelength.max(50.0);
         let cap = 12.0 * (east + 400.0);
         let meanders = (cap / (0.85 * lambda)) as usize + 3;
-        let phase0 = rng.f64() * TAU;
-        let amp: Vec<f64> = (0..meanders).map(|_| rng.range(0.75, 1.0)).collect();
-        let stretch: Vec<f64> = (0..meanders).map(|_| rng.range(0.9, 1.15)).collect();
+        let phase0 = unit(rng) * TAU;
+        let amp: Vec<f64> = (0..meanders).map(|_| range(rng, 0.75, 1.0)).collect();
+        let stretch: Vec<f64> = (0..meanders).map(|_| range(rng, 0.9, 1.15)).collect();
         let widths: Vec<f64> = (0..(cap / 250.0) as usize + 3)
-            .map(|_| rng.range(spec.width[0], spec.width[1].max(spec.width[0])))
+            .map(|_| range(rng, spec.width[0], spec.width[1].max(spec.width[0])))
             .collect();
         let (mut n, mut e, mut s, mut phase) = (0.0f64, -120.0f64, 0.0f64, phase0);
         let mut pts = Vec::new();
@@ -431,7 +406,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
     let river: Vec<Vertex> = cl.pts.iter().step_by(5).map(|p| (p.n, p.e, p.h)).collect();
     let mut strokes = vec![Stroke::water(Shape::Channel(river), Layer::Both)];
     let mut features = Vec::new();
-    let mut rng = SplitMix64::new(spec.seed ^ 0x1319_8A2E_0370_7344);
+    let rng = &mut seeded(spec.seed ^ 0x1319_8A2E_0370_7344);
     let mut occ = Occupied(vec![
         (f64::MIN, s_start + spec.keep_clear),
         (s_goal - spec.keep_clear, f64::MAX),
@@ -527,7 +502,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
         if free.is_empty() {
             break;
         }
-        let (i, j, chord) = free[rng.int(0, free.len() - 1)];
+        let (i, j, chord) = free[int(rng, 0, free.len() - 1)];
         let (pi, pj) = (cl.pts[i], cl.pts[j]);
         let half = 0.85 * pi.h.min(pj.h);
         let line = vec![(pi.n, pi.e, half), (pj.n, pj.e, half)];
@@ -564,7 +539,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
             if s_hi <= s_lo {
                 break;
             }
-            let s = rng.range(s_lo, s_hi);
+            let s = range(rng, s_lo, s_hi);
             let p = cl.at(s);
             let sign = |x: f64| if x >= 0.0 { 1.0 } else { -1.0 };
             match kind {
@@ -574,15 +549,15 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                     } else {
                         spec.phantom_length
                     };
-                    let mut len = rng.range(l[0], l[1]);
-                    let reach_frac = rng.range(0.3, 0.5);
+                    let mut len = range(rng, l[0], l[1]);
+                    let reach_frac = range(rng, 0.3, 0.5);
                     if !occ.free(s - len / 2.0 - 40.0, s + len / 2.0 + 40.0) {
                         continue;
                     }
                     // Flooded bars grow on the inner bank of bends.
                     if kind == FeatureKind::FloodedBar
                         && kappa_max > 1e-4
-                        && p.kappa.abs() < rng.range(0.2, 0.8) * kappa_max
+                        && p.kappa.abs() < range(rng, 0.2, 0.8) * kappa_max
                     {
                         continue;
                     }
@@ -598,8 +573,8 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                     // A phantom is an eroded (outer) bank or a once-dry mid-channel bar.
                     let (kind, side) = match kind {
                         FeatureKind::FloodedBar => (kind, sign(p.kappa)),
-                        _ if rng.f64() < 0.5 => (FeatureKind::PhantomBank, -sign(p.kappa)),
-                        _ => (FeatureKind::PhantomBar, sign(rng.f64() - 0.5)),
+                        _ if unit(rng) < 0.5 => (FeatureKind::PhantomBank, -sign(p.kappa)),
+                        _ => (FeatureKind::PhantomBar, sign(unit(rng) - 0.5)),
                     };
                     let (line, layer, water, look) = match kind {
                         FeatureKind::PhantomBar => {
@@ -607,7 +582,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                             // (reach ≤ 2h − pass makes the range non-empty).
                             let half = reach / 2.0;
                             let lo = (pass + half - h).max(0.0);
-                            let off = side * rng.range(lo, (h - half - 3.0).max(lo));
+                            let off = side * range(rng, lo, (h - half - 3.0).max(lo));
                             (
                                 cl.lens(s, len, |_| off, |t| half * (1.0 - t * t)),
                                 Layer::Image,
@@ -653,8 +628,8 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                 FeatureKind::Island => {
                     // The channel widens around the island so that each arm
                     // is `pass` + 8 m wide, over the island and a taper.
-                    let len = rng.range(100.0, 250.0);
-                    let half = rng.range(10.0, 35.0);
+                    let len = range(rng, 100.0, 250.0);
+                    let half = range(rng, 10.0, 35.0);
                     let arm = half + pass + 8.0;
                     let (taper, total) = (80.0, len + 160.0);
                     let span = (s - total / 2.0 - 40.0, s + total / 2.0 + 40.0);
@@ -703,10 +678,10 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                     break;
                 }
                 FeatureKind::UnseenObstacle => {
-                    let r = rng.range(spec.obstacle_radius[0], spec.obstacle_radius[1]);
+                    let r = range(rng, spec.obstacle_radius[0], spec.obstacle_radius[1]);
                     let h = cl.min_half(s - 3.0 * r, s + 3.0 * r);
                     // Lateral offset: the wider gap stays `pass` wide.
-                    let off = rng.range(-1.0, 1.0) * (h - r - 8.0).max(0.0);
+                    let off = range(rng, -1.0, 1.0) * (h - r - 8.0).max(0.0);
                     if h + off.abs() - r < pass || !occ.free(s - r - 40.0, s + r + 40.0) {
                         continue;
                     }
@@ -719,7 +694,7 @@ pub fn random_river(spec: &RiverSpec) -> GeneratedRiver {
                         Shape::Ellipse {
                             n: c.0,
                             e: c.1,
-                            along: r * rng.range(1.0, 1.6),
+                            along: r * range(rng, 1.0, 1.6),
                             across: r,
                             angle: p.theta,
                         },
@@ -928,8 +903,13 @@ mod tests {
                 || has(FeatureKind::FloodedBar)
                 || has(FeatureKind::UnseenObstacle);
             let expect_phantom = has(FeatureKind::PhantomBank) || has(FeatureKind::PhantomBar);
+            // 20 cells: below the smallest feature that adds land the prior
+            // lacks (an unseen obstacle of radius 3 m covers at least
+            // π·3² ≈ 28 cells; seed 6's only one, of radius 3.7 m, gives
+            // 42), and above the noise: the 21 rivers of seeds 0–59 without
+            // a phantom feature have 0 phantom cells.
             assert_eq!(
-                missing > 50,
+                missing > 20,
                 expect_missing,
                 "seed {seed}: {missing} missing cells"
             );

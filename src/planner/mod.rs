@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use crate::grid::{Grid, Pos};
 use crate::levelset::LevelSet;
+use crate::rng;
 use std::ops::ControlFlow;
 
 use crate::vehicle::{CourseState, SegmentStepper, State, VehicleParams};
@@ -434,11 +435,11 @@ impl LocalPlanner {
             v[0] = sign * u;
             out.push(v);
         }
-        let mut rng = SplitMix64(self.seed ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut random = rng::seeded(self.seed ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         while out.len() < self.starts {
             out.push(
                 (0..count)
-                    .map(|_| (rng.next_f64() * 2.0 - 1.0) * u)
+                    .map(|_| (rng::unit(&mut random) * 2.0 - 1.0) * u)
                     .collect(),
             );
         }
@@ -455,26 +456,11 @@ pub fn shift_controls(controls: &[f64], count: usize) -> Vec<f64> {
     w
 }
 
-/// SplitMix64: a tiny, well-known seeded generator for the random starts.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::hooke_jeeves::HjResult;
     use super::*;
+    use crate::rng::{below, seeded, unit, Rng};
 
     fn open_water(rows: usize, cols: usize) -> (Grid<f32>, LevelSet, Pos) {
         let q = Grid::new(rows, cols, 1.0, 0.0f32);
@@ -592,24 +578,24 @@ mod tests {
 
         /// `n` random states on water (open water and the near-land band),
         /// a quarter of them within 60 m of the goal.
-        fn states(&self, n: usize, rng: &mut SplitMix64) -> Vec<State> {
+        fn states(&self, n: usize, rng: &mut Rng) -> Vec<State> {
             let q = &self.layers.q;
             let goal = self.scenario.goal();
             let mut out = Vec::new();
             while out.len() < n {
                 let p = if out.len() % 4 == 0 {
-                    goal + Pos::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5) * 120.0
+                    goal + Pos::new(unit(rng) - 0.5, unit(rng) - 0.5) * 120.0
                 } else {
                     let e = q.extent();
-                    Pos::new(rng.next_f64() * e.x, rng.next_f64() * e.y)
+                    Pos::new(unit(rng) * e.x, unit(rng) * e.y)
                 };
                 if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
                     out.push(State {
                         s: p.x,
                         e: p.y,
-                        beta: (rng.next_f64() - 0.5) * 0.6,
-                        psi: (rng.next_f64() - 0.5) * 4.0 * std::f64::consts::PI,
-                        r: (rng.next_f64() - 0.5) * 1.2,
+                        beta: (unit(rng) - 0.5) * 0.6,
+                        psi: (unit(rng) - 0.5) * 4.0 * std::f64::consts::PI,
+                        r: (unit(rng) - 0.5) * 1.2,
                     });
                 }
             }
@@ -667,9 +653,9 @@ mod tests {
                 assert_eq!(a.to_bits(), b.to_bits(), "({x}, {y})");
             }
         }
-        let mut rng = SplitMix64(7);
+        let rng = &mut seeded(7);
         for _ in 0..10_000 {
-            let p = Pos::new(rng.next_f64() * 3.0 - 0.5, rng.next_f64() * 4.5 - 0.5);
+            let p = Pos::new(unit(rng) * 3.0 - 0.5, unit(rng) * 4.5 - 0.5);
             assert_eq!(inputs.q_at(p).to_bits(), reference(p).to_bits(), "{p:?}");
         }
     }
@@ -681,24 +667,24 @@ mod tests {
         let river = River::new();
         let inputs = river.inputs();
         let (vehicle, seg) = (VehicleParams::default(), riverine_segments());
-        let mut rng = SplitMix64(11);
+        let rng = &mut seeded(11);
         let (mut pruned, mut resumed) = (0, 0);
-        for x0 in river.states(30, &mut rng) {
+        for x0 in river.states(30, rng) {
             let roller = Roller::new(&vehicle, seg, &inputs, &x0);
             let mut cost = PrefixCost::new(&roller);
-            let mut u: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+            let mut u: Vec<f64> = (0..seg.count).map(|_| unit(rng) - 0.5).collect();
             for n in 0..300 {
                 if n > 0 {
-                    let i = (rng.next_u64() % seg.count as u64) as usize;
-                    u[i] = (u[i] + (rng.next_f64() - 0.5) * 0.2).clamp(-0.5, 0.5);
+                    let i = below(rng, seg.count);
+                    u[i] = (u[i] + (unit(rng) - 0.5) * 0.2).clamp(-0.5, 0.5);
                 }
                 let exact = rollout_cost(&vehicle, seg, &inputs, &x0, &u).total();
                 let bound = match n % 5 {
                     0 => f64::INFINITY,
                     1 => exact,
-                    2 => exact * (0.5 + rng.next_f64()),
+                    2 => exact * (0.5 + unit(rng)),
                     3 => exact + 1.0,
-                    _ => rng.next_f64() * 2000.0,
+                    _ => unit(rng) * 2000.0,
                 };
                 let shared = cost.slots.iter().map(|s| s.shared(&u)).max().unwrap();
                 resumed += usize::from(shared > 0);
@@ -731,9 +717,9 @@ mod tests {
             seed: 3,
         };
         let (lower, upper) = (vec![-0.5; seg.count], vec![0.5; seg.count]);
-        let mut rng = SplitMix64(5);
-        for (n, x0) in river.states(24, &mut rng).into_iter().enumerate() {
-            let warm: Vec<f64> = (0..seg.count).map(|_| rng.next_f64() - 0.5).collect();
+        let rng = &mut seeded(5);
+        for (n, x0) in river.states(24, rng).into_iter().enumerate() {
+            let warm: Vec<f64> = (0..seg.count).map(|_| unit(rng) - 0.5).collect();
             let starts = planner.start_points(&warm, seg.count, n as u64);
             let mut best: Option<(f64, usize, HjResult)> = None;
             for (k, start) in starts.iter().enumerate() {

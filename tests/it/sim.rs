@@ -141,9 +141,8 @@ fn the_clock_ends_a_run_with_timeout() {
 /// the default policy (matching+stall) needs at least 10× fewer level-set
 /// updates than recomputing every step or every second, for a path at most
 /// 5% longer, and never recomputing shows why updates are needed. The
-/// paper's rule alone is the measurement that keeps the stall rule (issue
-/// 10): it reaches the goal, but waits in front of shore Q does not know,
-/// for a path more than 10% longer.
+/// paper's rule alone reaches the goal too; how much longer its path is
+/// depends on the seed (see the next test).
 #[test]
 fn riverine_matching_needs_ten_times_fewer_updates_for_a_path_within_five_percent() {
     use rhplan::config::Policy;
@@ -181,17 +180,52 @@ fn riverine_matching_needs_ten_times_fewer_updates_for_a_path_within_five_percen
         "{} vs {best}",
         m.path_length_m
     );
-    // The paper's condition (6) alone: reached, but more than 10% longer.
-    assert!(
-        paper.path_length_m > 1.10 * best,
-        "the stall rule is no longer needed on riverine: {paper:?}"
-    );
+    // The paper's condition (6) alone: reached, and never shorter than
+    // with the stall rule.
+    assert!(paper.path_length_m >= m.path_length_m, "{paper:?} {m:?}");
     // Without updates the vehicle keeps steering into the peninsula base the
     // prior does not have: a path at least 25% longer (or no arrival).
     assert_eq!(never.level_set_updates, 0);
     assert!(
         never.result != Outcome::Reached || never.path_length_m > 1.25 * m.path_length_m,
         "{never:?}"
+    );
+}
+
+/// The measurement that keeps the stall rule (issue 10): on riverine the
+/// paper's rule alone waits in front of shore Q does not know. How long it
+/// waits depends on the optimizer's random starts: over the seeds 0–9 its
+/// paths are together more than 10% longer than the default's (measured
+/// 1.142 with the ChaCha8 starts; 1.002 for the scenario's own seed 1, and
+/// 1.333 for seed 2), and no seed's is shorter.
+#[test]
+fn riverine_paper_rule_alone_waits_for_paths_ten_percent_longer_over_ten_seeds() {
+    use rhplan::config::Policy;
+    let base = Scenario::builtin("riverine").unwrap();
+    let assets = base.load_assets().unwrap();
+    let run = |policy: Policy, seed: u64| {
+        let mut s = base.clone();
+        s.replanning.policy = policy;
+        s.seed = seed;
+        let mut sim = Simulation::new(s, assets.clone()).unwrap();
+        sim::run(&mut sim, &mut sim::NoopObserver, RunOptions::default())
+    };
+    let (mut paper_total, mut default_total) = (0.0, 0.0);
+    for seed in 0..10 {
+        let paper = run(Policy::Matching, seed);
+        let m = run(Policy::MatchingStall, seed);
+        assert_eq!(m.policy, "matching+stall");
+        for r in [&paper, &m] {
+            assert_eq!(r.result, Outcome::Reached, "{r:?}");
+            assert_eq!(r.collisions, 0, "{r:?}");
+        }
+        assert!(paper.path_length_m >= m.path_length_m, "{paper:?} {m:?}");
+        paper_total += paper.path_length_m;
+        default_total += m.path_length_m;
+    }
+    assert!(
+        paper_total > 1.10 * default_total,
+        "the stall rule is no longer needed on riverine: {paper_total} m against {default_total} m"
     );
 }
 
