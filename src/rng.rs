@@ -4,13 +4,13 @@
 //! It is [`ChaCha8Rng`] from `rand_chacha`, seeded with
 //! [`SeedableRng::seed_from_u64`]. Why this one:
 //! - its output is **value-stable**: rand_chacha documents its generators
-//!   as deterministic and portable (tested against reference vectors), and
-//!   the rand project treats a change of their output as a breaking change;
-//!   so is a change of `seed_from_u64`, whose expansion of the `u64` into
-//!   the 32-byte key (PCG32) is specified in `rand_core`'s documentation.
-//!   "Same scenario and seed, same trajectory, bit for bit" therefore holds
-//!   across dependency updates within these major versions, and
-//!   [`tests::stream_is_pinned`] says so if it ever does not;
+//!   as deterministic and portable, tested against reference vectors (the
+//!   ChaCha stream is a published cipher, not an implementation detail),
+//!   and rand_core documents `seed_from_u64` (it expands the `u64` into the
+//!   32-byte key with PCG32) and calls any change of it value-breaking.
+//!   "Same scenario and seed, same trajectory, bit for bit" therefore does
+//!   not hang on rand's internals, and the test `stream_is_pinned` says so
+//!   if a dependency update ever changes the stream;
 //! - it is a well-kept crate that the dependency tree already holds (via
 //!   rerun), so it costs no new code;
 //! - 8 rounds are ample for simulation and tests, and fast.
