@@ -7,7 +7,7 @@
 //! when Q must be recomputed. Everything streams to the Rerun viewer.
 //!
 //! Four layers, each importing only from those below it:
-//! 1. the core — [`grid`], [`vehicle`], [`sensor`], [`map`],
+//! 1. the core — [`grid`], [`rng`], [`vehicle`], [`sensor`], [`map`],
 //!    [`levelset`], [`planner`], [`sim`] — is pure: no files, no Rerun; a
 //!    run is a [`sim::Simulation`] of a [`sim::Setup`] and [`sim::Maps`];
 //! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`] —
@@ -28,6 +28,7 @@ pub mod map;
 pub mod npy;
 pub mod paths;
 pub mod planner;
+pub mod rng;
 pub mod rrd;
 pub mod sensor;
 pub mod sim;
