@@ -37,7 +37,18 @@ REQUIRED = [
     "world/goal",
     "events/matching",
     "plots/matching/margin",
+    "plots/matching/attempts",
+    "plots/matching/zero",
+    "plots/matching/symlog/margin",
+    "plots/matching/symlog/attempts",
     "plots/matching/angle_deg",
+    "state/matching",
+    "world/plan/candidates",
+    "plots/optimizer/winner",
+    "plots/inequality/margin",
+    "plots/inequality/rate",
+    "plots/inequality/q",
+    "plots/inequality/q_along_plan",
     "meta/scenario",
     "meta/summary",
     "meta/track",
@@ -76,6 +87,10 @@ def main() -> int:
     if a.summary:
         with open(a.summary) as f:
             s = json.load(f)
+        if rows["world/plan/candidates"] != s["steps"]:
+            problems.append(
+                f"world/plan/candidates has {rows['world/plan/candidates']} rows for {s['steps']} steps"
+            )
         if rows["world/plan/local"] != s["steps"]:
             problems.append(
                 f"world/plan/local has {rows['world/plan/local']} rows for {s['steps']} steps"

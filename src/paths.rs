@@ -83,6 +83,42 @@ pub const META_SUMMARY: &str = "meta/summary";
 /// The executed track as full-precision CSV, at the end.
 pub const META_TRACK: &str = "meta/track";
 
+/// Every attempt's margin of (6), one point per check (failures below 0).
+pub const MATCHING_ATTEMPTS: &str = "plots/matching/attempts";
+/// The applied plan's margin on a signed-log scale, sign(m)·log10(1 + |m|),
+/// so a −1000 near-land failure and a +1.5 pass are both readable.
+pub const MATCHING_SYMLOG_MARGIN: &str = "plots/matching/symlog/margin";
+/// Every attempt's margin on that scale.
+pub const MATCHING_SYMLOG_ATTEMPTS: &str = "plots/matching/symlog/attempts";
+/// The zero line of the margin plots: a check passes on or above it.
+pub const MATCHING_ZERO: &str = "plots/matching/zero";
+/// The stall rule's quantity: how far Q at the trajectory end fell over
+/// the last `stall_steps` steps (policies with the rule only).
+pub const STALL_FELL: &str = "plots/stall/fell";
+/// The stall rule's threshold on that fall.
+pub const STALL_NEED: &str = "plots/stall/need";
+/// The step's matching outcome as a state lane: pass, fail → Q updated,
+/// fail → horizon lengthened, fail → proceeding, unchecked.
+pub const STATE_MATCHING: &str = "state/matching";
+/// Every optimizer start's final trajectory of the applied plan, labelled
+/// with its start, costs and evaluations; the winner drawn thick.
+pub const PLAN_CANDIDATES: &str = "world/plan/candidates";
+/// `--debug-optimizer`: the trajectory end of every cost evaluation of the
+/// step's searches, coloured by cost.
+pub const PLAN_SEARCH: &str = "world/plan/search";
+/// Which start won (0 = warm, 1 = straight, 2 = hard right, 3 = hard left,
+/// 4… = random).
+pub const OPTIMIZER_WINNER: &str = "plots/optimizer/winner";
+/// Both sides of (6) over the applied plan's window [T − δ, T], at the
+/// check's samples (bar charts over t): the margin −∇W·ẋ − q …
+pub const INEQUALITY_MARGIN: &str = "plots/inequality/margin";
+/// … the right side −∇W·ẋ …
+pub const INEQUALITY_RATE: &str = "plots/inequality/rate";
+/// … and the left side q.
+pub const INEQUALITY_Q: &str = "plots/inequality/q";
+/// q along the whole applied plan (bar chart over t).
+pub const INEQUALITY_Q_PLAN: &str = "plots/inequality/q_along_plan";
+
 /// The paths every `rhplan run` recording must hold (CI checks these).
 pub const REQUIRED: &[&str] = &[
     IMAGERY,
@@ -103,7 +139,18 @@ pub const REQUIRED: &[&str] = &[
     GOAL,
     EVENTS_MATCHING,
     MATCHING_MARGIN,
+    MATCHING_ATTEMPTS,
+    MATCHING_ZERO,
+    MATCHING_SYMLOG_MARGIN,
+    MATCHING_SYMLOG_ATTEMPTS,
     MATCHING_ANGLE,
+    STATE_MATCHING,
+    PLAN_CANDIDATES,
+    OPTIMIZER_WINNER,
+    INEQUALITY_MARGIN,
+    INEQUALITY_RATE,
+    INEQUALITY_Q,
+    INEQUALITY_Q_PLAN,
     TIMING_REPLAN,
     TIMING_LEVEL_SET,
     COST_TOTAL,

@@ -52,6 +52,14 @@ pub struct Recording {
     pub texts: BTreeMap<String, Vec<String>>,
     /// The instance count of each Boxes2D row per entity path, in log order.
     pub boxes: BTreeMap<String, Vec<usize>>,
+    /// Every Scalars value per entity path with its `step` (−1 static),
+    /// ordered by step then log order.
+    pub scalars: BTreeMap<String, Vec<(i64, f64)>>,
+    /// Every row of labels (LineStrips2D, Points2D) per entity path with
+    /// its `step`, in log order.
+    pub labels: BTreeMap<String, Vec<(i64, Vec<String>)>>,
+    /// Every StateChange state per entity path with its `step`, in log order.
+    pub states: BTreeMap<String, Vec<(i64, String)>>,
 }
 
 /// Decodes the recording file at `path`.
@@ -80,6 +88,10 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let text_doc = rerun::TextDocument::descriptor_text().component;
     let blob = rerun::EncodedImage::descriptor_blob().component;
     let centers = rerun::Boxes2D::descriptor_centers().component;
+    let scalar = rerun::Scalars::descriptor_scalars().component;
+    let strip_labels = rerun::LineStrips2D::descriptor_labels().component;
+    let point_labels = rerun::Points2D::descriptor_labels().component;
+    let state = rerun::StateChange::descriptor_state().component;
     let step = rerun::TimelineName::from_static_str(paths::STEP);
     let mut r = Recording::default();
     let mut events: Vec<(i64, usize, Logged)> = Vec::new();
@@ -108,6 +120,34 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             .collect();
         if !spans.is_empty() {
             r.boxes.entry(path.clone()).or_default().extend(spans);
+        }
+        let steps_of = |c: &Chunk, comp| -> Vec<i64> {
+            c.iter_component_indices(step, comp)
+                .map(|(t, _)| if c.is_static() { -1 } else { t.as_i64() })
+                .collect()
+        };
+        for (s, batch) in steps_of(&chunk, scalar)
+            .into_iter()
+            .zip(chunk.iter_slices::<f64>(scalar))
+        {
+            let out = r.scalars.entry(path.clone()).or_default();
+            out.extend(batch.iter().map(|v| (s, *v)));
+        }
+        for comp in [strip_labels, point_labels] {
+            for (s, batch) in steps_of(&chunk, comp)
+                .into_iter()
+                .zip(chunk.iter_slices::<String>(comp))
+            {
+                let row = batch.iter().map(|l| l.to_string()).collect();
+                r.labels.entry(path.clone()).or_default().push((s, row));
+            }
+        }
+        for (s, batch) in steps_of(&chunk, state)
+            .into_iter()
+            .zip(chunk.iter_slices::<String>(state))
+        {
+            let out = r.states.entry(path.clone()).or_default();
+            out.extend(batch.iter().map(|v| (s, v.to_string())));
         }
         let last_text = |c: &Chunk| {
             c.iter_slices::<String>(text_doc)
@@ -148,6 +188,15 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             }
             _ => {}
         }
+    }
+    for v in r.scalars.values_mut() {
+        v.sort_by_key(|e| e.0);
+    }
+    for v in r.labels.values_mut() {
+        v.sort_by_key(|e| e.0);
+    }
+    for v in r.states.values_mut() {
+        v.sort_by_key(|e| e.0);
     }
     events.sort_by_key(|e| (e.0, e.1));
     r.events = events.into_iter().map(|e| e.2).collect();

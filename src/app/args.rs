@@ -55,6 +55,8 @@ pub struct RunConfig {
     pub pace: Option<f64>,
     /// `--max-steps`.
     pub max_steps: Option<u64>,
+    /// `--debug-optimizer`.
+    pub debug_optimizer: bool,
     /// `--summary-json`.
     pub summary_json: Option<PathBuf>,
     /// `--track-csv`.
@@ -94,6 +96,7 @@ impl RunConfig {
             scenario,
             pace: args.pace,
             max_steps: args.max_steps,
+            debug_optimizer: args.debug_optimizer,
             summary_json: args.summary_json,
             track_csv: args.track_csv,
             sinks,

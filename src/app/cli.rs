@@ -174,6 +174,11 @@ pub struct RunArgs {
     /// Stop after N steps (result `interrupted`), to look at one moment.
     #[arg(long, value_name = "N")]
     pub max_steps: Option<u64>,
+    /// Record the whole Hooke–Jeeves search: the trajectory end of every
+    /// cost evaluation, coloured by cost, at world/plan/search (about
+    /// doubles the planning work; the plans do not change).
+    #[arg(long)]
+    pub debug_optimizer: bool,
     /// Write the run summary as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,

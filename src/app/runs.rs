@@ -74,6 +74,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
             after_step: pacer.as_ref().map(|f| f as &dyn Fn(&Simulation)),
             stop: Some(&signals.stop),
             max_steps: cfg.max_steps,
+            trace_search: cfg.debug_optimizer,
         },
         console,
         cfg.track_csv.as_deref(),
@@ -246,6 +247,7 @@ pub fn replay(path: &Path, save: Option<&Path>) -> Result<ExitCode, Failure> {
         after_step: None,
         stop: None,
         max_steps,
+        ..RunOptions::default()
     };
     let dir = std::env::temp_dir().join(format!("rhplan-replay-{}", std::process::id()));
     std::fs::create_dir_all(&dir)

@@ -236,6 +236,7 @@ mod tests {
             after_step: None,
             stop: None,
             max_steps: None,
+            ..RunOptions::default()
         };
         let sum = sim::run(&mut sim, &mut NoopObserver, opts);
         println!("{}", serde_json::to_string(&sum).unwrap());

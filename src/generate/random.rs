@@ -918,6 +918,7 @@ mod tests {
                 after_step: None,
                 stop: None,
                 max_steps: None,
+                ..RunOptions::default()
             };
             let sum = sim::run(&mut sim, &mut NoopObserver, opts);
             collisions += sum.collisions;

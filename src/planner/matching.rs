@@ -34,6 +34,50 @@ pub struct MatchingCheck {
     pub descent_at_end: Pos,
 }
 
+/// One sample of the window [T − δ, T] where (6) is checked.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowSample {
+    /// Time since the start of the horizon, s.
+    pub t: f64,
+    /// −∇W at the sample.
+    pub descent: Pos,
+    /// ẋ_a, the velocity over ground.
+    pub velocity: Pos,
+    /// The left side of (6): q at the sample.
+    pub q: f64,
+}
+
+impl WindowSample {
+    /// The right side of (6): −∇W · ẋ_a.
+    pub fn rate(&self) -> f64 {
+        self.descent.dot(&self.velocity)
+    }
+}
+
+/// The samples of `plan` that (6) is checked at (t ∈ [T − δ, T]), with
+/// both sides of the inequality; empty when the plan reaches the goal.
+pub fn window<'a>(
+    plan: &'a Plan,
+    inputs: &'a CostInputs,
+    vehicle: &'a VehicleParams,
+) -> impl Iterator<Item = WindowSample> + 'a {
+    let t_end = plan.segments.horizon();
+    let t_start = t_end - plan.segments.delta - 1e-9;
+    let live = !plan.cost.reaches_goal;
+    plan.samples
+        .iter()
+        .filter(move |s| live && s.t >= t_start)
+        .map(move |s| {
+            let p = s.x.position();
+            WindowSample {
+                t: s.t,
+                descent: -inputs.level_set.gradient(p),
+                velocity: s.x.velocity(vehicle),
+                q: inputs.q_at(p),
+            }
+        })
+}
+
 /// Evaluates (6) on the samples of `plan` with t ∈ [T − δ, T].
 pub fn check(plan: &Plan, inputs: &CostInputs, vehicle: &VehicleParams) -> MatchingCheck {
     let last = plan.samples.last().expect("a plan has samples");
@@ -51,19 +95,13 @@ pub fn check(plan: &Plan, inputs: &CostInputs, vehicle: &VehicleParams) -> Match
             descent_at_end,
         };
     }
-    let t_end = plan.segments.horizon();
-    let t_start = t_end - plan.segments.delta - 1e-9;
     let mut margin = f64::INFINITY;
     let mut max_angle: f64 = 0.0;
     let mut q_max: f64 = 0.0;
-    for s in plan.samples.iter().filter(|s| s.t >= t_start) {
-        let p = s.x.position();
-        let v = s.x.velocity(vehicle);
-        let d = -inputs.level_set.gradient(p);
-        let q = inputs.q_at(p);
-        margin = margin.min(d.dot(&v) - q);
-        max_angle = max_angle.max(angle_deg(d, v));
-        q_max = q_max.max(q);
+    for s in window(plan, inputs, vehicle) {
+        margin = margin.min(s.rate() - s.q);
+        max_angle = max_angle.max(angle_deg(s.descent, s.velocity));
+        q_max = q_max.max(s.q);
     }
     MatchingCheck {
         pass: margin >= 0.0,
@@ -130,6 +168,7 @@ mod tests {
             evals: 0,
             substeps: 0,
             start_index: 0,
+            candidates: Vec::new(),
         }
     }
 
@@ -164,6 +203,32 @@ mod tests {
         let c = run(&field, 270.0);
         assert!(!c.pass && c.angle_deg > 170.0, "{c:?}");
         assert!((c.margin + 1.5).abs() < 0.05, "{c:?}");
+    }
+
+    #[test]
+    fn the_window_holds_both_sides_of_the_inequality_the_check_reads() {
+        let mut field = setup();
+        for r in 0..400 {
+            for c in 180..192 {
+                field.q.set(r, c, 1e3);
+            }
+        }
+        for course in [0.0, 45.0, 90.0, 180.0] {
+            let plan = straight_plan(f64::to_radians(course));
+            let v = VehicleParams::default();
+            let c = check(&plan, &field.inputs(), &v);
+            let w: Vec<_> = window(&plan, &field.inputs(), &v).collect();
+            // The last δ = 6 s of a 60 s plan sampled every second.
+            assert_eq!(w.len(), 7, "{course}");
+            assert!(w.iter().all(|s| s.t >= 54.0 - 1e-9));
+            let m = w
+                .iter()
+                .map(|s| s.rate() - s.q)
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(m.to_bits(), c.margin.to_bits(), "{course}");
+            let q = w.iter().map(|s| s.q).fold(0.0, f64::max);
+            assert_eq!(q, c.q_max);
+        }
     }
 
     #[test]

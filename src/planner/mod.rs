@@ -357,6 +357,92 @@ pub struct Plan {
     pub substeps: usize,
     /// Which start won (0 = warm start).
     pub start_index: usize,
+    /// Every start's result, in start order (the winner is
+    /// `candidates[start_index]`): what the optimizer chose from.
+    pub candidates: Vec<Candidate>,
+}
+
+/// Where a Hooke–Jeeves search started.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// The previous plan shifted by one segment.
+    Warm,
+    /// u = 0 throughout.
+    Straight,
+    /// u = +u_max in the first segment (ψ grows: a turn to starboard).
+    HardRight,
+    /// u = −u_max in the first segment (a turn to port).
+    HardLeft,
+    /// The k-th seeded random sequence (k from 1).
+    Random(usize),
+}
+
+impl Start {
+    /// The start of index `i` in [`LocalPlanner::solve`]'s order.
+    pub fn of_index(i: usize) -> Start {
+        match i {
+            0 => Start::Warm,
+            1 => Start::Straight,
+            2 => Start::HardRight,
+            3 => Start::HardLeft,
+            k => Start::Random(k - 3),
+        }
+    }
+}
+
+impl std::fmt::Display for Start {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Start::Warm => f.write_str("warm"),
+            Start::Straight => f.write_str("straight"),
+            Start::HardRight => f.write_str("hard right"),
+            Start::HardLeft => f.write_str("hard left"),
+            Start::Random(k) => write!(f, "random {k}"),
+        }
+    }
+}
+
+/// One start's search: its final controls, their trajectory and cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// Where the search started.
+    pub start: Start,
+    /// The best controls it found.
+    pub controls: Vec<f64>,
+    /// Their trajectory (sub-step samples, x0 excluded).
+    pub samples: Vec<Sample>,
+    /// Their cost terms; `cost.total()` is the search's best value, to the bit.
+    pub cost: CostTerms,
+    /// Cost evaluations the search spent.
+    pub evals: usize,
+    /// Every evaluation of the search, in order, when the planner traces
+    /// ([`LocalPlanner::trace`]); empty otherwise.
+    pub trace: Vec<Evaluation>,
+}
+
+/// One cost evaluation of a traced search.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Where the evaluated controls' trajectory ends (at the goal radius
+    /// when it reaches the goal).
+    pub end: Pos,
+    /// Its exact total cost.
+    pub cost: f64,
+}
+
+/// An objective that records every point it is asked about.
+struct Recorder<O> {
+    inner: O,
+    points: Option<Vec<Vec<f64>>>,
+}
+
+impl<O: Objective> Objective for Recorder<O> {
+    fn eval(&mut self, x: &[f64], bound: f64) -> f64 {
+        if let Some(p) = &mut self.points {
+            p.push(x.to_vec());
+        }
+        self.inner.eval(x, bound)
+    }
 }
 
 /// The local trajectory optimizer: Hooke–Jeeves from several starts, solved
@@ -370,6 +456,9 @@ pub struct LocalPlanner {
     pub search: HookeJeeves,
     /// Number of starts (≥ 1).
     pub starts: usize,
+    /// Record every evaluation of every search ([`Candidate::trace`]):
+    /// a debugging aid that about doubles the work of a solve.
+    pub trace: bool,
     /// Seed of the random starts.
     pub seed: u64,
 }
@@ -392,33 +481,63 @@ impl LocalPlanner {
         let upper = vec![u_max; seg.count];
         let results: Vec<_> = starts
             .par_iter()
-            .map(|x_start| {
+            .enumerate()
+            .map(|(i, x_start)| {
                 let roller = Roller::new(&self.vehicle, seg, inputs, x0);
-                let mut cost = PrefixCost::new(&roller);
+                let mut cost = Recorder {
+                    inner: PrefixCost::new(&roller),
+                    points: self.trace.then(Vec::new),
+                };
                 let result = self
                     .search
                     .minimize_bounded(&mut cost, x_start, &lower, &upper);
-                (result, cost.substeps)
+                let trace = cost
+                    .points
+                    .unwrap_or_default()
+                    .iter()
+                    .map(|u| {
+                        let mut out = Vec::new();
+                        let c = rollout(&self.vehicle, seg, inputs, x0, u, &mut out);
+                        let end = out.last().map_or(x0.position(), |s| s.x.position());
+                        Evaluation {
+                            end,
+                            cost: c.total(),
+                        }
+                    })
+                    .collect();
+                let mut samples = Vec::new();
+                let terms = rollout(&self.vehicle, seg, inputs, x0, &result.x, &mut samples);
+                let candidate = Candidate {
+                    start: Start::of_index(i),
+                    controls: result.x.clone(),
+                    samples,
+                    cost: terms,
+                    evals: result.evals,
+                    trace,
+                };
+                (result, cost.inner.substeps, candidate)
             })
             .collect();
         let evals = results.iter().map(|r| r.0.evals).sum();
         let substeps = results.iter().map(|r| r.1).sum();
-        let (start_index, best) = results
-            .into_iter()
-            .map(|r| r.0)
+        let start_index = results
+            .iter()
+            .map(|r| &r.0)
             .enumerate()
             .min_by(|a, b| a.1.f.total_cmp(&b.1.f).then(a.0.cmp(&b.0)))
-            .expect("at least one start");
-        let mut samples = Vec::new();
-        let cost = rollout(&self.vehicle, seg, inputs, x0, &best.x, &mut samples);
+            .expect("at least one start")
+            .0;
+        let candidates: Vec<Candidate> = results.into_iter().map(|r| r.2).collect();
+        let best = &candidates[start_index];
         Plan {
-            controls: best.x,
-            samples,
-            cost,
+            controls: best.controls.clone(),
+            samples: best.samples.clone(),
+            cost: best.cost,
             segments: seg,
             evals,
             substeps,
             start_index,
+            candidates,
         }
     }
 
@@ -460,8 +579,8 @@ pub fn shift_controls(controls: &[f64], count: usize) -> Vec<f64> {
 mod tests {
     use super::hooke_jeeves::HjResult;
     use super::*;
-    use crate::testkit::CostField;
     use crate::rng::{below, seeded, unit, Rng};
+    use crate::testkit::CostField;
 
     /// Open water with the goal near the east edge, mid-height.
     fn open_water(rows: usize, cols: usize) -> CostField {
@@ -481,6 +600,7 @@ mod tests {
             vehicle: VehicleParams::default(),
             search: HookeJeeves::default(),
             starts: 4,
+            trace: false,
             seed: 1,
         };
         // Start pointing north while the goal is due east.
@@ -499,6 +619,109 @@ mod tests {
         assert!(q0 - ls.value(end.position()) > 75.0, "{plan:?}");
         assert_eq!(plan.samples.len(), 60);
         assert!(plan.cost.running == 0.0);
+    }
+
+    #[test]
+    fn candidates_are_every_start_with_the_cost_its_search_found() {
+        let field = open_water(200, 400);
+        let inputs = field.inputs();
+        let seg = Segments {
+            count: 10,
+            delta: 6.0,
+            substeps: 6,
+        };
+        let x0 = State {
+            s: 100.0,
+            e: 50.0,
+            beta: 0.0,
+            psi: 0.0,
+            r: 0.0,
+        };
+        let mut planner = LocalPlanner {
+            vehicle: VehicleParams::default(),
+            search: HookeJeeves::default(),
+            starts: 6,
+            trace: false,
+            seed: 1,
+        };
+        let plan = planner.solve(&x0, &[0.1; 10], seg, &inputs, 0);
+        let names: Vec<String> = plan
+            .candidates
+            .iter()
+            .map(|c| c.start.to_string())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "warm",
+                "straight",
+                "hard right",
+                "hard left",
+                "random 1",
+                "random 2"
+            ]
+        );
+        let winner = &plan.candidates[plan.start_index];
+        assert_eq!(
+            (&winner.controls, &winner.samples, winner.cost),
+            (&plan.controls, &plan.samples, plan.cost)
+        );
+        // The winner is the cheapest; the evaluations add up.
+        assert!(plan
+            .candidates
+            .iter()
+            .all(|c| c.cost.total() >= plan.cost.total()));
+        assert_eq!(
+            plan.candidates.iter().map(|c| c.evals).sum::<usize>(),
+            plan.evals
+        );
+        assert!(plan.candidates.iter().all(|c| c.trace.is_empty()));
+        // Each candidate's cost is its search's best value, to the bit.
+        let (lower, upper) = (vec![-0.5; 10], vec![0.5; 10]);
+        let starts = planner.start_points(&[0.1; 10], 10, 0);
+        for (c, s) in plan.candidates.iter().zip(&starts) {
+            let f = |u: &[f64]| rollout_cost(&planner.vehicle, seg, &inputs, &x0, u).total();
+            let exact = planner.search.minimize(f, s, &lower, &upper);
+            assert_eq!(c.cost.total().to_bits(), exact.f.to_bits(), "{}", c.start);
+            assert_eq!(c.evals, exact.evals);
+        }
+        // Traced: one evaluation per eval, the best of them the candidate's
+        // cost, and the plan itself unchanged.
+        planner.trace = true;
+        let traced = planner.solve(&x0, &[0.1; 10], seg, &inputs, 0);
+        assert_eq!(traced.controls, plan.controls);
+        for c in &traced.candidates {
+            assert_eq!(c.trace.len(), c.evals);
+            let best = c.trace.iter().map(|e| e.cost).fold(f64::INFINITY, f64::min);
+            assert_eq!(best.to_bits(), c.cost.total().to_bits(), "{}", c.start);
+        }
+    }
+
+    #[test]
+    fn a_positive_control_turns_to_starboard() {
+        // Heading north, u = +u_max: ψ grows and the track bends east, as
+        // the name "hard right" says.
+        let field = open_water(200, 400);
+        let seg = Segments {
+            count: 1,
+            delta: 3.0,
+            substeps: 6,
+        };
+        let x0 = State {
+            s: 100.0,
+            e: 100.0,
+            beta: 0.0,
+            psi: 0.0,
+            r: 0.0,
+        };
+        let v = VehicleParams::default();
+        let mut out = Vec::new();
+        rollout(&v, seg, &field.inputs(), &x0, &[v.u_max], &mut out);
+        let end = out.last().unwrap().x;
+        assert!(
+            end.psi > 0.3 && end.psi < 3.0 && end.e > x0.e + 0.5,
+            "{end:?}"
+        );
     }
 
     #[test]
@@ -668,6 +891,7 @@ mod tests {
             vehicle,
             search: HookeJeeves::default(),
             starts: 6,
+            trace: false,
             seed: 3,
         };
         let (lower, upper) = (vec![-0.5; seg.count], vec![0.5; seg.count]);

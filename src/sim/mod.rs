@@ -102,13 +102,19 @@ pub struct MatchingEvent {
     pub action: Action,
     /// The plan that was checked.
     pub plan: Plan,
-    /// Set when the check failed on the stall rule (then `check.pass` is
-    /// false although (6) held).
+    /// The stall rule's quantity, under a policy with the rule once it has
+    /// `stall_steps` steps of history (plans reaching the goal excluded).
     pub stall: Option<Stall>,
+    /// The check failed on the stall rule: `check.pass` is false although
+    /// (6) held.
+    pub failed_on_stall: bool,
 }
 
-/// A stall: Q at the end of the applied trajectories fell by `fell` over
-/// `steps` steps, less than the `need`ed (see `replanning.stall_steps`).
+/// The stall rule's quantity at a check (see `replanning.stall_steps`):
+/// Q at the end of the applied trajectories fell by `fell` over `steps`
+/// steps; the rule fails a check that passed (6) when that is less than
+/// `need` and it is `armed` (the map changed near the vehicle since Q was
+/// computed).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stall {
     /// Steps looked back.
@@ -117,6 +123,15 @@ pub struct Stall {
     pub fell: f64,
     /// The least fall that counts as progress.
     pub need: f64,
+    /// The map changed within sensor range since Q was computed.
+    pub armed: bool,
+}
+
+impl Stall {
+    /// True when the rule fails the check.
+    pub fn fails(&self) -> bool {
+        self.armed && self.fell < self.need
+    }
 }
 
 /// Why J* rose from one step to the next (see [`TheoremStep`]).
@@ -182,7 +197,7 @@ impl MatchingEvent {
     pub fn text(&self) -> String {
         let c = &self.check;
         let verdict = if c.pass { "PASS" } else { "FAIL" };
-        if let Some(st) = &self.stall {
+        if let Some(st) = self.stall.filter(|_| self.failed_on_stall) {
             return format!(
                 "FAIL stall: Q at the trajectory end fell {:.1} in {} steps (< {:.1}) while the map changed; (6) margin={:.3} angle={:.1}° T={:.0}s step={} attempt={} action: {}",
                 st.fell,
@@ -437,6 +452,7 @@ impl Simulation {
             vehicle: setup.vehicle,
             search: setup.search,
             starts: setup.starts,
+            trace: false,
             seed: setup.seed,
         };
         let count = (setup.horizon.t / setup.horizon.delta).round() as usize;
@@ -627,6 +643,13 @@ impl Simulation {
         true
     }
 
+    /// Records every evaluation of the optimizer's searches in each plan's
+    /// candidates (`--debug-optimizer`; about doubles the planning work and
+    /// changes nothing else).
+    pub fn trace_search(&mut self, on: bool) {
+        self.planner.trace = on;
+    }
+
     /// The solve the next step would start with (base horizon, warm start
     /// from the last plan), without changing anything: for benchmarks and
     /// debugging.
@@ -694,11 +717,17 @@ pub struct RunOptions<'a> {
     pub stop: Option<&'a AtomicBool>,
     /// Stop (as `interrupted`) after this many steps, to look at one moment.
     pub max_steps: Option<u64>,
+    /// Record every evaluation of the optimizer's searches
+    /// ([`Simulation::trace_search`]).
+    pub trace_search: bool,
 }
 
 /// Runs the loop to its end and returns the summary.
 pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Summary {
     let wall0 = Instant::now();
+    if opts.trace_search {
+        sim.trace_search(true);
+    }
     obs.start(sim);
     obs.level_set(sim, UpdateReason::Initial, sim.stats.level_set_ms[0]);
     if sim.goal_unreachable() {
@@ -834,14 +863,16 @@ mod tests {
             let plan = sim.replan();
             assert!(!plan.cost.reaches_goal);
             sim.terminal_history = vec![plan.cost.terminal; 6];
-            assert_eq!(sim.stall(&plan), None, "no map change");
+            let fails = |sim: &Simulation| sim.stall(&plan).is_some_and(|s| s.fails());
+            assert!(!fails(&sim), "no map change");
             sim.changed_since_q = vec![Pos::new(60.5, 250.5)]; // 150 m away
-            assert_eq!(sim.stall(&plan), None, "a change far away");
+            assert!(!fails(&sim), "a change far away");
             sim.changed_since_q.push(Pos::new(60.5, 160.5)); // 60 m away
             let stall = sim.stall(&plan);
             if policy == Policy::MatchingStall {
-                let st = stall.expect("a change within sensor range arms the rule");
-                assert_eq!((st.steps, st.fell), (6, 0.0));
+                let st = stall.expect("the rule's quantity under its policy");
+                assert!(st.fails(), "a change within sensor range arms the rule");
+                assert_eq!((st.steps, st.fell, st.armed), (6, 0.0, true));
                 assert!((st.need - 0.2 * 1.5 * 6.0 * 6.0).abs() < 1e-12);
             } else {
                 assert_eq!(stall, None, "the paper's rule has no stall check");

@@ -145,8 +145,9 @@ impl Simulation {
             times.replan_ms += ms(t0.elapsed());
             evals += plan.evals;
             let mut check = matching::check(&plan, &self.cost_inputs(), &self.setup.vehicle);
-            let stall = if check.pass { self.stall(&plan) } else { None };
-            if stall.is_some() {
+            let stall = self.stall(&plan);
+            let failed_on_stall = check.pass && stall.is_some_and(|s| s.fails());
+            if failed_on_stall {
                 check.pass = false;
             }
             let action = self.setup.replanning.policy.on_check(
@@ -169,6 +170,7 @@ impl Simulation {
                 action,
                 plan: plan.clone(),
                 stall,
+                failed_on_stall,
             };
             obs.matching(self, &event);
             attempt += 1;
@@ -354,15 +356,14 @@ impl Simulation {
         })
     }
 
-    /// The stall rule on a plan that passed (6): see
-    /// [`crate::config::Replanning::stall_steps`].
+    /// The stall rule's quantity for `plan`: see
+    /// [`super::policy::Replanning::stall_steps`].
     pub(super) fn stall(&self, plan: &Plan) -> Option<Stall> {
         let r = &self.setup.replanning;
         let k = r.stall_steps;
         if !r.policy.has_stall_rule()
             || k == 0
             || plan.cost.reaches_goal
-            || !self.map_changed_near_vehicle()
             || self.terminal_history.len() < k
         {
             return None;
@@ -371,10 +372,11 @@ impl Simulation {
         let fell = before - plan.cost.terminal;
         let need =
             r.stall_fraction * self.setup.vehicle.speed * self.setup.horizon.delta * k as f64;
-        (fell < need).then_some(Stall {
+        Some(Stall {
             steps: k,
             fell,
             need,
+            armed: self.map_changed_near_vehicle(),
         })
     }
 

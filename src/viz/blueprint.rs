@@ -3,8 +3,8 @@
 
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial2DView, Tabs, TextDocumentView,
-    TextLogView, TimePanel, TimeSeriesView, Vertical,
+    BarChartView, Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial2DView,
+    StateTimelineView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
 use crate::paths;
@@ -34,29 +34,70 @@ pub fn blueprint() -> Blueprint {
         ]);
     let scenario =
         TextDocumentView::new("Scenario").with_origin(format!("/{}", paths::META_SCENARIO));
-    let margin = TimeSeriesView::new("Matching margin (≥ 0 passes)")
-        .with_origin(format!("/{}", paths::MATCHING_MARGIN));
+    let margin = TimeSeriesView::new(
+        "Matching margin, signed log: applied (line), attempts (dots), ≥ 0 passes",
+    )
+    .with_origin("/plots/matching")
+    .with_contents([
+        format!("+ /{}", paths::MATCHING_SYMLOG_MARGIN),
+        format!("+ /{}", paths::MATCHING_SYMLOG_ATTEMPTS),
+        format!("+ /{}", paths::MATCHING_ZERO),
+    ]);
+    let raw_margin = TimeSeriesView::new("Matching margin (m/s): applied (line), attempts (dots)")
+        .with_origin("/plots/matching")
+        .with_contents([
+            format!("+ /{}", paths::MATCHING_MARGIN),
+            format!("+ /{}", paths::MATCHING_ATTEMPTS),
+            format!("+ /{}", paths::MATCHING_ZERO),
+        ]);
+    let stall = TimeSeriesView::new("Stall rule: fall of Q at the trajectory end vs threshold")
+        .with_origin("/plots/stall");
     let angle = TimeSeriesView::new("Angle between -grad Q and travel at T (deg)")
         .with_origin(format!("/{}", paths::MATCHING_ANGLE));
     let timing = TimeSeriesView::new("Stage timings (ms)").with_origin("/plots/timing");
     let cost = TimeSeriesView::new("Cost of the applied plan").with_origin("/plots/cost");
+    let window = |path: &str, name: &str| {
+        BarChartView::new(name)
+            .with_origin(format!("/{path}"))
+            .into()
+    };
+    let inequality = Tabs::new([
+        window(
+            paths::INEQUALITY_MARGIN,
+            "(6) margin -grad W·ẋ - q over [T-δ, T]",
+        ),
+        window(
+            paths::INEQUALITY_RATE,
+            "(6) right side -grad W·ẋ over [T-δ, T]",
+        ),
+        window(paths::INEQUALITY_Q, "(6) left side q over [T-δ, T]"),
+        window(paths::INEQUALITY_Q_PLAN, "q along the applied plan"),
+        angle.into(),
+        timing.into(),
+    ]);
+    let state = StateTimelineView::new("Matching outcome per step").with_origin("/state");
     let log = TextLogView::new("Events").with_origin("/events");
     // The map is about 2.8:1 (east × north), so it gets the full width on
-    // top, with the plots and the event log in a row below it.
+    // top, with the state lane, then the plots and the event log in a row
+    // below it: the margin, the stall quantity and the cost side by side.
     let top = Tabs::new([map.into(), truth.into(), scenario.into()]);
     let bottom = Horizontal::new([
-        Tabs::new([margin.into(), angle.into()]).into(),
-        Tabs::new([timing.into(), cost.into()]).into(),
+        Tabs::new([margin.into(), raw_margin.into()]).into(),
+        stall.into(),
+        cost.into(),
+        inequality.into(),
         log.into(),
     ])
-    .with_column_shares([1.0, 1.0, 1.4]);
-    Blueprint::new(Vertical::new([top.into(), bottom.into()]).with_row_shares([2.2, 1.0]))
-        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-        .with_time_panel(
-            TimePanel::new()
-                .with_state(PanelState::Collapsed)
-                .with_timeline(paths::STEP)
-                .with_play_state(rerun::blueprint::components::PlayState::Following),
-        )
+    .with_column_shares([1.0, 0.8, 0.8, 1.0, 1.6]);
+    Blueprint::new(
+        Vertical::new([top.into(), state.into(), bottom.into()]).with_row_shares([2.2, 0.45, 1.0]),
+    )
+    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+    .with_time_panel(
+        TimePanel::new()
+            .with_state(PanelState::Collapsed)
+            .with_timeline(paths::STEP)
+            .with_play_state(rerun::blueprint::components::PlayState::Following),
+    )
 }

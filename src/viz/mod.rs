@@ -23,9 +23,12 @@ use crate::config::{Assets, Scenario};
 use crate::paths;
 
 use crate::grid::{Grid, Pos};
+use crate::planner::matching;
 use crate::planner::Sample;
 use crate::sensor::Scan;
-use crate::sim::{Maps, MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
+use crate::sim::{
+    Action, Maps, MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason,
+};
 
 /// The belief map is logged at most every this many steps (and always at
 /// failed checks, updates and the end).
@@ -44,6 +47,7 @@ mod color {
     pub const SCAN: [u8; 3] = [250, 235, 120];
     pub const GOAL: [u8; 3] = [0, 170, 60];
     pub const START: [u8; 3] = [220, 0, 0];
+    pub const CANDIDATE: [u8; 3] = [235, 120, 190];
 }
 
 /// Draw orders of the layers (higher is on top).
@@ -57,6 +61,7 @@ mod order {
     pub const SCAN: f32 = 11.0;
     pub const TRACK: f32 = 12.0;
     pub const GLOBAL: f32 = 13.0;
+    pub const CANDIDATES: f32 = 13.5;
     pub const REJECTED: f32 = 14.0;
     pub const LOCAL: f32 = 15.0;
     pub const TERMINAL: f32 = 16.0;
@@ -155,6 +160,37 @@ impl Scenery {
     }
 }
 
+/// The matching outcomes of a step, least severe first, as logged at
+/// [`paths::STATE_MATCHING`]: (value, colour).
+pub const STATES: [(&str, u32); 7] = [
+    ("pass", 0x4CAF50FF),
+    ("pass (unchecked)", 0x90A4AEFF),
+    ("fail (ignored by the policy)", 0xB0BEC5FF),
+    ("fail → Q updated", 0xFFA726FF),
+    ("stall → Q updated", 0xAB47BCFF),
+    ("fail → T lengthened", 0xEF5350FF),
+    ("fail → proceeding with warning", 0xB71C1CFF),
+];
+
+/// sign(m)·log10(1 + |m|): the margin plots' scale (0 stays 0, the sign
+/// is kept, ±1.5 reads ±0.40 and −1000 reads −3.0).
+pub fn symlog(m: f64) -> f64 {
+    m.signum() * m.abs().ln_1p() / std::f64::consts::LN_10
+}
+
+/// The state a check puts its step in.
+fn check_state(ev: &MatchingEvent) -> usize {
+    match ev.action {
+        Action::Apply => 0,
+        Action::ApplyUnchecked if ev.check.pass => 1,
+        Action::ApplyUnchecked => 2,
+        Action::UpdateLevelSet if ev.failed_on_stall => 4,
+        Action::UpdateLevelSet => 3,
+        Action::LengthenHorizon => 5,
+        Action::ProceedWithWarning => 6,
+    }
+}
+
 /// Streams a simulation to a recording.
 pub struct RerunObserver {
     scenery: Arc<Scenery>,
@@ -165,6 +201,9 @@ pub struct RerunObserver {
     updates: Vec<Pos>,
     rejected_shown: bool,
     rejected_this_step: bool,
+    /// The most severe matching outcome of the current step (its index in
+    /// [`STATES`]).
+    step_state: usize,
     /// The belief changed since it was last logged.
     belief_dirty: bool,
     /// The step it was last logged at.
@@ -190,6 +229,7 @@ impl RerunObserver {
             updates: Vec::new(),
             rejected_shown: false,
             rejected_this_step: false,
+            step_state: 0,
             belief_dirty: false,
             belief_logged: None,
             error: None,
@@ -335,6 +375,50 @@ impl RerunObserver {
             &rerun::SeriesLines::new()
                 .with_names(["margin: min over [T-δ, T] of -grad Q · velocity - q"])
                 .with_colors([[200, 30, 30]]),
+        );
+        self.log_static(
+            paths::MATCHING_ATTEMPTS,
+            &rerun::SeriesPoints::new()
+                .with_names(["every attempt's margin (FAIL below 0)"])
+                .with_colors([[120, 20, 20]])
+                .with_marker_sizes([4.0]),
+        );
+        self.log_static(
+            paths::MATCHING_SYMLOG_MARGIN,
+            &rerun::SeriesLines::new()
+                .with_names(["applied plan: sign·log10(1+|margin|)"])
+                .with_colors([[200, 30, 30]]),
+        );
+        self.log_static(
+            paths::MATCHING_SYMLOG_ATTEMPTS,
+            &rerun::SeriesPoints::new()
+                .with_names(["every attempt: sign·log10(1+|margin|) (FAIL below 0)"])
+                .with_colors([[120, 20, 20]])
+                .with_marker_sizes([4.0]),
+        );
+        self.log_static(
+            paths::MATCHING_ZERO,
+            &rerun::SeriesLines::new()
+                .with_names(["0: (6) holds on or above"])
+                .with_colors([[110, 110, 110]]),
+        );
+        self.log_static(
+            paths::STALL_FELL,
+            &rerun::SeriesLines::new()
+                .with_names(["Q at the trajectory end: fall over the last stall_steps steps"])
+                .with_colors([[120, 60, 200]]),
+        );
+        self.log_static(
+            paths::STALL_NEED,
+            &rerun::SeriesLines::new()
+                .with_names(["stall threshold (a smaller fall fails, once armed)"])
+                .with_colors([[110, 110, 110]]),
+        );
+        self.log_static(
+            paths::STATE_MATCHING,
+            &rerun::StateConfiguration::new()
+                .with_values(STATES.map(|s| s.0))
+                .with_colors(STATES.map(|s| s.1)),
         );
         self.log_static(
             paths::MATCHING_ANGLE,
@@ -505,6 +589,126 @@ impl RerunObserver {
         );
     }
 
+    /// Every start's final trajectory of the applied plan, the winner thick;
+    /// with `--debug-optimizer`, every evaluation's trajectory end.
+    fn log_candidates(&mut self, rep: &StepReport) {
+        let f = self.f;
+        let plan = &rep.plan;
+        let from = f.p(rep.start.position());
+        let strips: Vec<Vec<[f32; 2]>> = plan
+            .candidates
+            .iter()
+            .map(|c| {
+                std::iter::once(from)
+                    .chain(c.samples.iter().map(|s| f.p(s.x.position())))
+                    .collect()
+            })
+            .collect();
+        let labels: Vec<String> = plan
+            .candidates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                format!(
+                    "{}{}: J={:.1} (running {:.1} + terminal {:.1}), {} evals",
+                    if i == plan.start_index { "WINNER " } else { "" },
+                    c.start,
+                    c.cost.total(),
+                    c.cost.running,
+                    c.cost.terminal,
+                    c.evals
+                )
+            })
+            .collect();
+        let n = plan.candidates.len();
+        let colors: Vec<[u8; 3]> = (0..n)
+            .map(|i| {
+                if i == plan.start_index {
+                    color::LOCAL
+                } else {
+                    color::CANDIDATE
+                }
+            })
+            .collect();
+        let radii: Vec<f32> = (0..n)
+            .map(|i| if i == plan.start_index { 1.2 } else { 0.6 })
+            .collect();
+        self.log(
+            paths::PLAN_CANDIDATES,
+            &rerun::LineStrips2D::new(strips)
+                .with_labels(labels)
+                .with_colors(colors)
+                .with_radii(radii)
+                .with_show_labels(false)
+                .with_draw_order(order::CANDIDATES),
+        );
+        self.log(
+            paths::OPTIMIZER_WINNER,
+            &rerun::Scalars::single(plan.start_index as f64),
+        );
+        let traced: Vec<_> = plan.candidates.iter().flat_map(|c| &c.trace).collect();
+        if !traced.is_empty() {
+            // Colour by rank: cheapest yellow, dearest dark purple.
+            let mut order: Vec<usize> = (0..traced.len()).collect();
+            order.sort_by(|&a, &b| traced[a].cost.total_cmp(&traced[b].cost));
+            let mut rank = vec![0.0f32; traced.len()];
+            for (r, &i) in order.iter().enumerate() {
+                rank[i] = r as f32 / (traced.len().max(2) - 1) as f32;
+            }
+            let colors: Vec<[u8; 3]> = rank
+                .iter()
+                .map(|&r| {
+                    let t = 1.0 - r;
+                    [
+                        (60.0 + 195.0 * t) as u8,
+                        (20.0 + 200.0 * t * t) as u8,
+                        (90.0 * (1.0 - t)) as u8,
+                    ]
+                })
+                .collect();
+            self.log(
+                paths::PLAN_SEARCH,
+                &rerun::Points2D::new(traced.iter().map(|e| f.p(e.end)))
+                    .with_colors(colors)
+                    .with_radii([0.5])
+                    .with_labels(traced.iter().map(|e| format!("J={:.1}", e.cost)))
+                    .with_show_labels(false)
+                    .with_draw_order(order::CANDIDATES),
+            );
+        }
+    }
+
+    /// Both sides of (6) over the applied plan's window, and q along it.
+    fn log_inequality(&mut self, sim: &Simulation, rep: &StepReport) {
+        let inputs = sim.cost_inputs();
+        let plan = &rep.plan;
+        let w: Vec<_> = matching::window(plan, &inputs, sim.vehicle()).collect();
+        let t: Vec<f64> = w.iter().map(|s| s.t).collect();
+        for (path, values) in [
+            (
+                paths::INEQUALITY_MARGIN,
+                w.iter().map(|s| s.rate() - s.q).collect::<Vec<f64>>(),
+            ),
+            (paths::INEQUALITY_RATE, w.iter().map(|s| s.rate()).collect()),
+            (paths::INEQUALITY_Q, w.iter().map(|s| s.q).collect()),
+        ] {
+            self.log(
+                path,
+                &rerun::BarChart::new(values.as_slice()).with_abscissa(t.as_slice()),
+            );
+        }
+        let t: Vec<f64> = plan.samples.iter().map(|s| s.t).collect();
+        let q: Vec<f64> = plan
+            .samples
+            .iter()
+            .map(|s| inputs.q_at(s.x.position()))
+            .collect();
+        self.log(
+            paths::INEQUALITY_Q_PLAN,
+            &rerun::BarChart::new(q.as_slice()).with_abscissa(t.as_slice()),
+        );
+    }
+
     /// The global path: gradient descent on the current Q from `from`.
     fn log_global_path(&mut self, sim: &Simulation, from: Pos) {
         let f = self.f;
@@ -588,6 +792,24 @@ impl Observer for RerunObserver {
     /// as `world/plan/rejected`.
     fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
         self.set_time(ev.step, ev.t);
+        if ev.attempt == 0 {
+            self.step_state = 0;
+        }
+        self.step_state = self.step_state.max(check_state(ev));
+        if ev.check.margin.is_finite() {
+            self.log(
+                paths::MATCHING_ATTEMPTS,
+                &rerun::Scalars::single(ev.check.margin),
+            );
+            self.log(
+                paths::MATCHING_SYMLOG_ATTEMPTS,
+                &rerun::Scalars::single(symlog(ev.check.margin)),
+            );
+        }
+        if let Some(st) = ev.stall {
+            self.log(paths::STALL_FELL, &rerun::Scalars::single(st.fell));
+            self.log(paths::STALL_NEED, &rerun::Scalars::single(st.need));
+        }
         let level = if ev.check.pass {
             rerun::TextLogLevel::INFO
         } else {
@@ -631,8 +853,16 @@ impl Observer for RerunObserver {
         }
     }
 
-    fn step(&mut self, _sim: &Simulation, rep: &StepReport) {
+    fn step(&mut self, sim: &Simulation, rep: &StepReport) {
         self.set_time(rep.step, rep.t);
+        self.log(
+            paths::STATE_MATCHING,
+            &rerun::StateChange::single(STATES[self.step_state].0),
+        );
+        self.step_state = 0;
+        self.log(paths::MATCHING_ZERO, &rerun::Scalars::single(0.0));
+        self.log_candidates(rep);
+        self.log_inequality(sim, rep);
         let radius = self.style.local_radius;
         self.log_plan(
             paths::PLAN_LOCAL,
@@ -652,6 +882,10 @@ impl Observer for RerunObserver {
             self.log(
                 paths::MATCHING_MARGIN,
                 &rerun::Scalars::single(rep.check.margin),
+            );
+            self.log(
+                paths::MATCHING_SYMLOG_MARGIN,
+                &rerun::Scalars::single(symlog(rep.check.margin)),
             );
             self.log(
                 paths::MATCHING_ANGLE,

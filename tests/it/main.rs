@@ -2,6 +2,7 @@
 //! produce, and the command line.
 
 mod cli;
+mod debugger;
 mod decode;
 mod e2e;
 mod figures;

@@ -1,0 +1,230 @@
+//! The recording as a debugger (issue 12): every attempt of every check,
+//! the stall quantity, the state lane, the optimizer's candidates and the
+//! traced search, read back from real recordings.
+
+use std::collections::BTreeSet;
+use std::sync::OnceLock;
+
+use crate::decode::{decode, number_after, Decoded};
+use rhplan::config::{Policy, Scenario};
+use rhplan::paths;
+use rhplan::sim::{self, RunOptions, Summary};
+use rhplan::viz::{sinks, RerunObserver, Scenery, STATES};
+
+/// The riverine run under `policy`, recorded into memory.
+fn record(name: &str, policy: Option<Policy>, opts: RunOptions) -> (Summary, Decoded) {
+    let mut scenario = Scenario::builtin(name).unwrap();
+    if let Some(p) = policy {
+        scenario.replanning.policy = p;
+    }
+    let assets = scenario.load_assets().unwrap();
+    let (rec, storage) = sinks::memory_stream().unwrap();
+    let (mut sim, scenery) = Scenery::simulation(scenario, assets).unwrap();
+    let mut obs = RerunObserver::new(rec, scenery);
+    let summary = sim::run(&mut sim, &mut obs, opts);
+    assert!(obs.error().is_none(), "{:?}", obs.error());
+    drop(obs);
+    (summary, decode(storage.take()))
+}
+
+/// The paper's rule on riverine: a check fails on (6) itself.
+fn matching() -> &'static (Summary, Decoded) {
+    static R: OnceLock<(Summary, Decoded)> = OnceLock::new();
+    R.get_or_init(|| record("riverine", Some(Policy::Matching), RunOptions::default()))
+}
+
+/// The default policy on riverine: checks fail on the stall rule.
+fn default_run() -> &'static (Summary, Decoded) {
+    static R: OnceLock<(Summary, Decoded)> = OnceLock::new();
+    R.get_or_init(|| record("riverine", None, RunOptions::default()))
+}
+
+fn scalars<'a>(rec: &'a Decoded, path: &str) -> &'a [(i64, f64)] {
+    rec.scalars
+        .get(path)
+        .unwrap_or_else(|| panic!("no scalars at {path}"))
+}
+
+fn at(values: &[(i64, f64)], step: i64) -> Vec<f64> {
+    values.iter().filter(|v| v.0 == step).map(|v| v.1).collect()
+}
+
+#[test]
+fn a_failed_attempts_negative_margin_is_in_the_plot_at_its_step() {
+    let (s, rec) = matching();
+    let fails: Vec<_> = rec
+        .events
+        .iter()
+        .filter(|e| e.path == paths::EVENTS_MATCHING && e.text.starts_with("FAIL margin="))
+        .collect();
+    assert!(!fails.is_empty() && s.matching_failures as usize >= fails.len());
+    let attempts = scalars(rec, paths::MATCHING_ATTEMPTS);
+    let symlog = scalars(rec, paths::MATCHING_SYMLOG_ATTEMPTS);
+    let applied = scalars(rec, paths::MATCHING_MARGIN);
+    let mut negative = 0;
+    for e in &fails {
+        let m = number_after(&e.text, "margin=").unwrap();
+        let plotted = at(attempts, e.step);
+        assert!(
+            plotted.iter().any(|v| (v - m).abs() < 5e-4),
+            "step {}: margin {m} not among the plotted attempts {plotted:?}",
+            e.step
+        );
+        if m < 0.0 {
+            negative += 1;
+            assert!(at(symlog, e.step).iter().any(|&v| v < 0.0));
+            // The applied plan's line shows the last attempt, which passed.
+            assert!(at(applied, e.step).iter().all(|&v| v >= 0.0));
+        }
+    }
+    assert!(
+        negative >= 1,
+        "no failure with a negative margin: {fails:?}"
+    );
+    // The zero line runs along every step.
+    let zero = scalars(rec, paths::MATCHING_ZERO);
+    assert_eq!(zero.len() as u64, s.steps);
+    assert!(zero.iter().all(|v| v.1 == 0.0));
+}
+
+#[test]
+fn the_stall_quantity_is_below_its_threshold_where_the_rule_failed_a_check() {
+    let (_, rec) = default_run();
+    let (fell, need) = (
+        scalars(rec, paths::STALL_FELL),
+        scalars(rec, paths::STALL_NEED),
+    );
+    assert_eq!(fell.len(), need.len());
+    let stalls: Vec<_> = rec
+        .events
+        .iter()
+        .filter(|e| e.text.starts_with("FAIL stall"))
+        .collect();
+    assert!(!stalls.is_empty());
+    for e in &stalls {
+        let f = number_after(&e.text, "fell ").unwrap();
+        let (fs, ns) = (at(fell, e.step), at(need, e.step));
+        assert!(
+            fs.iter()
+                .zip(&ns)
+                .any(|(a, b)| (a - f).abs() < 0.05 && a < b),
+            "step {}: fell {f}: plotted {fs:?} vs {ns:?}",
+            e.step
+        );
+    }
+    // Where nothing failed the quantity is still plotted, mostly above the
+    // threshold (the vessel makes progress).
+    let above = fell.iter().zip(need).filter(|(a, b)| a.1 >= b.1).count();
+    assert!(above * 2 > fell.len(), "{above} of {}", fell.len());
+}
+
+#[test]
+fn the_state_lane_names_every_steps_outcome() {
+    for (s, rec) in [matching(), default_run()] {
+        let lane = &rec.states[paths::STATE_MATCHING];
+        assert_eq!(lane.len() as u64, s.steps, "one state per step");
+        let known: BTreeSet<&str> = STATES.iter().map(|s| s.0).collect();
+        assert!(lane.iter().all(|(_, v)| known.contains(v.as_str())));
+        let failed_steps: BTreeSet<i64> = rec
+            .events
+            .iter()
+            .filter(|e| e.path == paths::EVENTS_MATCHING && e.text.starts_with("FAIL"))
+            .map(|e| e.step)
+            .collect();
+        for (step, state) in lane {
+            let failed = failed_steps.contains(step);
+            assert_eq!(state != "pass", failed, "step {step}: {state}");
+            if failed {
+                assert!(state.contains("Q updated"), "step {step}: {state}");
+            }
+        }
+    }
+    let (_, rec) = default_run();
+    assert!(rec.states[paths::STATE_MATCHING]
+        .iter()
+        .any(|(_, v)| v == "stall → Q updated"));
+}
+
+#[test]
+fn candidates_hold_every_start_and_the_winner_costs_what_the_plan_costs() {
+    let (s, rec) = default_run();
+    let rows = &rec.labels[paths::PLAN_CANDIDATES];
+    assert_eq!(rows.len() as u64, s.steps, "one row per step");
+    let total = scalars(rec, paths::COST_TOTAL);
+    let names = [
+        "warm",
+        "straight",
+        "hard right",
+        "hard left",
+        "random 1",
+        "random 2",
+    ];
+    let mut winners = BTreeSet::new();
+    for (step, labels) in rows {
+        assert_eq!(labels.len(), 6, "step {step}: one trajectory per start");
+        for (label, name) in labels.iter().zip(names) {
+            let bare = label.trim_start_matches("WINNER ");
+            assert!(bare.starts_with(&format!("{name}: J=")), "{label}");
+            // J = running + terminal, as printed.
+            let j = number_after(bare, "J=").unwrap();
+            let run = number_after(bare, "running ").unwrap();
+            let term = number_after(bare, "terminal ").unwrap();
+            assert!((j - (run + term)).abs() <= 0.11, "{label}");
+        }
+        let won: Vec<_> = labels.iter().filter(|l| l.starts_with("WINNER ")).collect();
+        assert_eq!(won.len(), 1, "step {step}: {labels:?}");
+        let j = number_after(won[0], "J=").unwrap();
+        let plotted = at(total, *step);
+        assert!(
+            plotted
+                .iter()
+                .any(|t| (t - j).abs() <= 0.05 + 1e-9 * t.abs()),
+            "step {step}: winner J={j}, plotted total {plotted:?}"
+        );
+        // No other start is cheaper than the winner.
+        for l in labels {
+            assert!(number_after(l.trim_start_matches("WINNER "), "J=").unwrap() >= j - 0.05);
+        }
+        winners.insert(
+            won[0]
+                .trim_start_matches("WINNER ")
+                .split(':')
+                .next()
+                .unwrap()
+                .to_owned(),
+        );
+    }
+    // More than one kind of start wins over a run.
+    assert!(winners.len() >= 2, "{winners:?}");
+    // The plain run records no search.
+    assert!(!rec.rows.contains_key(paths::PLAN_SEARCH));
+}
+
+#[test]
+fn the_traced_search_records_one_point_per_evaluation() {
+    let opts = RunOptions {
+        max_steps: Some(3),
+        trace_search: true,
+        ..RunOptions::default()
+    };
+    let (s, rec) = record("riverine", None, opts);
+    assert_eq!(s.steps, 3);
+    let rows = &rec.labels[paths::PLAN_SEARCH];
+    assert_eq!(rows.len(), 3);
+    let evals = scalars(&rec, paths::PLAN_EVALS);
+    for (step, labels) in rows {
+        let e = at(evals, *step);
+        assert_eq!(e, vec![labels.len() as f64], "step {step}");
+    }
+    // The traced run plans what the plain one plans.
+    let plain = record(
+        "riverine",
+        None,
+        RunOptions {
+            max_steps: Some(3),
+            ..RunOptions::default()
+        },
+    );
+    assert!(rec.track_csv.is_some());
+    assert_eq!(plain.1.track_csv, rec.track_csv);
+}
