@@ -43,6 +43,8 @@ REQUIRED = [
     "plots/matching/symlog/attempts",
     "plots/matching/angle_deg",
     "state/matching",
+    "plots/watchdog/fell",
+    "plots/watchdog/need",
     "world/plan/candidates",
     "plots/optimizer/winner",
     "plots/inequality/margin",

@@ -119,6 +119,14 @@ pub const INEQUALITY_Q: &str = "plots/inequality/q";
 /// q along the whole applied plan (bar chart over t).
 pub const INEQUALITY_Q_PLAN: &str = "plots/inequality/q_along_plan";
 
+/// The no-progress watchdog's WARN lines (every policy).
+pub const EVENTS_WATCHDOG: &str = "events/watchdog";
+/// The watchdog's quantity: how far Q at the vehicle fell over the last
+/// `WATCHDOG_STEPS` steps, on the current Q …
+pub const WATCHDOG_FELL: &str = "plots/watchdog/fell";
+/// … and its threshold.
+pub const WATCHDOG_NEED: &str = "plots/watchdog/need";
+
 /// The paths every `rhplan run` recording must hold (CI checks these).
 pub const REQUIRED: &[&str] = &[
     IMAGERY,
@@ -145,6 +153,8 @@ pub const REQUIRED: &[&str] = &[
     MATCHING_SYMLOG_ATTEMPTS,
     MATCHING_ANGLE,
     STATE_MATCHING,
+    WATCHDOG_FELL,
+    WATCHDOG_NEED,
     PLAN_CANDIDATES,
     OPTIMIZER_WINNER,
     INEQUALITY_MARGIN,

@@ -121,6 +121,13 @@ impl Observer for Console {
         ));
     }
     fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
+        if let Some(w) = rep.watchdog.filter(|w| w.warn) {
+            self.say(&format!(
+                "  t={:6.0}s WARN {}",
+                sim.time(),
+                w.text(rep.step, sim.state().position())
+            ));
+        }
         let Some(bar) = &self.progress else { return };
         let goal = sim.setup().mission.goal;
         let total = (sim.setup().mission.start - goal).norm().max(1e-9);
@@ -146,7 +153,14 @@ impl Observer for Console {
 
 /// The end-of-run summary, three lines.
 pub fn summary_text(s: &sim::Summary) -> String {
-    format!(
+    let stuck = match s.stuck_at {
+        Some([n, e]) => format!(
+            "\n  no progress on {} steps (watchdog); last stuck at north {n:.0} m, east {e:.0} m",
+            s.stuck_steps
+        ),
+        None => String::new(),
+    };
+    let text = format!(
         "{}: {:?} after {} steps ({:.0} s simulated, {:.1} s wall)\n  \
          path {:.0} m, min clearance {:.1} m, collisions {}, {:.1} m from the goal\n  \
          level-set updates {} (median {:.0} ms), matching failures {}, \
@@ -165,5 +179,6 @@ pub fn summary_text(s: &sim::Summary) -> String {
         s.matching_failures,
         s.replan_ms_median,
         s.replan_ms_p99
-    )
+    );
+    text + &stuck
 }

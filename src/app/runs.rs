@@ -149,7 +149,9 @@ fn recorded_run(
             }
         ));
     }
-    drop(live);
+    if let Some(o) = live {
+        o.release();
+    }
     drop(primary); // closes the file sink and writes its footer
     if let Some(path) = track_csv {
         std::fs::write(path, sim.track_csv())
@@ -172,7 +174,13 @@ fn recorded_run(
     summary.recording = names.join(", ");
     console.say(&summary_text(&summary));
     if let Some(path) = &sinks.save {
-        let mut text = format!("recording: {0}  (open it with: rerun {0})", path.display());
+        let size = std::fs::metadata(path).map_or(String::new(), |m| {
+            format!(", {:.1} MB", m.len() as f64 / 1e6)
+        });
+        let mut text = format!(
+            "recording: {0}{size}  (open it with: rerun {0})",
+            path.display()
+        );
         if !sinks.spawn && sinks.connect.is_none() {
             text.push_str("\n  no viewer here? `pip install rerun-sdk==0.36.3` gives you `rerun`");
         }

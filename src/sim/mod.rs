@@ -269,6 +269,9 @@ pub struct StepReport {
     /// Theorem 3.2 across the previous step and this one (`None` at the
     /// first step and after a step whose plan reached the goal).
     pub theorem: Option<TheoremStep>,
+    /// The no-progress watchdog (`None` for the first
+    /// [`WATCHDOG_STEPS`] steps).
+    pub watchdog: Option<Watchdog>,
 }
 
 /// Counters and per-step timings of a run.
@@ -292,6 +295,50 @@ pub struct Stats {
     pub level_set_ms: Vec<f64>,
     /// Steps where J* rose above Theorem 3.2's bound.
     pub theorem_rises: u32,
+    /// Steps the no-progress watchdog flagged.
+    pub stuck_steps: u32,
+    /// Where the vehicle was when the watchdog last fired.
+    pub stuck_at: Option<Pos>,
+}
+
+/// Steps the no-progress watchdog looks back over (60 s at δ = 6 s).
+pub const WATCHDOG_STEPS: usize = 10;
+/// The watchdog's threshold, as a share of the distance the vehicle could
+/// cover over [`WATCHDOG_STEPS`] steps: Q at the vehicle must fall by at
+/// least `WATCHDOG_FRACTION · ν · δ · WATCHDOG_STEPS` (22.5 m by default).
+pub const WATCHDOG_FRACTION: f64 = 0.25;
+
+impl Watchdog {
+    /// The warning line.
+    pub fn text(&self, step: u64, at: Pos) -> String {
+        format!(
+            "NO PROGRESS steps {}-{}: Q at the vehicle fell {:.1} m in {} steps (< {:.1} m); the vehicle is at north {:.0} m, east {:.0} m",
+            self.since_step, step, self.fell, self.steps, self.need, at.x, at.y
+        )
+    }
+}
+
+/// The no-progress watchdog's reading at a step, for every policy (it
+/// only warns; the planner does not act on it): Q at the vehicle, both
+/// ends read on the current Q (the least Q within `near_land_distance +
+/// inflate` of the vehicle, so the near-land band's price does not count
+/// as lost ground), fell by `fell` over the last `steps` steps, and
+/// `stuck` when that is less than `need`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Watchdog {
+    /// Steps looked back.
+    pub steps: usize,
+    /// The first step of the window.
+    pub since_step: u64,
+    /// Q(vehicle then) − Q(vehicle now), on the current Q.
+    pub fell: f64,
+    /// The least fall that counts as progress.
+    pub need: f64,
+    /// `fell < need`.
+    pub stuck: bool,
+    /// The first stuck step of a stuck stretch, or one [`WATCHDOG_STEPS`]
+    /// after the last warning: the step to warn at.
+    pub warn: bool,
 }
 
 /// The run's summary (the `--summary-json` document); the default is the
@@ -317,6 +364,11 @@ pub struct Summary {
     /// Steps where J* rose above Theorem 3.2's bound (each logged with its
     /// cause).
     pub theorem_rises: u32,
+    /// Steps the no-progress watchdog flagged ([`Watchdog`]).
+    pub stuck_steps: u32,
+    /// Where the vehicle was (north, east, m) when the watchdog last
+    /// warned: where a `timeout` run got stuck.
+    pub stuck_at: Option<[f64; 2]>,
     /// Executed path length, m.
     pub path_length_m: f64,
     /// Smallest distance to true land, m (capped at the clearance search radius).
@@ -422,6 +474,10 @@ pub struct Simulation {
     changed_since_q: Vec<Pos>,
     /// The previous applied plan, for Theorem 3.2 across steps.
     previous: Option<Applied>,
+    /// The vehicle's position at the start of every step (the watchdog).
+    step_starts: Vec<Pos>,
+    /// The step the watchdog last warned at.
+    watchdog_warned: Option<u64>,
     state: State,
     t: f64,
     step: u64,
@@ -478,6 +534,8 @@ impl Simulation {
             terminal_history: Vec::new(),
             changed_since_q: Vec::new(),
             previous: None,
+            step_starts: Vec::new(),
+            watchdog_warned: None,
             state,
             t: 0.0,
             step: 0,
@@ -678,6 +736,8 @@ impl Simulation {
             level_set_updates: s.level_set_updates,
             matching_failures: s.matching_failures,
             theorem_rises: s.theorem_rises,
+            stuck_steps: s.stuck_steps,
+            stuck_at: s.stuck_at.map(|p| [p.x, p.y]),
             path_length_m: s.path_length,
             min_clearance_m: s.min_clearance,
             collisions: s.collisions,

@@ -11,9 +11,10 @@ use std::time::Instant;
 
 use super::{
     clearance, is_land, ms, Action, Applied, MatchingEvent, Observer, Outcome, RiseCause,
-    Simulation, StageTimes, Stall, StepReport, TheoremStep, UpdateReason, CLEARANCE_CAP,
-    FINE_CHECKS, THEOREM_TOLERANCE,
+    Simulation, StageTimes, Stall, StepReport, TheoremStep, UpdateReason, Watchdog, CLEARANCE_CAP,
+    FINE_CHECKS, THEOREM_TOLERANCE, WATCHDOG_FRACTION, WATCHDOG_STEPS,
 };
+use crate::grid::Pos;
 use crate::planner::matching::{self, MatchingCheck};
 use crate::planner::{shift_controls, Plan, Sample};
 use crate::vehicle::{propagate_segment, State};
@@ -269,6 +270,8 @@ impl Simulation {
         // Constant speed: the arc length is exact.
         self.stats.path_length += self.setup.vehicle.speed * executed_time;
         let theorem = self.theorem_step(j_warm, &plan, &start);
+        self.step_starts.push(x_start.position());
+        let watchdog = self.watchdog(last.x.position());
         self.previous = (!plan.cost.reaches_goal).then(|| {
             let inputs = self.cost_inputs();
             let dt = plan.segments.delta / plan.segments.substeps as f64;
@@ -302,6 +305,7 @@ impl Simulation {
             times,
             collided,
             theorem,
+            watchdog,
         };
         self.step += 1;
         obs.step(self, &report);
@@ -311,6 +315,65 @@ impl Simulation {
             self.outcome = Some(Outcome::Timeout);
         }
         self.outcome
+    }
+
+    /// The watchdog's Q at `p`: the least Q on the cells within
+    /// `near_land_distance + inflate` of it, so a vehicle that enters the
+    /// near-land band (where Q carries the band's price) is not taken for
+    /// one that lost ground.
+    fn ground_to_go(&self, p: Pos) -> f64 {
+        let q = self.level_set.q();
+        let h = q.cell();
+        let r = self.setup.cost.near_land_distance + self.setup.cost.inflate;
+        let Some((r0, c0)) = q.cell_of(p) else {
+            return self.level_set.value(p);
+        };
+        let reach = (r / h).ceil() as isize;
+        let mut best = f64::INFINITY;
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let (i, j) = (r0 as isize + dr, c0 as isize + dc);
+                if q.contains(i, j) && (q.center(i as usize, j as usize) - p).norm() <= r {
+                    best = best.min(*q.get(i as usize, j as usize));
+                }
+            }
+        }
+        best
+    }
+
+    /// The no-progress watchdog after this step, the vehicle now at `now`.
+    fn watchdog(&mut self, now: Pos) -> Option<Watchdog> {
+        let k = WATCHDOG_STEPS;
+        let n = self.step_starts.len();
+        if n < k {
+            return None;
+        }
+        let then = self.step_starts[n - k];
+        let fell = self.ground_to_go(then) - self.ground_to_go(now);
+        let need =
+            WATCHDOG_FRACTION * self.setup.vehicle.speed * self.setup.horizon.delta * k as f64;
+        let stuck = fell < need;
+        let warn = stuck
+            && self
+                .watchdog_warned
+                .is_none_or(|w| self.step >= w + k as u64);
+        if stuck {
+            self.stats.stuck_steps += 1;
+        } else {
+            self.watchdog_warned = None;
+        }
+        if warn {
+            self.watchdog_warned = Some(self.step);
+            self.stats.stuck_at = Some(now);
+        }
+        Some(Watchdog {
+            steps: k,
+            since_step: self.step + 1 - k as u64,
+            fell,
+            need,
+            stuck,
+            warn,
+        })
     }
 
     /// Theorem 3.2 across the previous step and this one: J* of this

@@ -52,6 +52,9 @@ pub fn blueprint() -> Blueprint {
         ]);
     let stall = TimeSeriesView::new("Stall rule: fall of Q at the trajectory end vs threshold")
         .with_origin("/plots/stall");
+    let watchdog =
+        TimeSeriesView::new("No progress? Fall of Q at the vehicle over 10 steps vs threshold")
+            .with_origin("/plots/watchdog");
     let angle = TimeSeriesView::new("Angle between -grad Q and travel at T (deg)")
         .with_origin(format!("/{}", paths::MATCHING_ANGLE));
     let timing = TimeSeriesView::new("Stage timings (ms)").with_origin("/plots/timing");
@@ -83,7 +86,7 @@ pub fn blueprint() -> Blueprint {
     let top = Tabs::new([map.into(), truth.into(), scenario.into()]);
     let bottom = Horizontal::new([
         Tabs::new([margin.into(), raw_margin.into()]).into(),
-        stall.into(),
+        Tabs::new([watchdog.into(), stall.into()]).into(),
         cost.into(),
         inequality.into(),
         log.into(),

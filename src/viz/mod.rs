@@ -244,6 +244,19 @@ impl RerunObserver {
         self
     }
 
+    /// Closes the stream. A stream whose bounded flush failed (a live
+    /// viewer that went away, or never answered) is abandoned instead: its
+    /// background threads are left to the end of the process, because
+    /// dropping a rerun 0.36.3 `RecordingStream` flushes without a bound
+    /// and would wait for that viewer forever (measured: a run with
+    /// `--connect` to a closed port hung at exit once the queued data
+    /// outgrew the sink's buffer).
+    pub fn release(self) {
+        if self.flush_timeout.is_some() && self.error.is_some() {
+            std::mem::forget(self);
+        }
+    }
+
     /// The same, drawn with `style`.
     pub fn with_style(mut self, style: Style) -> Self {
         self.style = style;
@@ -413,6 +426,18 @@ impl RerunObserver {
             &rerun::SeriesLines::new()
                 .with_names(["stall threshold (a smaller fall fails, once armed)"])
                 .with_colors([[110, 110, 110]]),
+        );
+        self.log_static(
+            paths::WATCHDOG_FELL,
+            &rerun::SeriesLines::new()
+                .with_names(["Q at the vehicle: fall over the last 10 steps (every policy)"])
+                .with_colors([[20, 140, 160]]),
+        );
+        self.log_static(
+            paths::WATCHDOG_NEED,
+            &rerun::SeriesLines::new()
+                .with_names(["no-progress threshold"])
+                .with_colors([[150, 150, 150]]),
         );
         self.log_static(
             paths::STATE_MATCHING,
@@ -862,6 +887,17 @@ impl Observer for RerunObserver {
         self.step_state = 0;
         self.log(paths::MATCHING_ZERO, &rerun::Scalars::single(0.0));
         self.log_candidates(rep);
+        if let Some(w) = &rep.watchdog {
+            self.log(paths::WATCHDOG_FELL, &rerun::Scalars::single(w.fell));
+            self.log(paths::WATCHDOG_NEED, &rerun::Scalars::single(w.need));
+            if w.warn {
+                self.log(
+                    paths::EVENTS_WATCHDOG,
+                    &rerun::TextLog::new(w.text(rep.step, sim.state().position()))
+                        .with_level(rerun::TextLogLevel::WARN),
+                );
+            }
+        }
         self.log_inequality(sim, rep);
         let radius = self.style.local_radius;
         self.log_plan(

@@ -228,3 +228,43 @@ fn the_traced_search_records_one_point_per_evaluation() {
     assert!(rec.track_csv.is_some());
     assert_eq!(plain.1.track_csv, rec.track_csv);
 }
+
+#[test]
+fn the_watchdog_fires_where_the_vessel_is_stuck_and_is_silent_on_the_default_run() {
+    let (s, rec) = default_run();
+    assert_eq!(s.result, sim::Outcome::Reached);
+    assert_eq!((s.stuck_steps, s.stuck_at), (0, None), "{s:?}");
+    assert!(!rec.texts.contains_key(paths::EVENTS_WATCHDOG));
+    // Its quantity is plotted at every step from the tenth on.
+    let fell = scalars(rec, paths::WATCHDOG_FELL);
+    assert_eq!(fell.len() as u64, s.steps + 1 - sim::WATCHDOG_STEPS as u64);
+    // `never` keeps the prior's Q, whose shortcut is closed: the vessel
+    // times out in front of it, and the watchdog says so, and where.
+    let (s, rec) = record("riverine", Some(Policy::Never), RunOptions::default());
+    assert_eq!(s.result, sim::Outcome::Timeout, "{s:?}");
+    assert!(s.stuck_steps as u64 > s.steps / 2, "{s:?}");
+    let [n, e] = s.stuck_at.expect("the summary says where");
+    let end: Vec<f64> = rec
+        .track_csv
+        .as_ref()
+        .unwrap()
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .skip(1)
+        .take(2)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        ((n - end[0]).powi(2) + (e - end[1]).powi(2)).sqrt() < 150.0,
+        "stuck at ({n}, {e}), ended at {end:?}"
+    );
+    let warnings = &rec.texts[paths::EVENTS_WATCHDOG];
+    assert!(warnings.len() >= 10, "{}", warnings.len());
+    assert!(warnings.iter().all(|w| w.starts_with("NO PROGRESS steps ")));
+    // Each warning's fall is below its threshold, as plotted.
+    for w in warnings {
+        assert!(number_after(w, "fell ").unwrap() < number_after(w, "(< ").unwrap());
+    }
+}
