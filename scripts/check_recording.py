@@ -45,6 +45,7 @@ REQUIRED = [
     "state/matching",
     "plots/watchdog/fell",
     "plots/watchdog/need",
+    "plots/global_path/band_m",
     "world/plan/candidates",
     "plots/optimizer/winner",
     "plots/inequality/margin",

@@ -119,6 +119,12 @@ pub const INEQUALITY_Q: &str = "plots/inequality/q";
 /// q along the whole applied plan (bar chart over t).
 pub const INEQUALITY_Q_PLAN: &str = "plots/inequality/q_along_plan";
 
+/// A WARN line when, after a level-set computation, the global path runs
+/// more than 30 m through the near-land band or over land at all.
+pub const EVENTS_GLOBAL_PATH: &str = "events/global_path";
+/// How far the global path runs through the near-land band, m, at each
+/// level-set computation.
+pub const GLOBAL_PATH_BAND: &str = "plots/global_path/band_m";
 /// The no-progress watchdog's WARN lines (every policy).
 pub const EVENTS_WATCHDOG: &str = "events/watchdog";
 /// The watchdog's quantity: how far Q at the vehicle fell over the last
@@ -155,6 +161,7 @@ pub const REQUIRED: &[&str] = &[
     STATE_MATCHING,
     WATCHDOG_FELL,
     WATCHDOG_NEED,
+    GLOBAL_PATH_BAND,
     PLAN_CANDIDATES,
     OPTIMIZER_WINNER,
     INEQUALITY_MARGIN,

@@ -119,6 +119,10 @@ impl Observer for Console {
             p.x,
             p.y
         ));
+        let risk = sim.global_path_risk();
+        if risk.warns() {
+            self.say(&format!("  t={:6.0}s WARN {}", sim.time(), risk.text()));
+        }
     }
     fn step(&mut self, sim: &Simulation, rep: &sim::StepReport) {
         if let Some(w) = rep.watchdog.filter(|w| w.warn) {

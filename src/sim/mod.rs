@@ -301,6 +301,46 @@ pub struct Stats {
     pub stuck_at: Option<Pos>,
 }
 
+/// How far the global path may run through the near-land band before
+/// [`PathRisk::warns`], m: about two band crossings (in and out at a
+/// narrow start or goal), each `near_land_distance + inflate` = 13 m deep.
+pub const PATH_BAND_WARN_M: f64 = 30.0;
+
+/// Where the global path (descent on Q from the vehicle, 2 m steps, as
+/// drawn at `world/plan/global`) runs where q forbids: the evidence for a
+/// Q that routes the vessel along or through shore.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathRisk {
+    /// Length of the path, m.
+    pub length_m: f64,
+    /// Of it, within the near-land band (q = `near_land`), m.
+    pub band_m: f64,
+    /// Of it, over land (q = `land`), m.
+    pub land_m: f64,
+    /// Where it first enters the band or land after leaving the band the
+    /// vehicle may start in.
+    pub first: Option<Pos>,
+}
+
+impl PathRisk {
+    /// True when the path runs more than [`PATH_BAND_WARN_M`] through the
+    /// band, or over land at all.
+    pub fn warns(&self) -> bool {
+        self.band_m > PATH_BAND_WARN_M || self.land_m > 0.0
+    }
+
+    /// The warning line.
+    pub fn text(&self) -> String {
+        let at = self.first.map_or(String::new(), |p| {
+            format!(", first at north {:.0} m, east {:.0} m", p.x, p.y)
+        });
+        format!(
+            "GLOBAL PATH runs {:.0} m through the near-land band and {:.0} m over land of its {:.0} m{at}: Q routes the vessel where q forbids",
+            self.band_m, self.land_m, self.length_m
+        )
+    }
+}
+
 /// Steps the no-progress watchdog looks back over (60 s at δ = 6 s).
 pub const WATCHDOG_STEPS: usize = 10;
 /// The watchdog's threshold, as a share of the distance the vehicle could
@@ -673,6 +713,40 @@ impl Simulation {
         }
         obs.level_set(self, reason, took);
         took
+    }
+
+    /// How much of the global path from the vehicle runs where q forbids.
+    pub fn global_path_risk(&self) -> PathRisk {
+        let path = self
+            .level_set
+            .descent_path(self.state.position(), 2.0, 4000.0);
+        let inputs = self.cost_inputs();
+        let cost = &self.setup.cost;
+        let mut risk = PathRisk {
+            length_m: 0.0,
+            band_m: 0.0,
+            land_m: 0.0,
+            first: None,
+        };
+        let mut left_start_band = false;
+        for w in path.windows(2) {
+            let len = (w[1] - w[0]).norm();
+            let q = inputs.q_at((w[0] + w[1]) * 0.5);
+            risk.length_m += len;
+            let risky = q >= cost.near_land;
+            if !risky {
+                left_start_band = true;
+            }
+            if q >= cost.land {
+                risk.land_m += len;
+            } else if risky {
+                risk.band_m += len;
+            }
+            if risky && left_start_band && risk.first.is_none() {
+                risk.first = Some(w[0]);
+            }
+        }
+        risk
     }
 
     /// True when no water route joins the vehicle to the goal on the

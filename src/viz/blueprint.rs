@@ -52,6 +52,8 @@ pub fn blueprint() -> Blueprint {
         ]);
     let stall = TimeSeriesView::new("Stall rule: fall of Q at the trajectory end vs threshold")
         .with_origin("/plots/stall");
+    let path_band = TimeSeriesView::new("Global path in the near-land band (m), per level set")
+        .with_origin("/plots/global_path");
     let watchdog =
         TimeSeriesView::new("No progress? Fall of Q at the vehicle over 10 steps vs threshold")
             .with_origin("/plots/watchdog");
@@ -86,7 +88,7 @@ pub fn blueprint() -> Blueprint {
     let top = Tabs::new([map.into(), truth.into(), scenario.into()]);
     let bottom = Horizontal::new([
         Tabs::new([margin.into(), raw_margin.into()]).into(),
-        Tabs::new([watchdog.into(), stall.into()]).into(),
+        Tabs::new([watchdog.into(), stall.into(), path_band.into()]).into(),
         cost.into(),
         inequality.into(),
         log.into(),

@@ -776,6 +776,17 @@ impl Observer for RerunObserver {
             );
         }
         self.log(paths::TIMING_LEVEL_SET, &rerun::Scalars::single(ms));
+        let risk = sim.global_path_risk();
+        self.log(
+            paths::GLOBAL_PATH_BAND,
+            &rerun::Scalars::single(risk.band_m),
+        );
+        if risk.warns() {
+            self.log(
+                paths::EVENTS_GLOBAL_PATH,
+                &rerun::TextLog::new(risk.text()).with_level(rerun::TextLogLevel::WARN),
+            );
+        }
     }
 
     /// The first event of a step: the vehicle where the step starts, the

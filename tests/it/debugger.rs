@@ -268,3 +268,37 @@ fn the_watchdog_fires_where_the_vessel_is_stuck_and_is_silent_on_the_default_run
         assert!(number_after(w, "fell ").unwrap() < number_after(w, "(< ").unwrap());
     }
 }
+
+#[test]
+fn a_global_path_through_the_near_land_band_is_warned_about() {
+    // Riverine: the global path keeps out of the band; its length in the
+    // band is plotted at every level-set computation.
+    let (s, rec) = default_run();
+    let band = scalars(rec, paths::GLOBAL_PATH_BAND);
+    assert_eq!(band.len() as u32, 1 + s.level_set_updates);
+    assert!(
+        band.iter().all(|b| b.1 <= sim::PATH_BAND_WARN_M),
+        "{band:?}"
+    );
+    assert!(!rec.texts.contains_key(paths::EVENTS_GLOBAL_PATH));
+    // An 18 m channel: both banks' bands overlap, so the whole path runs in
+    // the band, and the recording says how far.
+    let dir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/channel18/scenario.toml"
+    );
+    let scenario = Scenario::from_file(std::path::Path::new(dir)).unwrap();
+    let assets = scenario.load_assets().unwrap();
+    let (rec_stream, storage) = sinks::memory_stream().unwrap();
+    let (mut sim, scenery) = Scenery::simulation(scenario, assets).unwrap();
+    let mut obs = RerunObserver::new(rec_stream, scenery);
+    sim::run(&mut sim, &mut obs, RunOptions::default());
+    drop(obs);
+    let rec = decode(storage.take());
+    let warnings = &rec.texts[paths::EVENTS_GLOBAL_PATH];
+    let m = number_after(&warnings[0], "runs ").unwrap();
+    let total = number_after(&warnings[0], "of its ").unwrap();
+    assert!(m > 0.9 * total && total > 300.0, "{warnings:?}");
+    let band = scalars(&rec, paths::GLOBAL_PATH_BAND);
+    assert!((band[0].1 - m).abs() < 0.5, "{band:?}");
+}
