@@ -638,6 +638,10 @@ impl Simulation {
     pub fn track(&self) -> &[Sample] {
         &self.track
     }
+    /// The step that executed each track sample (the start: 0).
+    pub fn track_steps(&self) -> &[u64] {
+        &self.track_steps
+    }
     /// The executed track as CSV: a header, then one row per sample with
     /// t (s), north, east (m), β, ψ (rad), r (rad/s), u and the step that
     /// executed it; full precision, so equal runs give equal bytes.

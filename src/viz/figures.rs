@@ -65,6 +65,8 @@ impl Figure {
             global_radius: 1.1,
             terminal_radius: 1.8,
             track_radius: 1.6,
+            // The paper draws the track black.
+            track_by_time: false,
             ..Style::default()
         };
         match self {

@@ -109,6 +109,11 @@ pub struct Style {
     pub terminal_radius: f32,
     /// Radius of the executed track, m.
     pub track_radius: f32,
+    /// Colour the track by time (dark purple at the start, through teal,
+    /// to yellow at 1.5× the time Q(start)/ν the prior promises), one
+    /// strip per step labelled with its step and time; `false` draws it
+    /// black, as the paper's figures do.
+    pub track_by_time: bool,
 }
 
 impl Default for Style {
@@ -120,8 +125,26 @@ impl Default for Style {
             global_radius: 0.8,
             terminal_radius: 1.4,
             track_radius: 1.0,
+            track_by_time: true,
         }
     }
+}
+
+/// A perceptual purple → teal → yellow ramp (viridis' end and middle
+/// stops) at `x` ∈ [0, 1].
+fn time_color(x: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 5] = [
+        [68.0, 1.0, 84.0],
+        [59.0, 82.0, 139.0],
+        [33.0, 145.0, 140.0],
+        [94.0, 201.0, 98.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let x = x.clamp(0.0, 1.0) * 4.0;
+    let i = (x.floor() as usize).min(3);
+    let f = x - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    [0, 1, 2].map(|k| (a[k] + (b[k] - a[k]) * f).round() as u8)
 }
 
 /// What a recording shows that the simulation does not hold: the scenario
@@ -201,6 +224,8 @@ pub struct RerunObserver {
     updates: Vec<Pos>,
     rejected_shown: bool,
     rejected_this_step: bool,
+    /// The time the track's colour ramp spans, s (1.5 × Q(start)/ν).
+    t_ref: f64,
     /// The most severe matching outcome of the current step (its index in
     /// [`STATES`]).
     step_state: usize,
@@ -230,6 +255,7 @@ impl RerunObserver {
             rejected_shown: false,
             rejected_this_step: false,
             step_state: 0,
+            t_ref: 600.0,
             belief_dirty: false,
             belief_logged: None,
             error: None,
@@ -604,11 +630,41 @@ impl RerunObserver {
                 .with_radii([1.2])
                 .with_draw_order(order::VEHICLE),
         );
-        let track: Vec<[f32; 2]> = sim.track().iter().map(|s| f.p(s.x.position())).collect();
+        let track = sim.track();
+        if !self.style.track_by_time {
+            let pts: Vec<[f32; 2]> = track.iter().map(|s| f.p(s.x.position())).collect();
+            self.log(
+                paths::VEHICLE_TRACK,
+                &rerun::LineStrips2D::new([pts])
+                    .with_colors([color::TRACK])
+                    .with_radii([self.style.track_radius])
+                    .with_draw_order(order::TRACK),
+            );
+            return;
+        }
+        // One strip per step (each starting where the previous ended).
+        let steps = sim.track_steps();
+        let mut strips: Vec<Vec<[f32; 2]>> = Vec::new();
+        let mut colors = Vec::new();
+        let mut labels = Vec::new();
+        let mut i = 0;
+        while i + 1 < track.len() {
+            let step = steps[i + 1];
+            let mut j = i + 1;
+            while j + 1 < track.len() && steps[j + 1] == step {
+                j += 1;
+            }
+            strips.push(track[i..=j].iter().map(|s| f.p(s.x.position())).collect());
+            colors.push(time_color(track[i].t / self.t_ref));
+            labels.push(format!("step {step}, t = {:.0} s", track[i].t));
+            i = j;
+        }
         self.log(
             paths::VEHICLE_TRACK,
-            &rerun::LineStrips2D::new([track])
-                .with_colors([color::TRACK])
+            &rerun::LineStrips2D::new(strips)
+                .with_colors(colors)
+                .with_labels(labels)
+                .with_show_labels(false)
                 .with_radii([self.style.track_radius])
                 .with_draw_order(order::TRACK),
         );
@@ -751,6 +807,10 @@ impl RerunObserver {
 impl Observer for RerunObserver {
     fn start(&mut self, sim: &Simulation) {
         self.set_time(0, 0.0);
+        let promised = sim.level_set().value(sim.state().position()) / sim.vehicle().speed;
+        if promised.is_finite() {
+            self.t_ref = (1.5 * promised).max(60.0);
+        }
         self.log_scenery(sim);
         self.log_belief(sim);
     }

@@ -302,3 +302,19 @@ fn a_global_path_through_the_near_land_band_is_warned_about() {
     let band = scalars(&rec, paths::GLOBAL_PATH_BAND);
     assert!((band[0].1 - m).abs() < 0.5, "{band:?}");
 }
+
+#[test]
+fn the_track_is_one_strip_per_step_labelled_with_its_step_and_time() {
+    let (s, rec) = default_run();
+    let rows = &rec.labels[paths::VEHICLE_TRACK];
+    let (_, last) = rows.last().unwrap();
+    assert_eq!(last.len() as u64, s.steps);
+    for (k, label) in last.iter().enumerate() {
+        assert!(
+            label.starts_with(&format!("step {k}, t = ")),
+            "{k}: {label}"
+        );
+        let t = number_after(label, "t = ").unwrap();
+        assert!((t - 6.0 * k as f64).abs() <= 0.5, "{label}");
+    }
+}
