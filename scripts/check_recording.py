@@ -47,6 +47,7 @@ REQUIRED = [
     "plots/watchdog/need",
     "plots/global_path/band_m",
     "world/plan/candidates",
+    "world/plan/trail",
     "plots/optimizer/winner",
     "plots/inequality/margin",
     "plots/inequality/rate",

@@ -100,6 +100,12 @@ pub const STALL_NEED: &str = "plots/stall/need";
 /// The step's matching outcome as a state lane: pass, fail → Q updated,
 /// fail → horizon lengthened, fail → proceeding, unchecked.
 pub const STATE_MATCHING: &str = "state/matching";
+/// The applied local plans of the previous [`TRAIL_STEPS`] steps, fading
+/// with age (the newest most opaque): how the plan changed from step to
+/// step.
+pub const PLAN_TRAIL: &str = "world/plan/trail";
+/// Steps in [`PLAN_TRAIL`].
+pub const TRAIL_STEPS: usize = 8;
 /// Every optimizer start's final trajectory of the applied plan, labelled
 /// with its start, costs and evaluations; the winner drawn thick.
 pub const PLAN_CANDIDATES: &str = "world/plan/candidates";
@@ -159,6 +165,7 @@ pub const REQUIRED: &[&str] = &[
     MATCHING_SYMLOG_ATTEMPTS,
     MATCHING_ANGLE,
     STATE_MATCHING,
+    PLAN_TRAIL,
     WATCHDOG_FELL,
     WATCHDOG_NEED,
     GLOBAL_PATH_BAND,

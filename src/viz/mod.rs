@@ -224,6 +224,8 @@ pub struct RerunObserver {
     updates: Vec<Pos>,
     rejected_shown: bool,
     rejected_this_step: bool,
+    /// The latest applied plans, newest last, as view points (the trail).
+    trail: std::collections::VecDeque<(u64, Vec<[f32; 2]>)>,
     /// The time the track's colour ramp spans, s (1.5 × Q(start)/ν).
     t_ref: f64,
     /// The most severe matching outcome of the current step (its index in
@@ -256,6 +258,7 @@ impl RerunObserver {
             rejected_this_step: false,
             step_state: 0,
             t_ref: 600.0,
+            trail: std::collections::VecDeque::new(),
             belief_dirty: false,
             belief_logged: None,
             error: None,
@@ -759,6 +762,45 @@ impl RerunObserver {
         }
     }
 
+    /// The previous steps' applied plans, fading with age; this step's is
+    /// `world/plan/local`.
+    fn log_trail(&mut self, rep: &StepReport) {
+        if !self.trail.is_empty() {
+            let n = self.trail.len();
+            let strips: Vec<Vec<[f32; 2]>> = self.trail.iter().map(|t| t.1.clone()).collect();
+            let colors: Vec<rerun::Color> = (0..n)
+                .map(|i| {
+                    // Oldest first: alpha from 40 up to 170 for the newest.
+                    let a = 40 + (130 * (i + 1) / n) as u8;
+                    let [r, g, b] = color::LOCAL;
+                    rerun::Color::from_unmultiplied_rgba(r, g, b, a)
+                })
+                .collect();
+            let labels: Vec<String> = self
+                .trail
+                .iter()
+                .map(|t| format!("applied plan of step {}", t.0))
+                .collect();
+            self.log(
+                paths::PLAN_TRAIL,
+                &rerun::LineStrips2D::new(strips)
+                    .with_colors(colors)
+                    .with_labels(labels)
+                    .with_show_labels(false)
+                    .with_radii([0.8])
+                    .with_draw_order(order::CANDIDATES - 0.1),
+            );
+        }
+        let f = self.f;
+        let pts = std::iter::once(f.p(rep.start.position()))
+            .chain(rep.plan.samples.iter().map(|s| f.p(s.x.position())))
+            .collect();
+        self.trail.push_back((rep.step, pts));
+        if self.trail.len() > paths::TRAIL_STEPS {
+            self.trail.pop_front();
+        }
+    }
+
     /// Both sides of (6) over the applied plan's window, and q along it.
     fn log_inequality(&mut self, sim: &Simulation, rep: &StepReport) {
         let inputs = sim.cost_inputs();
@@ -958,6 +1000,7 @@ impl Observer for RerunObserver {
         self.step_state = 0;
         self.log(paths::MATCHING_ZERO, &rerun::Scalars::single(0.0));
         self.log_candidates(rep);
+        self.log_trail(rep);
         if let Some(w) = &rep.watchdog {
             self.log(paths::WATCHDOG_FELL, &rerun::Scalars::single(w.fell));
             self.log(paths::WATCHDOG_NEED, &rerun::Scalars::single(w.need));

@@ -318,3 +318,17 @@ fn the_track_is_one_strip_per_step_labelled_with_its_step_and_time() {
         assert!((t - 6.0 * k as f64).abs() <= 0.5, "{label}");
     }
 }
+
+#[test]
+fn the_trail_holds_the_previous_applied_plans() {
+    let (s, rec) = default_run();
+    let rows = &rec.labels[paths::PLAN_TRAIL];
+    assert_eq!(rows.len() as u64, s.steps - 1, "from the second step on");
+    for (step, labels) in rows {
+        let n = (*step as usize).min(paths::TRAIL_STEPS);
+        let want: Vec<String> = (*step as usize - n..*step as usize)
+            .map(|k| format!("applied plan of step {k}"))
+            .collect();
+        assert_eq!(labels, &want, "step {step}");
+    }
+}
