@@ -141,7 +141,7 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     }
     let mut out: Vec<Box<dyn LogSink>> = Vec::new();
     for url in urls {
-        out.push(Box::new(GrpcSink::new(proxy_uri(&url)?)));
+        out.push(Box::new(Unblocked::new(GrpcSink::new(proxy_uri(&url)?))));
         names.push(url);
     }
     let live = if out.is_empty() {
@@ -157,4 +157,73 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
         live,
         names,
     })
+}
+
+/// A live viewer's sink that never holds the run up: messages go through an
+/// unbounded queue to a thread of its own that hands them to `inner`. (The
+/// gRPC client buffers 100 messages, then blocks its caller until the viewer
+/// is connected, forever when there is none; a recording's value layers
+/// are more messages than that.) A flush waits for the queue, within its
+/// timeout, then flushes `inner`.
+struct Unblocked {
+    tx: std::sync::Mutex<std::sync::mpsc::Sender<rerun::log::LogMsg>>,
+    /// Messages queued and not yet handed over.
+    pending: Arc<std::sync::atomic::AtomicUsize>,
+    inner: Arc<dyn LogSink>,
+}
+
+impl Unblocked {
+    fn new(inner: impl LogSink) -> Self {
+        let inner: Arc<dyn LogSink> = Arc::new(inner);
+        let pending = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let (tx, rx) = std::sync::mpsc::channel::<rerun::log::LogMsg>();
+        let (sink, left) = (Arc::clone(&inner), Arc::clone(&pending));
+        // Detached: when the viewer never comes, it stays blocked in `send`
+        // until the process ends.
+        std::thread::spawn(move || {
+            for msg in rx {
+                sink.send(msg);
+                left.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+            }
+        });
+        Self {
+            tx: std::sync::Mutex::new(tx),
+            pending,
+            inner,
+        }
+    }
+}
+
+impl LogSink for Unblocked {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        self.pending
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let sent = self.tx.lock().map(|tx| tx.send(msg).is_ok());
+        if !matches!(sent, Ok(true)) {
+            self.pending
+                .fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+
+    fn flush_blocking(&self, timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let n = self.pending.load(std::sync::atomic::Ordering::SeqCst);
+            if n == 0 {
+                break;
+            }
+            if std::time::Instant::now() >= deadline {
+                return Err(rerun::sink::SinkFlushError::failed(format!(
+                    "{n} messages still unsent after {timeout:?}: is the viewer there?"
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        self.inner.flush_blocking(left)
+    }
+
+    fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
+        self.inner.default_batcher_config()
+    }
 }
