@@ -3,9 +3,10 @@
 
 Usage: check_recording.py RECORDING.rrd [--summary SUMMARY.json] [--rerun PATH]
 
-Runs `rerun rrd print` on the file and checks that every entity path of the recording contract in
-ARCHITECTURE.md is present. With --summary it also checks that there is one
-local trajectory (`world/plan/local`) per step and one `world/level_set`
+Runs `rerun rrd print` on the file and checks that every entity path of the
+recording contract in ARCHITECTURE.md is present (the value layers as tiles
+below their paths). With --summary it also checks that there is one local
+trajectory (`world/plan/local`) per step and one `world/level_set`
 image per level-set computation. Exits 1 with a list of what is wrong.
 """
 
@@ -42,7 +43,16 @@ REQUIRED = [
     "meta/summary",
     "meta/track",
 ]
-REQUIRED_PREFIXES = ["plots/timing/", "plots/cost/"]
+REQUIRED_PREFIXES = [
+    "plots/timing/",
+    "plots/cost/",
+    # The value layers: DepthImage tiles at LAYER/tile_R_C.
+    "world/values/q_level_set/tile_",
+    "world/values/risk/tile_",
+    "world/values/belief/land/tile_",
+    "world/values/belief/water/tile_",
+    "world/values/belief/unknown/tile_",
+]
 
 CHUNK = re.compile(r"^Chunk\(.*?\) with (\d+) rows .*? - /(\S*) - ")
 

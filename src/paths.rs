@@ -21,6 +21,25 @@ pub const MAP_UNSEEN: &str = "world/map/unseen";
 pub const LEVEL_SET: &str = "world/level_set";
 /// Sub-sampled −∇Q arrows, at each update.
 pub const LEVEL_SET_GRADIENT: &str = "world/level_set/gradient";
+/// The value layers, numbers the viewer shows on hover: each a grid of
+/// single-channel `DepthImage` tiles (`meter` = 1) at `LAYER/tile_R_C`
+/// (R from the north edge, C from the west edge, at most 256 px a side), each
+/// placed by a static `Transform3D` in the map view's frame; a tile is
+/// logged again only when one of its values changed. Drawn under the
+/// imagery, so the pictures look as before.
+pub const VALUES: &str = "world/values";
+/// Q (f32), at the start and at each update: the cost-to-go the level set
+/// holds, the goal cell 0.
+pub const VALUES_Q: &str = "world/values/q_level_set";
+/// The running cost q (f32: 0 on water, 1e3 in the near-land band, 1e6 on
+/// land), with the belief masses.
+pub const VALUES_RISK: &str = "world/values/risk";
+/// The belief mass m({land}) (f32), logged with the belief's cadence.
+pub const VALUES_LAND: &str = "world/values/belief/land";
+/// The belief mass m({water}) (f32).
+pub const VALUES_WATER: &str = "world/values/belief/water";
+/// The belief mass m({land, water}) (f32, "unknown").
+pub const VALUES_UNKNOWN: &str = "world/values/belief/unknown";
 /// Gradient-descent path on Q from the vehicle (thin blue).
 pub const PLAN_GLOBAL: &str = "world/plan/global";
 /// The applied local trajectory (thick red).
@@ -110,4 +129,14 @@ pub const REQUIRED: &[&str] = &[
     META_SCENARIO,
     META_SUMMARY,
     META_TRACK,
+];
+
+/// The layers every `rhplan run` recording must hold tiles of (at
+/// `LAYER/tile_R_C`).
+pub const REQUIRED_TILED: &[&str] = &[
+    VALUES_Q,
+    VALUES_RISK,
+    VALUES_LAND,
+    VALUES_WATER,
+    VALUES_UNKNOWN,
 ];

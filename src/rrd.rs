@@ -31,6 +31,57 @@ pub struct Logged {
     pub text: String,
 }
 
+/// One single-channel image logged at a path (a `DepthImage`, such as a
+/// tile of a value layer), its pixels as logged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoggedImage {
+    /// The `step` timeline value (−1 for static data).
+    pub step: i64,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// The channel type.
+    pub datatype: rerun::datatypes::ChannelDatatype,
+    /// The pixels, row by row, little-endian.
+    pub bytes: Vec<u8>,
+}
+
+impl LoggedImage {
+    /// The value of pixel (x, y) (x right, y down), widened to f64; `None`
+    /// outside the image or for a channel type it does not read.
+    pub fn value(&self, x: u32, y: u32) -> Option<f64> {
+        use rerun::datatypes::ChannelDatatype as D;
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let k = (y as usize) * (self.width as usize) + x as usize;
+        let n = self.datatype.bits() / 8;
+        let b = self.bytes.get(k * n..(k + 1) * n)?;
+        Some(match self.datatype {
+            D::U8 => b[0] as f64,
+            D::I8 => b[0] as i8 as f64,
+            D::U16 => u16::from_le_bytes(b.try_into().ok()?) as f64,
+            D::I16 => i16::from_le_bytes(b.try_into().ok()?) as f64,
+            D::U32 => u32::from_le_bytes(b.try_into().ok()?) as f64,
+            D::I32 => i32::from_le_bytes(b.try_into().ok()?) as f64,
+            D::F16 => half::f16::from_le_bytes(b.try_into().ok()?).to_f64(),
+            D::F32 => f32::from_le_bytes(b.try_into().ok()?) as f64,
+            D::F64 => f64::from_le_bytes(b.try_into().ok()?),
+            _ => return None,
+        })
+    }
+}
+
+/// A `Transform3D`'s translation and scale as last logged at a path.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// Translation, if logged.
+    pub translation: Option<[f32; 3]>,
+    /// Scale, if logged.
+    pub scale: Option<[f32; 3]>,
+}
+
 /// What an rhplan recording holds, decoded.
 #[derive(Clone, Debug, Default)]
 pub struct Recording {
@@ -52,6 +103,10 @@ pub struct Recording {
     pub texts: BTreeMap<String, Vec<String>>,
     /// The instance count of each Boxes2D row per entity path, in log order.
     pub boxes: BTreeMap<String, Vec<usize>>,
+    /// Every DepthImage per entity path, in log order.
+    pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
+    /// The last Transform3D translation and scale per entity path.
+    pub placements: BTreeMap<String, Placement>,
 }
 
 /// Decodes the recording file at `path`.
@@ -80,6 +135,10 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let text_doc = rerun::TextDocument::descriptor_text().component;
     let blob = rerun::EncodedImage::descriptor_blob().component;
     let centers = rerun::Boxes2D::descriptor_centers().component;
+    let depth_buffer = rerun::DepthImage::descriptor_buffer().component;
+    let depth_format = rerun::DepthImage::descriptor_format().component;
+    let translation = rerun::Transform3D::descriptor_translation().component;
+    let scale = rerun::Transform3D::descriptor_scale().component;
     let step = rerun::TimelineName::from_static_str(paths::STEP);
     let mut r = Recording::default();
     let mut events: Vec<(i64, usize, Logged)> = Vec::new();
@@ -108,6 +167,24 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             .collect();
         if !spans.is_empty() {
             r.boxes.entry(path.clone()).or_default().extend(spans);
+        }
+        decode_depth_images(&chunk, step, depth_buffer, depth_format)
+            .into_iter()
+            .for_each(|img| r.depth_images.entry(path.clone()).or_default().push(img));
+        let vec3 = |v: rerun::datatypes::Vec3D| v.0;
+        if let Some(t) = chunk
+            .iter_component::<rerun::components::Translation3D>(translation)
+            .flat_map(|b| b.iter().map(|t| vec3(t.0)).collect::<Vec<_>>())
+            .last()
+        {
+            r.placements.entry(path.clone()).or_default().translation = Some(t);
+        }
+        if let Some(t) = chunk
+            .iter_component::<rerun::components::Scale3D>(scale)
+            .flat_map(|b| b.iter().map(|t| vec3(t.0)).collect::<Vec<_>>())
+            .last()
+        {
+            r.placements.entry(path.clone()).or_default().scale = Some(t);
         }
         let last_text = |c: &Chunk| {
             c.iter_slices::<String>(text_doc)
@@ -152,6 +229,38 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     events.sort_by_key(|e| (e.0, e.1));
     r.events = events.into_iter().map(|e| e.2).collect();
     r
+}
+
+/// The DepthImages of a chunk, row by row.
+fn decode_depth_images(
+    chunk: &Chunk,
+    step: rerun::TimelineName,
+    buffer: rerun::ComponentIdentifier,
+    format: rerun::ComponentIdentifier,
+) -> Vec<LoggedImage> {
+    let steps: Vec<i64> = chunk
+        .iter_component_indices(step, buffer)
+        .map(|(t, _)| if chunk.is_static() { -1 } else { t.as_i64() })
+        .collect();
+    let formats: Vec<rerun::components::ImageFormat> = chunk
+        .iter_component::<rerun::components::ImageFormat>(format)
+        .filter_map(|b| b.first().copied())
+        .collect();
+    let buffers = chunk.iter_slices::<&[u8]>(buffer);
+    steps
+        .into_iter()
+        .zip(formats)
+        .zip(buffers)
+        .filter_map(|((step, f), b)| {
+            Some(LoggedImage {
+                step,
+                width: f.width,
+                height: f.height,
+                datatype: f.channel_datatype?,
+                bytes: b.first()?.to_vec(),
+            })
+        })
+        .collect()
 }
 
 /// A picture the recording holds at `path`, decoded as scenario pictures

@@ -13,6 +13,10 @@ use crate::paths;
 /// the matching event log; the ground truth and the scenario in tabs. It
 /// opens following the latest step: scrub the `step` timeline to replay.
 pub fn blueprint() -> Blueprint {
+    // The value layers (`world/values/**`: Q, q, the belief masses) are in
+    // the map view and visible, drawn under the imagery: the map looks as
+    // the pictures draw it, and hovering lists the values under the pointer
+    // (hide `world/imagery` to see them colormapped).
     let map = Spatial2DView::new("Map: level set, plans, sensed shore")
         .with_origin("/")
         .with_contents([

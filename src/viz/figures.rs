@@ -77,9 +77,16 @@ impl Figure {
         }
     }
 
-    /// Entities shown in the figure's map view.
+    /// Entities shown in the figure's map view: the figure's pictures, and
+    /// the value layers (Q, q, the belief masses) under them, so hovering
+    /// the figure shows the numbers while it looks as the pictures draw it.
     fn contents(self) -> Vec<String> {
-        let on = |ps: &[&str]| ps.iter().map(|p| format!("+ /{p}")).collect::<Vec<_>>();
+        let on = |ps: &[&str]| {
+            ps.iter()
+                .map(|p| format!("+ /{p}"))
+                .chain([format!("+ /{}/**", paths::VALUES)])
+                .collect::<Vec<_>>()
+        };
         use paths::*;
         match self {
             Figure::Fig2 => on(&[

@@ -11,6 +11,7 @@
 
 pub mod blueprint;
 pub mod figures;
+pub mod grids;
 pub mod layout;
 pub mod sinks;
 
@@ -169,6 +170,8 @@ pub struct RerunObserver {
     belief_dirty: bool,
     /// The step it was last logged at.
     belief_logged: Option<u64>,
+    /// Q, q and the belief masses as numbers (set up at the start).
+    values: Option<grids::Values>,
     /// Logging failures are reported once, not per call.
     error: Option<String>,
     /// How long the final flush may wait (a live viewer that went away
@@ -192,6 +195,7 @@ impl RerunObserver {
             rejected_this_step: false,
             belief_dirty: false,
             belief_logged: None,
+            values: None,
             error: None,
             flush_timeout: None,
         }
@@ -364,6 +368,7 @@ impl RerunObserver {
     /// steps unless `force` (a failed check, a level-set update, the end):
     /// re-encoding the whole map is most of the cost of logging.
     fn belief_if_changed(&mut self, sim: &Simulation, force: bool) {
+        self.log_values(|v, rec| v.belief(rec, sim, force));
         let step = sim.steps();
         let due = self
             .belief_logged
@@ -406,14 +411,28 @@ impl RerunObserver {
         );
     }
 
+    /// Logs into the value layers, if set up.
+    fn log_values(
+        &mut self,
+        f: impl FnOnce(&mut grids::Values, &RecordingStream) -> rerun::RecordingStreamResult<()>,
+    ) {
+        if let Some(mut v) = self.values.take() {
+            let r = f(&mut v, &self.rec);
+            self.values = Some(v);
+            self.ok(r);
+        }
+    }
+
     fn log_level_set(&mut self, sim: &Simulation) {
         let ls = sim.level_set();
         let q = ls.q();
         let layers = sim.layers();
         let water = |r: usize, c: usize| layers.is_level_set_water(r, c);
+        let qmax = water_qmax(q, &water);
+        self.log_values(|v, rec| v.level_set(rec, sim, qmax));
         self.log_grid_image(
             paths::LEVEL_SET,
-            png_rgba(&level_set_picture(q, &water)),
+            png_rgba(&level_set_picture(q, &water, qmax)),
             order::LEVEL_SET,
             q.cell(),
             false,
@@ -523,6 +542,8 @@ impl Observer for RerunObserver {
     fn start(&mut self, sim: &Simulation) {
         self.set_time(0, 0.0);
         self.log_scenery(sim);
+        self.values = Some(grids::Values::new(sim, BELIEF_EVERY));
+        self.log_values(|v, rec| v.belief(rec, sim, true));
         self.log_belief(sim);
     }
 
@@ -579,6 +600,9 @@ impl Observer for RerunObserver {
                 .with_radii([0.8])
                 .with_draw_order(order::SCAN),
         );
+        if let Some(v) = self.values.as_mut() {
+            v.sensed(scan);
+        }
         self.belief_dirty |= !changed.is_empty();
         self.belief_if_changed(sim, false);
     }
@@ -759,19 +783,26 @@ fn mask_picture(land: &Grid<bool>, rgba: [u8; 4]) -> RgbaImage {
     })
 }
 
-/// Q shaded as in the paper (lighter = smaller cost-to-go), iso-lines every
-/// 100 m; land is left transparent so the imagery shows; north-up picture.
-fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> RgbaImage {
-    // Shade by the largest cost-to-go over water that a route reaches
-    // without crossing land (pockets behind new shore are left out).
-    let cap = 1e5;
-    let qmax = (0..q.len())
+/// Q at or above this is water cut off from the goal.
+const Q_CUT_OFF: f64 = 1e5;
+
+/// The largest cost-to-go over water that a route reaches without crossing
+/// land (pockets behind new shore are left out), at least 1.
+fn water_qmax(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> f64 {
+    (0..q.len())
         .filter(|&k| {
             let (r, c) = q.rc(k);
-            water(r, c) && q.data()[k] < cap
+            water(r, c) && q.data()[k] < Q_CUT_OFF
         })
         .map(|k| q.data()[k])
-        .fold(1.0f64, f64::max);
+        .fold(1.0f64, f64::max)
+}
+
+/// Q shaded as in the paper (lighter = smaller cost-to-go, up to `qmax`),
+/// iso-lines every 100 m; land is left transparent so the imagery shows;
+/// north-up picture.
+fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: f64) -> RgbaImage {
+    let cap = Q_CUT_OFF;
     let rows = q.rows();
     RgbaImage::from_fn(q.cols() as u32, rows as u32, |x, y| {
         let (r, c) = (rows - 1 - y as usize, x as usize);

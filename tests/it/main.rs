@@ -5,6 +5,7 @@ mod cli;
 mod decode;
 mod e2e;
 mod figures;
+mod grids;
 mod layers;
 mod levelset_incr;
 mod properties;

@@ -1,0 +1,207 @@
+//! The value layers (`world/values/**`): the riverine run recorded into
+//! memory, decoded, and the numbers the viewer would show on hover compared
+//! with the simulation's own grids.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use crate::decode::{decode, Decoded};
+use rhplan::config::Scenario;
+use rhplan::paths;
+use rhplan::sim::{self, RunOptions, Simulation, Summary};
+use rhplan::viz::grids::MAX_TEXTURE_PX;
+use rhplan::viz::{sinks, RerunObserver, Scenery};
+
+/// f16's relative rounding error (half an ulp: 2⁻¹¹).
+const F16_REL: f64 = 1.0 / 2048.0;
+
+fn record_riverine() -> (Simulation, Summary, Decoded) {
+    let scenario = Scenario::builtin("riverine").unwrap();
+    let assets = scenario.load_assets().unwrap();
+    let (mut sim, scenery) = Scenery::simulation(scenario, assets).unwrap();
+    let (rec, storage) = sinks::memory_stream().unwrap();
+    let mut obs = RerunObserver::new(rec, scenery);
+    let summary = sim::run(&mut sim, &mut obs, RunOptions::default());
+    assert!(obs.error().is_none(), "{:?}", obs.error());
+    drop(obs);
+    (sim, summary, decode(storage.take()))
+}
+
+/// The tiles of a layer: entity path → (images in log order, placement).
+fn tiles<'a>(rec: &'a Decoded, layer: &str) -> Vec<&'a String> {
+    let prefix = format!("{layer}/tile_");
+    rec.depth_images
+        .keys()
+        .filter(|p| p.starts_with(&prefix))
+        .collect()
+}
+
+/// A layer as the viewer shows it at the end of the run: the last image of
+/// each tile painted at its placement, in view pixels (x east, y from the
+/// north edge; one pixel per meter on riverine, checked).
+fn assemble(rec: &Decoded, layer: &str, w: usize, h: usize) -> Vec<f64> {
+    let mut out = vec![f64::NAN; w * h];
+    for path in tiles(rec, layer) {
+        let img = rec.depth_images[path].last().unwrap();
+        let pl = rec.placements[path];
+        let t = pl.translation.expect("each tile is placed");
+        assert_eq!(pl.scale, Some([1.0, 1.0, 1.0]), "{path}");
+        let (x0, y0) = (t[0] as usize, t[1] as usize);
+        assert_eq!([x0 as f32, y0 as f32, 0.0], t, "{path}");
+        for y in 0..img.height {
+            for x in 0..img.width {
+                let k = (y0 + y as usize) * w + x0 + x as usize;
+                assert!(
+                    out[k].is_nan(),
+                    "{path} overlaps another tile at ({x}, {y})"
+                );
+                out[k] = img.value(x, y).unwrap();
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_change() {
+    let (sim, summary, rec) = record_riverine();
+    let q = sim.level_set().q();
+    let (rows, cols) = (q.rows(), q.cols());
+    assert_eq!(q.cell(), 1.0, "riverine has 1 m cells");
+    let at = |grid: &[f64], (y, x): (usize, usize)| grid[y * cols + x];
+    // Grid cell (r, c) is view pixel (y, x) = (rows − 1 − r, c): the view's
+    // y is meters south of the north edge.
+    let cell_pixel = |r: usize, c: usize| (rows - 1 - r, c);
+
+    // Every tile within the texture limit; the layers cover the map once.
+    for layer in paths::REQUIRED_TILED {
+        assert!(!tiles(&rec, layer).is_empty(), "no tiles at {layer}");
+        for path in tiles(&rec, layer) {
+            for img in &rec.depth_images[path] {
+                assert!(
+                    img.width as usize <= MAX_TEXTURE_PX && img.height as usize <= MAX_TEXTURE_PX,
+                    "{path}: {}×{}",
+                    img.width,
+                    img.height
+                );
+            }
+        }
+    }
+
+    // Q: the last logged Q is the simulation's final one, to f16 precision
+    // (Q beyond f16's range, on land, overflows to +∞).
+    let stored_q = assemble(&rec, paths::VALUES_Q, cols, rows);
+    let mut max_rel: f64 = 0.0;
+    for r in 0..rows {
+        for c in 0..cols {
+            let (v, s) = (*q.get(r, c), at(&stored_q, cell_pixel(r, c)));
+            if v <= 65504.0 {
+                max_rel = max_rel.max(if v == 0.0 {
+                    s.abs()
+                } else {
+                    ((s - v) / v).abs()
+                });
+            } else {
+                assert_eq!(s, f64::INFINITY, "Q {v} at ({r}, {c})");
+            }
+        }
+    }
+    println!("Q as f16: max relative error {max_rel:.3e} over the cells with Q ≤ 65504");
+    assert!(max_rel <= F16_REL, "{max_rel}");
+    let goal = sim.setup().mission.goal;
+    let start = sim.setup().mission.start;
+    let (gr, gc) = q.cell_of(goal).unwrap();
+    let q_goal = at(&stored_q, cell_pixel(gr, gc));
+    // The goal cell holds 0, the smallest Q anywhere.
+    assert_eq!((q_goal, *q.get(gr, gc)), (0.0, 0.0));
+    assert!(stored_q.iter().all(|&v| v >= 0.0), "Q below the goal's");
+    let (sr, sc) = q.cell_of(start).unwrap();
+    let q_start = at(&stored_q, cell_pixel(sr, sc));
+    assert!(*q.get(sr, sc) > 1000.0, "{}", q.get(sr, sc));
+    assert!(
+        (q_start - q.get(sr, sc)).abs() <= F16_REL * q.get(sr, sc),
+        "stored {q_start}, Q {}",
+        q.get(sr, sc)
+    );
+
+    // q: the final risk map, exactly (f32).
+    let stored_risk = assemble(&rec, paths::VALUES_RISK, cols, rows);
+    let risk = &sim.layers().q;
+    for r in 0..rows {
+        for c in 0..cols {
+            assert_eq!(at(&stored_risk, cell_pixel(r, c)), *risk.get(r, c) as f64);
+        }
+    }
+    let cost = sim.setup().cost;
+    // A land cell the prior did not have (newly sensed shore), and open water
+    // at the start.
+    let belief = sim.belief();
+    let prior = &sim.maps().prior;
+    let shore = (0..rows * cols)
+        .map(|k| belief.land().rc(k))
+        .find(|&(r, c)| belief.is_land(r, c) && !*prior.get(r, c))
+        .expect("the run sensed shore the prior lacks");
+    assert_eq!(at(&stored_risk, cell_pixel(shore.0, shore.1)), cost.land);
+    assert_eq!(cost.land, 1e6);
+    assert_eq!(at(&stored_risk, cell_pixel(sr, sc)), 0.0);
+    let distinct: BTreeSet<u64> = stored_risk.iter().map(|v| v.to_bits()).collect();
+    assert_eq!(distinct.len(), 3, "q takes 0, 1e3 and 1e6");
+
+    // The masses: the final belief to f16 precision, summing to 1.
+    let land = assemble(&rec, paths::VALUES_LAND, cols, rows);
+    let water = assemble(&rec, paths::VALUES_WATER, cols, rows);
+    let unknown = assemble(&rec, paths::VALUES_UNKNOWN, cols, rows);
+    let masses = belief.masses();
+    for r in 0..rows {
+        for c in 0..cols {
+            let m = masses.get(r, c);
+            let k = cell_pixel(r, c);
+            let stored = [at(&land, k), at(&water, k), at(&unknown, k)];
+            for (s, v) in stored.iter().zip([m.land, m.water, m.unknown]) {
+                // Relative in f16's normal range, half the subnormal step below.
+                let tol = F16_REL * v as f64 + 2f64.powi(-25);
+                assert!((s - v as f64).abs() <= tol, "({r}, {c}): {s} vs {v}");
+            }
+            let sum: f64 = stored.iter().sum();
+            assert!((sum - 1.0).abs() <= 3.0 * F16_REL, "({r}, {c}): sum {sum}");
+        }
+    }
+    let m = masses.get(shore.0, shore.1);
+    assert!(m.land > 0.5, "{m:?}");
+
+    // Updates re-log only what changed: the first log holds every tile,
+    // later ones (a scan's neighborhood, a repaired part of Q) fewer.
+    for layer in paths::REQUIRED_TILED {
+        let all = tiles(&rec, layer);
+        let mut per_step: BTreeMap<i64, usize> = BTreeMap::new();
+        for path in &all {
+            for img in &rec.depth_images[*path] {
+                *per_step.entry(img.step).or_default() += 1;
+            }
+        }
+        let (&first, &n0) = per_step.iter().next().unwrap();
+        assert_eq!((first, n0), (0, all.len()), "{layer}: {per_step:?}");
+        let later: Vec<usize> = per_step.range(1..).map(|(_, &n)| n).collect();
+        assert!(!later.is_empty(), "{layer}: never re-logged");
+        assert!(
+            later.iter().all(|&n| n < all.len()),
+            "{layer}: a full re-log after the start: {per_step:?}"
+        );
+        println!(
+            "{layer}: {} tiles; re-logged at {} moments, {} tiles in all (max {})",
+            all.len(),
+            later.len(),
+            later.iter().sum::<usize>(),
+            later.iter().max().unwrap()
+        );
+    }
+    // Q is re-logged at the updates only.
+    let q_steps: BTreeSet<i64> = tiles(&rec, paths::VALUES_Q)
+        .iter()
+        .flat_map(|p| rec.depth_images[*p].iter().map(|i| i.step))
+        .collect();
+    assert_eq!(
+        q_steps.len(),
+        1 + summary.level_set_updates as usize,
+        "{q_steps:?}"
+    );
+}
