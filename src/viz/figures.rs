@@ -59,8 +59,12 @@ impl Figure {
     }
 
     /// Line styles: Fig. 3 draws the failing trajectory itself thick red.
+    /// The figures carry no value layers: they would double the recordings,
+    /// and the headless viewer that renders the figures (after a fixed
+    /// number of frames) would catch them half loaded.
     pub fn style(self) -> Style {
         let base = Style {
+            values: false,
             local_radius: 2.6,
             global_radius: 1.1,
             terminal_radius: 1.8,
@@ -77,16 +81,9 @@ impl Figure {
         }
     }
 
-    /// Entities shown in the figure's map view: the figure's pictures, and
-    /// the value layers (Q, q, the belief masses) under them, so hovering
-    /// the figure shows the numbers while it looks as the pictures draw it.
+    /// Entities shown in the figure's map view.
     fn contents(self) -> Vec<String> {
-        let on = |ps: &[&str]| {
-            ps.iter()
-                .map(|p| format!("+ /{p}"))
-                .chain([format!("+ /{}/**", paths::VALUES)])
-                .collect::<Vec<_>>()
-        };
+        let on = |ps: &[&str]| ps.iter().map(|p| format!("+ /{p}")).collect::<Vec<_>>();
         use paths::*;
         match self {
             Figure::Fig2 => on(&[

@@ -105,6 +105,8 @@ pub struct Style {
     pub terminal_radius: f32,
     /// Radius of the executed track, m.
     pub track_radius: f32,
+    /// Record the value layers (`world/values/**`).
+    pub values: bool,
 }
 
 impl Default for Style {
@@ -116,6 +118,7 @@ impl Default for Style {
             global_radius: 0.8,
             terminal_radius: 1.4,
             track_radius: 1.0,
+            values: true,
         }
     }
 }
@@ -247,8 +250,11 @@ impl RerunObserver {
 
     /// A north-up picture of the grid, placed in meters.
     fn log_grid_image(&mut self, path: &str, png: Vec<u8>, draw: f32, cell: f64, static_: bool) {
+        // Opaque as drawn: the viewer's default opacity for colour images is
+        // ½ in a view that also shows depth images (the value layers).
         let img = rerun::EncodedImage::from_file_contents(png)
             .with_media_type(rerun::MediaType::PNG)
+            .with_opacity(1.0)
             .with_draw_order(draw);
         if static_ {
             self.log_static(path, &img);
@@ -542,7 +548,9 @@ impl Observer for RerunObserver {
     fn start(&mut self, sim: &Simulation) {
         self.set_time(0, 0.0);
         self.log_scenery(sim);
-        self.values = Some(grids::Values::new(sim, BELIEF_EVERY));
+        if self.style.values {
+            self.values = Some(grids::Values::new(sim, BELIEF_EVERY));
+        }
         self.log_values(|v, rec| v.belief(rec, sim, true));
         self.log_belief(sim);
     }
