@@ -59,8 +59,12 @@ impl Figure {
     }
 
     /// Line styles: Fig. 3 draws the failing trajectory itself thick red.
+    /// The figures carry no value layers: they would double the recordings,
+    /// and the headless viewer that renders the figures (after a fixed
+    /// number of frames) would catch them half loaded.
     pub fn style(self) -> Style {
         let base = Style {
+            values: false,
             local_radius: 2.6,
             global_radius: 1.1,
             terminal_radius: 1.8,

@@ -85,8 +85,10 @@ proptest! {
     /// forward difference over h = 1e-5 s of the model's own motion equals
     /// ∇W·ẋ_a at every sub-step, within 1e-4 relative. Sub-steps whose
     /// difference interval crosses an interpolation patch edge (where W's
-    /// gradient jumps) are skipped; they are asserted to be rare (at most one
-    /// per trajectory, or 1%).
+    /// gradient jumps) or a cell edge (where W itself may jump when the
+    /// patch holds two slownesses, as `LevelSet::gradient` documents: on
+    /// these smooth random slownesses every patch does) are skipped; they
+    /// are asserted to be rare (at most one per trajectory, or 1%).
     #[test]
     fn the_gradient_in_6_is_the_derivative_of_the_terminal_cost(
         (slow, goal) in slowness_map(),
@@ -101,6 +103,7 @@ proptest! {
         let h = 1e-5;
         let (mut checked, mut skipped) = (0, 0);
         let patch = |q: Pos| ((q.x - 0.5).floor(), (q.y - 0.5).floor());
+        let cell = |q: Pos| (q.x.floor(), q.y.floor());
         for (k, x) in states.iter().enumerate() {
             let pos = x.position();
             let ext = slow.extent();
@@ -110,7 +113,7 @@ proptest! {
             let u = controls[k / 6];
             let mut out = Vec::new();
             let next = propagate_segment(&p, x, u, h, 1, &mut out).position();
-            if patch(next) != patch(pos) {
+            if patch(next) != patch(pos) || cell(next) != cell(pos) {
                 skipped += 1;
                 continue;
             }
@@ -122,7 +125,8 @@ proptest! {
                 "sub-step {k} at {pos}: finite difference {fd} vs ∇W·ẋ {analytic}");
             checked += 1;
         }
-        // A crossing within 1.5e-5 m of a patch edge: about 3e-5 per sub-step.
+        // A crossing within 1.5e-5 m of a patch or cell edge: about 6e-5
+        // per sub-step.
         prop_assert!(skipped <= 1 + checked / 100, "{skipped} skipped of {checked}");
     }
 
