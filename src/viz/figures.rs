@@ -71,6 +71,7 @@ impl Figure {
             track_radius: 1.6,
             // The paper draws the track black.
             track_by_time: false,
+            new_shore_magenta: false,
             ..Style::default()
         };
         match self {

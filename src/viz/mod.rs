@@ -115,6 +115,9 @@ pub struct Style {
     /// strip per step labelled with its step and time; `false` draws it
     /// black, as the paper's figures do.
     pub track_by_time: bool,
+    /// Draw newly sensed shore in magenta, 2 cells thick, so it stands out
+    /// from prior shore; `false` draws it one cell gray, as the paper does.
+    pub new_shore_magenta: bool,
     /// Record the value layers (`world/values/**`).
     pub values: bool,
 }
@@ -129,6 +132,7 @@ impl Default for Style {
             terminal_radius: 1.4,
             track_radius: 1.0,
             track_by_time: true,
+            new_shore_magenta: true,
             values: true,
         }
     }
@@ -530,11 +534,34 @@ impl RerunObserver {
         let q = &sim.layers().q;
         let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
+        // Newly found shore, dilated by 2 cells onto water when it is to
+        // stand out (a mask of the cells to draw magenta).
+        let mut fresh = Vec::new();
+        if self.style.new_shore_magenta {
+            fresh = vec![false; rows * cols];
+            for i in 0..rows {
+                for j in 0..cols {
+                    if *b.get(i, j) && !*a.prior.get(i, j) {
+                        for di in -2isize..=2 {
+                            for dj in -2isize..=2 {
+                                let (r, c) = (i as isize + di, j as isize + dj);
+                                if b.contains(r, c) {
+                                    fresh[r as usize * cols + c as usize] = true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
         let img = RgbaImage::from_fn(cols as u32, rows as u32, |x, y| {
             let i = rows - 1 - y as usize;
             let j = x as usize;
             let land = *b.get(i, j);
-            if land && !*a.prior.get(i, j) {
+            let new_land = land && !*a.prior.get(i, j);
+            if !fresh.is_empty() && fresh[i * cols + j] && (new_land || !land) {
+                Rgba([225, 0, 150, 255]) // newly sensed shore (magenta)
+            } else if new_land {
                 Rgba([110, 110, 110, 255]) // newly found shore (gray, as in the paper)
             } else if land {
                 Rgba([60, 45, 30, 90])

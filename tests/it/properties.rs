@@ -83,7 +83,8 @@ proptest! {
     /// The gradient (6) uses is the derivative of the terminal cost W the
     /// optimizer minimizes: along random trajectories, d/dt W(x(t)) by a
     /// forward difference over h = 1e-5 s of the model's own motion equals
-    /// ∇W·ẋ_a at every sub-step, within 1e-4 relative. Sub-steps whose
+    /// the mean of ∇W·ẋ_a at its two ends at every sub-step, within 1e-4
+    /// relative. Sub-steps whose
     /// difference interval crosses an interpolation patch edge (where W's
     /// gradient jumps) or a cell edge (where W itself may jump when the
     /// patch holds two slownesses, as `LevelSet::gradient` documents: on
@@ -112,14 +113,21 @@ proptest! {
             }
             let u = controls[k / 6];
             let mut out = Vec::new();
-            let next = propagate_segment(&p, x, u, h, 1, &mut out).position();
+            let x_next = propagate_segment(&p, x, u, h, 1, &mut out);
+            let next = x_next.position();
             if patch(next) != patch(pos) || cell(next) != cell(pos) {
                 skipped += 1;
                 continue;
             }
             let fd = (ls.value(next) - ls.value(pos)) / h;
             let g = ls.gradient(pos);
-            let analytic = g.dot(&x.velocity(&p));
+            // The difference quotient is the mean of dW/dt over [t, t + h]:
+            // compare it with the mean of ∇W·ẋ_a at the two ends, which
+            // leaves no h/2 · d²W/dt² term. (Against the start alone, a
+            // random case beside a 10⁶ blob, where W's bilinear cross term
+            // is large, measured 39908 against 39895.)
+            let analytic =
+                0.5 * (g.dot(&x.velocity(&p)) + ls.gradient(next).dot(&x_next.velocity(&p)));
             let scale = 1.0 + g.norm() * p.speed;
             prop_assert!((fd - analytic).abs() <= 1e-4 * scale,
                 "sub-step {k} at {pos}: finite difference {fd} vs ∇W·ẋ {analytic}");
