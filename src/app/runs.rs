@@ -149,9 +149,7 @@ fn recorded_run(
             }
         ));
     }
-    if let Some(o) = live {
-        o.release();
-    }
+    drop(live);
     drop(primary); // closes the file sink and writes its footer
     if let Some(path) = track_csv {
         std::fs::write(path, sim.track_csv())

@@ -284,19 +284,6 @@ impl RerunObserver {
         self
     }
 
-    /// Closes the stream. A stream whose bounded flush failed (a live
-    /// viewer that went away, or never answered) is abandoned instead: its
-    /// background threads are left to the end of the process, because
-    /// dropping a rerun 0.36.3 `RecordingStream` flushes without a bound
-    /// and would wait for that viewer forever (measured: a run with
-    /// `--connect` to a closed port hung at exit once the queued data
-    /// outgrew the sink's buffer).
-    pub fn release(self) {
-        if self.flush_timeout.is_some() && self.error.is_some() {
-            std::mem::forget(self);
-        }
-    }
-
     /// The same, drawn with `style`.
     pub fn with_style(mut self, style: Style) -> Self {
         self.style = style;
