@@ -309,7 +309,7 @@ pub const PATH_BAND_WARN_M: f64 = 30.0;
 /// Where the global path (descent on Q from the vehicle, 2 m steps, as
 /// drawn at `world/plan/global`) runs where q forbids: the evidence for a
 /// Q that routes the vessel along or through shore.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PathRisk {
     /// Length of the path, m.
     pub length_m: f64,
@@ -512,6 +512,8 @@ pub struct Simulation {
     /// under a policy with the stall rule only): the rule's gate looks for
     /// one within sensor range.
     changed_since_q: Vec<Pos>,
+    /// The global path's risk after the latest level-set computation.
+    path_risk: PathRisk,
     /// The previous applied plan, for Theorem 3.2 across steps.
     previous: Option<Applied>,
     /// The vehicle's position at the start of every step (the watchdog).
@@ -561,7 +563,7 @@ impl Simulation {
             level_set_ms: vec![ls_ms],
             ..Stats::default()
         };
-        Self {
+        let mut sim = Self {
             planner,
             belief,
             layers,
@@ -570,6 +572,7 @@ impl Simulation {
             last_update: None,
             map_version: 0,
             level_set_version: 0,
+            path_risk: PathRisk::default(),
             level_set_t: 0.0,
             terminal_history: Vec::new(),
             changed_since_q: Vec::new(),
@@ -590,7 +593,9 @@ impl Simulation {
             outcome: None,
             setup,
             maps,
-        }
+        };
+        sim.path_risk = sim.compute_path_risk();
+        sim
     }
 
     /// The run's parameters.
@@ -715,12 +720,19 @@ impl Simulation {
         if reason != UpdateReason::Initial {
             self.stats.level_set_updates += 1;
         }
+        self.path_risk = self.compute_path_risk();
         obs.level_set(self, reason, took);
         took
     }
 
-    /// How much of the global path from the vehicle runs where q forbids.
+    /// How much of the global path from the vehicle ran where q forbids,
+    /// computed once after each level-set computation (the initial one
+    /// included), from where the vehicle was then.
     pub fn global_path_risk(&self) -> PathRisk {
+        self.path_risk
+    }
+
+    fn compute_path_risk(&self) -> PathRisk {
         let path = self
             .level_set
             .descent_path(self.state.position(), 2.0, 4000.0);

@@ -166,30 +166,79 @@ pub struct Scenery {
 }
 
 impl Scenery {
-    /// A scenario and its loaded maps, split into the scenery (shared by a
-    /// run's streams) and the simulation's maps.
-    pub fn split(scenario: Scenario, assets: Assets) -> (Arc<Scenery>, Maps) {
-        let Assets {
-            imagery,
-            prior,
-            truth,
-        } = assets;
-        (
-            Arc::new(Scenery { scenario, imagery }),
-            Maps { prior, truth },
-        )
-    }
-
     /// A scenario's simulation, and the scenery its recordings show.
     pub fn simulation(
         scenario: Scenario,
         assets: Assets,
     ) -> anyhow::Result<(Simulation, Arc<Scenery>)> {
         let setup = scenario.setup()?;
-        let (scenery, maps) = Scenery::split(scenario, assets);
-        Ok((Simulation::new(setup, maps), scenery))
+        let Assets {
+            imagery,
+            prior,
+            truth,
+        } = assets;
+        let scenery = Arc::new(Scenery { scenario, imagery });
+        Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
     }
 }
+
+/// The time series drawn as lines: (path, legend, colour).
+const SERIES_LINES: [(&str, &str, [u8; 3]); 8] = [
+    (
+        paths::MATCHING_MARGIN,
+        "margin: min over [T-δ, T] of -grad Q · velocity - q",
+        [200, 30, 30],
+    ),
+    (
+        paths::MATCHING_SYMLOG_MARGIN,
+        "applied plan: sign·log10(1+|margin|)",
+        [200, 30, 30],
+    ),
+    (
+        paths::MATCHING_ZERO,
+        "0: (6) holds on or above",
+        [110, 110, 110],
+    ),
+    (
+        paths::STALL_FELL,
+        "Q at the trajectory end: fall over the last stall_steps steps",
+        [120, 60, 200],
+    ),
+    (
+        paths::STALL_NEED,
+        "stall threshold (a smaller fall fails, once armed)",
+        [110, 110, 110],
+    ),
+    (
+        paths::WATCHDOG_FELL,
+        "Q at the vehicle: fall over the last 10 steps (every policy)",
+        [20, 140, 160],
+    ),
+    (
+        paths::WATCHDOG_NEED,
+        "no-progress threshold",
+        [150, 150, 150],
+    ),
+    (
+        paths::MATCHING_ANGLE,
+        "angle(-grad Q, velocity) at T, deg",
+        [30, 90, 235],
+    ),
+];
+
+/// The time series drawn as dots: (path, legend, colour).
+const SERIES_POINTS: [(&str, &str, [u8; 3]); 2] = [
+    (
+        paths::MATCHING_ATTEMPTS,
+        "every attempt's margin (FAIL below 0)",
+        [120, 20, 20],
+    ),
+    (
+        paths::MATCHING_SYMLOG_ATTEMPTS,
+        "every attempt: sign·log10(1+|margin|) (FAIL below 0)",
+        [120, 20, 20],
+    ),
+];
 
 /// The matching outcomes of a step, least severe first, as logged at
 /// [`paths::STATE_MATCHING`]: (value, colour).
@@ -413,73 +462,28 @@ impl RerunObserver {
                 .with_labels(["goal"])
                 .with_draw_order(order::MARKERS),
         );
-        self.log_static(
-            paths::MATCHING_MARGIN,
-            &rerun::SeriesLines::new()
-                .with_names(["margin: min over [T-δ, T] of -grad Q · velocity - q"])
-                .with_colors([[200, 30, 30]]),
-        );
-        self.log_static(
-            paths::MATCHING_ATTEMPTS,
-            &rerun::SeriesPoints::new()
-                .with_names(["every attempt's margin (FAIL below 0)"])
-                .with_colors([[120, 20, 20]])
-                .with_marker_sizes([4.0]),
-        );
-        self.log_static(
-            paths::MATCHING_SYMLOG_MARGIN,
-            &rerun::SeriesLines::new()
-                .with_names(["applied plan: sign·log10(1+|margin|)"])
-                .with_colors([[200, 30, 30]]),
-        );
-        self.log_static(
-            paths::MATCHING_SYMLOG_ATTEMPTS,
-            &rerun::SeriesPoints::new()
-                .with_names(["every attempt: sign·log10(1+|margin|) (FAIL below 0)"])
-                .with_colors([[120, 20, 20]])
-                .with_marker_sizes([4.0]),
-        );
-        self.log_static(
-            paths::MATCHING_ZERO,
-            &rerun::SeriesLines::new()
-                .with_names(["0: (6) holds on or above"])
-                .with_colors([[110, 110, 110]]),
-        );
-        self.log_static(
-            paths::STALL_FELL,
-            &rerun::SeriesLines::new()
-                .with_names(["Q at the trajectory end: fall over the last stall_steps steps"])
-                .with_colors([[120, 60, 200]]),
-        );
-        self.log_static(
-            paths::STALL_NEED,
-            &rerun::SeriesLines::new()
-                .with_names(["stall threshold (a smaller fall fails, once armed)"])
-                .with_colors([[110, 110, 110]]),
-        );
-        self.log_static(
-            paths::WATCHDOG_FELL,
-            &rerun::SeriesLines::new()
-                .with_names(["Q at the vehicle: fall over the last 10 steps (every policy)"])
-                .with_colors([[20, 140, 160]]),
-        );
-        self.log_static(
-            paths::WATCHDOG_NEED,
-            &rerun::SeriesLines::new()
-                .with_names(["no-progress threshold"])
-                .with_colors([[150, 150, 150]]),
-        );
+        for (path, name, rgb) in SERIES_LINES {
+            self.log_static(
+                path,
+                &rerun::SeriesLines::new()
+                    .with_names([name])
+                    .with_colors([rgb]),
+            );
+        }
+        for (path, name, rgb) in SERIES_POINTS {
+            self.log_static(
+                path,
+                &rerun::SeriesPoints::new()
+                    .with_names([name])
+                    .with_colors([rgb])
+                    .with_marker_sizes([4.0]),
+            );
+        }
         self.log_static(
             paths::STATE_MATCHING,
             &rerun::StateConfiguration::new()
                 .with_values(STATES.map(|s| s.0))
                 .with_colors(STATES.map(|s| s.1)),
-        );
-        self.log_static(
-            paths::MATCHING_ANGLE,
-            &rerun::SeriesLines::new()
-                .with_names(["angle(-grad Q, velocity) at T, deg"])
-                .with_colors([[30, 90, 235]]),
         );
         let text = format!(
             "# {}\n\n{}\n\nseed {} · policy {} · rhplan {} (commit {})\n\n\
@@ -976,9 +980,6 @@ impl Observer for RerunObserver {
     /// as `world/plan/rejected`.
     fn matching(&mut self, sim: &Simulation, ev: &MatchingEvent) {
         self.set_time(ev.step, ev.t);
-        if ev.attempt == 0 {
-            self.step_state = 0;
-        }
         self.step_state = self.step_state.max(check_state(ev));
         if ev.check.margin.is_finite() {
             self.log(
