@@ -389,6 +389,13 @@ impl Scenario {
             bail!("scenario {shown}: is a directory, not a TOML file");
         }
         let bytes = std::fs::read(path).with_context(|| format!("scenario {shown}"))?;
+        if bytes.starts_with(b"RRF") {
+            bail!(
+                "scenario {shown}: is a Rerun recording, not a TOML file; `rhplan run --scenario` \
+                 and `figures --scenario` take recordings, `rhplan replay` re-runs or branches one, \
+                 and `rhplan scenario show` on it is `rhplan inspect`"
+            );
+        }
         let text = String::from_utf8(bytes)
             .map_err(|_| anyhow::anyhow!("scenario {shown}: not UTF-8 text"))?;
         if text.trim().is_empty() {
@@ -815,6 +822,7 @@ impl Scenario {
         let mut s = Scenario::builtin("riverine")?;
         let seed = river.spec.seed;
         s.name = format!("random-{seed}");
+        s.seed = seed;
         s.description = format!("Random river {seed} (rhplan::generate::random_river)");
         s.map.imagery = format!("generated:random-{seed}/imagery.png");
         s.map.truth = format!("generated:random-{seed}/truth.png");
@@ -828,8 +836,10 @@ impl Scenario {
     }
 
     /// Writes `imagery.png`, `truth.png` and `scenario.toml` into `dir`; the
-    /// scenario (returned) names the two pictures by their paths, so
-    /// `Scenario::from_toml` + `load_assets` reload exactly this river.
+    /// scenario (returned, as [`Scenario::from_file`] reads it back) names
+    /// the two pictures relative to the TOML file, so the directory can be
+    /// moved and `--scenario DIR/scenario.toml` runs from anywhere, with
+    /// the same track as `--scenario random-SEED`.
     pub fn write_river(river: &GeneratedRiver, dir: &Path) -> anyhow::Result<Scenario> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let (mut s, _) = Scenario::of_river(river)?;
@@ -842,11 +852,12 @@ impl Scenario {
             .truth
             .save(&truth)
             .with_context(|| format!("writing {}", truth.display()))?;
-        s.map.imagery = imagery.display().to_string();
-        s.map.truth = truth.display().to_string();
+        s.map.imagery = "imagery.png".into();
+        s.map.truth = "truth.png".into();
         let toml = dir.join("scenario.toml");
         std::fs::write(&toml, s.to_toml())
             .with_context(|| format!("writing {}", toml.display()))?;
+        s.base_dir = Some(dir.to_path_buf());
         Ok(s)
     }
 }

@@ -101,6 +101,19 @@ pub const META_SCENARIO: &str = "meta/scenario";
 pub const META_SUMMARY: &str = "meta/summary";
 /// The executed track as full-precision CSV, at the end.
 pub const META_TRACK: &str = "meta/track";
+/// The same CSV's rows (no header) as they are executed: one TextLog per
+/// step (the start sample at step 0), so a recording that never reached
+/// its end still holds its track up to its last step.
+pub const META_TRACK_ROWS: &str = "meta/track_rows";
+/// A branched run (`rhplan replay --from-step`): its parent (file,
+/// recording id, step) and the changes, with a JSON block that
+/// reproduces it.
+pub const META_FORK: &str = "meta/fork";
+/// A branched run's INFO lines: where it branched and where its track
+/// first left the parent's.
+pub const EVENTS_FORK: &str = "events/fork";
+/// A branched run's lane: re-simulated parent, changed, differs.
+pub const STATE_FORK: &str = "state/fork";
 
 /// Every attempt's margin of (6), one point per check (failures below 0).
 pub const MATCHING_ATTEMPTS: &str = "plots/matching/attempts";
@@ -200,6 +213,7 @@ pub const REQUIRED: &[&str] = &[
     META_SCENARIO,
     META_SUMMARY,
     META_TRACK,
+    META_TRACK_ROWS,
 ];
 
 /// The layers every `rhplan run` recording must hold tiles of (at

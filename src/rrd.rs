@@ -91,6 +91,18 @@ pub struct Recording {
     pub summary_json: Option<String>,
     /// `meta/track` (CSV, see [`crate::sim::Simulation::track_csv`]).
     pub track_csv: Option<String>,
+    /// The `meta/track_rows` texts by step: the track as it was executed
+    /// (what remains of it when the run never reached its end).
+    pub track_rows: Vec<(i64, String)>,
+    /// The `meta/fork` document of a branched run (markdown).
+    pub fork_doc: Option<String>,
+    /// The recording's id.
+    pub recording_id: Option<String>,
+    /// The largest `step` any row carries (`None`: no row on it).
+    pub last_step: Option<i64>,
+    /// Why decoding stopped early: the file ends in a broken message (a
+    /// run killed while writing); what came before it is here.
+    pub truncated: Option<String>,
     /// The `world/imagery` picture as logged (PNG).
     pub imagery: Option<Vec<u8>>,
     /// The `world/map/truth` picture as logged (PNG, land opaque).
@@ -126,15 +138,24 @@ pub fn read(path: &Path) -> anyhow::Result<Recording> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {shown}"))?;
     let reader = std::io::BufReader::new(file);
     let mut msgs = Vec::new();
+    let mut broken = None;
     for msg in DecoderApp::decode_lazy(reader) {
-        msgs.push(
-            msg.map_err(|e| anyhow::anyhow!("{shown}: not a readable Rerun recording ({e})"))?,
-        );
+        match msg {
+            Ok(m) => msgs.push(m),
+            // What a killed run leaves: every message before the cut.
+            Err(e) if !msgs.is_empty() => {
+                broken = Some(e.to_string());
+                break;
+            }
+            Err(e) => bail!("{shown}: not a readable Rerun recording ({e})"),
+        }
     }
     if msgs.is_empty() {
         bail!("{shown}: not a Rerun recording (no messages)");
     }
-    Ok(decode(msgs))
+    let mut r = decode(msgs);
+    r.truncated = broken;
+    Ok(r)
 }
 
 /// Decodes the messages of the recording store (the blueprint is skipped).
@@ -161,9 +182,16 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
         if store.kind() != rerun::StoreKind::Recording {
             continue;
         }
+        if r.recording_id.is_none() {
+            r.recording_id = Some(store.recording_id().to_string());
+        }
         let Ok(chunk) = Chunk::from_arrow_msg(&arrow) else {
             continue;
         };
+        if let Some(range) = chunk.timelines().get(&step).map(|t| t.time_range()) {
+            let hi = range.max().as_i64();
+            r.last_step = Some(r.last_step.map_or(hi, |s| s.max(hi)));
+        }
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         *r.rows.entry(path.clone()).or_default() += chunk.num_rows();
@@ -240,6 +268,16 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             paths::META_SCENARIO => r.scenario_doc = last_text(&chunk).or(r.scenario_doc),
             paths::META_SUMMARY => r.summary_json = last_text(&chunk).or(r.summary_json),
             paths::META_TRACK => r.track_csv = last_text(&chunk).or(r.track_csv),
+            paths::META_FORK => r.fork_doc = last_text(&chunk).or(r.fork_doc),
+            paths::META_TRACK_ROWS => {
+                for (s, batch) in steps_of(&chunk, text_log)
+                    .into_iter()
+                    .zip(chunk.iter_slices::<String>(text_log))
+                {
+                    r.track_rows
+                        .extend(batch.iter().map(|t| (s, t.to_string())));
+                }
+            }
             paths::IMAGERY => r.imagery = last_blob(&chunk).or(r.imagery),
             paths::MAP_TRUTH => r.truth = last_blob(&chunk).or(r.truth),
             p if p.starts_with("events/") => {
@@ -266,6 +304,7 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             _ => {}
         }
     }
+    r.track_rows.sort_by_key(|e| e.0);
     for v in r.scalars.values_mut() {
         v.sort_by_key(|e| e.0);
     }
@@ -372,6 +411,30 @@ impl Recording {
             prior,
             truth,
         })
+    }
+
+    /// The executed track as CSV: `meta/track` when the run finished,
+    /// else rebuilt from the rows logged step by step (`true`: complete).
+    pub fn track(&self) -> Option<(String, bool)> {
+        if let Some(csv) = &self.track_csv {
+            return Some((csv.clone(), true));
+        }
+        if self.track_rows.is_empty() {
+            return None;
+        }
+        let mut csv = format!("{}\n", crate::sim::TRACK_CSV_HEADER);
+        for (_, rows) in &self.track_rows {
+            csv.push_str(rows);
+        }
+        Some((csv, false))
+    }
+
+    /// The JSON block of a branched run's `meta/fork` document.
+    pub fn fork_json(&self) -> Option<&str> {
+        let doc = self.fork_doc.as_deref()?;
+        let start = doc.find("```json\n")? + "```json\n".len();
+        let len = doc[start..].find("```")?;
+        Some(&doc[start..start + len])
     }
 
     /// The recorded summary, parsed.

@@ -14,7 +14,39 @@ use crate::viz::sinks::{proxy_uri, Sinks};
 /// The scenario the flags name, with `--set`, `--seed`, `--policy` and
 /// `--level-set-update` applied and validated.
 pub fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
-    let mut s = Scenario::resolve(&a.scenario, &a.sets)?;
+    scenario_and_assets(a).map(|(s, _)| s)
+}
+
+/// True when `spec` names a Rerun recording (by its name or its first
+/// bytes), not a scenario.
+pub fn is_recording(spec: &str) -> bool {
+    let path = Path::new(spec);
+    spec.ends_with(".rrd")
+        || (path.is_file()
+            && std::fs::File::open(path)
+                .and_then(|mut f| {
+                    let mut magic = [0u8; 3];
+                    std::io::Read::read_exact(&mut f, &mut magic).map(|_| magic)
+                })
+                .is_ok_and(|m| &m == b"RRF"))
+}
+
+/// [`scenario_from`], and the pictures when the scenario comes from a
+/// recording (`--scenario X.rrd`: its scenario, as in force at its end,
+/// and its pictures; overrides apply on top).
+pub fn scenario_and_assets(
+    a: &ScenarioArgs,
+) -> anyhow::Result<(Scenario, Option<crate::config::Assets>)> {
+    let (mut s, assets) = if is_recording(&a.scenario) {
+        let (s, assets) = super::replay::scenario_of_recording(Path::new(&a.scenario))?;
+        let mut s = s;
+        for set in &a.sets {
+            s = s.with_set(set)?;
+        }
+        (s, Some(assets))
+    } else {
+        (Scenario::resolve(&a.scenario, &a.sets)?, None)
+    };
     if let Some(seed) = a.seed {
         s.seed = seed;
     }
@@ -24,7 +56,7 @@ pub fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
     if let Some(u) = a.level_set_update {
         s.replanning.level_set_update = u;
     }
-    Ok(s)
+    Ok((s, assets))
 }
 
 /// An output file can be written: not a directory, in a directory that exists.
@@ -51,6 +83,8 @@ pub fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
 pub struct RunConfig {
     /// The scenario, overrides applied.
     pub scenario: Scenario,
+    /// Its pictures, when they came from a recording.
+    pub assets: Option<crate::config::Assets>,
     /// `--pace`.
     pub pace: Option<f64>,
     /// `--max-steps`.
@@ -68,7 +102,7 @@ pub struct RunConfig {
 impl RunConfig {
     /// Checks the flags of `run`.
     pub fn from_cli(args: RunArgs) -> anyhow::Result<Self> {
-        let scenario = scenario_from(&args.scenario)?;
+        let (scenario, assets) = scenario_and_assets(&args.scenario)?;
         if let Some(p) = args.pace {
             if !(p.is_finite() && (1e-3..=1e6).contains(&p)) {
                 let shown = if format!("{p}").len() > 16 {
@@ -94,6 +128,7 @@ impl RunConfig {
         let sinks = resolve_sinks(&args.sink, &scenario.name);
         Ok(Self {
             scenario,
+            assets,
             pace: args.pace,
             max_steps: args.max_steps,
             debug_optimizer: args.debug_optimizer,

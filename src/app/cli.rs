@@ -26,7 +26,8 @@ pub enum Command {
         /// Output directory.
         #[arg(long, default_value = "recordings/figures")]
         out: PathBuf,
-        /// Built-in scenario name.
+        /// Built-in scenario name, a scenario .toml file or a recording
+        /// (.rrd: its scenario and pictures).
         #[arg(long, default_value = "riverine")]
         scenario: String,
     },
@@ -38,15 +39,10 @@ pub enum Command {
     /// one scenario with many seeds — one CSV row each, and the aggregate.
     Batch(BatchArgs),
     /// Re-run the scenario a recording holds and say whether the executed
-    /// track matches the recorded one, bit for bit.
-    Replay {
-        /// An .rrd written by rhplan.
-        #[arg(value_name = "REC.rrd")]
-        recording: PathBuf,
-        /// Record the re-run to FILE (.rrd).
-        #[arg(long, value_name = "FILE")]
-        save: Option<PathBuf>,
-    },
+    /// track matches the recorded one, bit for bit; or branch it: re-run up
+    /// to `--from-step N`, check it retraced the recording, then apply
+    /// `--set`/`--policy` changes and go on (a fork).
+    Replay(ReplayArgs),
     /// Print the scenario, the summary and the matching events, step by
     /// step, of a recording.
     Inspect {
@@ -99,7 +95,9 @@ pub enum ScenarioCommand {
 /// Which scenario, with overrides: shared by the commands that run one.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ScenarioArgs {
-    /// Built-in scenario name (see `rhplan scenarios`) or a scenario .toml file.
+    /// Built-in scenario name (see `rhplan scenarios`), a scenario .toml
+    /// file, or a recording (.rrd: its scenario, as in force at its end,
+    /// and its pictures; to re-run it exactly or branch it, use `replay`).
     #[arg(long, default_value = "riverine")]
     pub scenario: String,
     /// Override a scenario key, e.g. `--set horizon.t=48` (repeatable; TOML values).
@@ -116,6 +114,35 @@ pub struct ScenarioArgs {
     /// How to recompute it: full or incremental (default: the scenario's).
     #[arg(long, value_name = "full|incremental")]
     pub level_set_update: Option<LevelSetUpdate>,
+}
+
+/// `rhplan replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// An .rrd written by rhplan (a finished run, an interrupted one, or
+    /// a fork).
+    #[arg(value_name = "REC.rrd")]
+    pub recording: PathBuf,
+    /// Branch before step N: steps 0..N-1 are re-simulated and must
+    /// retrace the recording bit for bit; the changes apply from step N
+    /// (default 0 when there are changes). Needs --set or --policy.
+    #[arg(long, value_name = "N")]
+    pub from_step: Option<u64>,
+    /// A change from the branch step on, e.g. `--set replanning.stall_steps=6`
+    /// (repeatable; TOML values; map.* and mission.start* only at step 0).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Change the replanning policy from the branch step on.
+    #[arg(long, value_name = "POLICY")]
+    pub policy: Option<Policy>,
+    /// Stop after N steps in all (counted from step 0).
+    #[arg(long, value_name = "N")]
+    pub max_steps: Option<u64>,
+    /// Record the re-run (or fork) to FILE (.rrd): it holds steps 0..N
+    /// again, its parent and changes at meta/fork, and where it first
+    /// differs at events/fork.
+    #[arg(long, value_name = "FILE")]
+    pub save: Option<PathBuf>,
 }
 
 /// `rhplan batch`.

@@ -248,9 +248,19 @@ pub fn reached(report: &FiguresReport) -> bool {
 }
 
 /// `rhplan figures`: the paper's Figures 2–6 as recordings in `out`.
-pub fn figures(out: &Path, name: &str) -> Result<ExitCode, Failure> {
-    let scenario = Scenario::builtin(name).map_err(Failure::Input)?;
-    let assets = scenario.load_assets().map_err(Failure::Input)?;
+pub fn figures(out: &Path, spec: &str) -> Result<ExitCode, Failure> {
+    let args = super::cli::ScenarioArgs {
+        scenario: spec.to_owned(),
+        sets: Vec::new(),
+        seed: None,
+        policy: None,
+        level_set_update: None,
+    };
+    let (scenario, assets) = super::args::scenario_and_assets(&args).map_err(Failure::Input)?;
+    let assets = match assets {
+        Some(a) => a,
+        None => scenario.load_assets().map_err(Failure::Input)?,
+    };
     std::fs::create_dir_all(out)
         .with_context(|| format!("creating {}", out.display()))
         .map_err(Failure::Runtime)?;

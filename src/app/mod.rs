@@ -4,7 +4,8 @@
 //! was bad (exit 2) or something failed while running (exit 1).
 //!
 //! - [`args`]: the flags, validated into configurations;
-//! - [`runs`]: `run`, `compare`, `replay`, `inspect`;
+//! - [`runs`]: `run`, `compare`, `inspect`;
+//! - [`replay`](mod@replay): `replay`, and branching a recorded run;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -18,12 +19,14 @@ pub mod batch;
 pub mod cli;
 pub mod console;
 pub mod figures;
+pub mod replay;
 pub mod runs;
 pub mod tools;
 
 pub use batch::batch;
 pub use figures::figures;
-pub use runs::{compare, inspect, replay, run};
+pub use replay::replay;
+pub use runs::{compare, inspect, run};
 pub use tools::{generate, levelset, scenario, scenarios};
 
 /// Why a command failed.

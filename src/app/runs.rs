@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 
-use super::args::{check_output_file, CompareConfig, RunConfig};
+use super::args::{CompareConfig, RunConfig};
 use super::cli::{CompareArgs, RunArgs};
 use super::console::{compare_table, summary_text, Console};
 use super::Failure;
@@ -55,8 +55,11 @@ impl Signals {
 /// `rhplan run`: one run, recorded; exit 0 when it reached the goal, 1
 /// when not, 128 + the signal when interrupted.
 pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
-    let cfg = RunConfig::from_cli(args).map_err(Failure::Input)?;
-    let assets = cfg.scenario.load_assets().map_err(Failure::Input)?;
+    let mut cfg = RunConfig::from_cli(args).map_err(Failure::Input)?;
+    let assets = match cfg.assets.take() {
+        Some(a) => a,
+        None => cfg.scenario.load_assets().map_err(Failure::Input)?,
+    };
     let signals = Signals::install()
         .context("installing the signal handlers")
         .map_err(Failure::Runtime)?;
@@ -75,6 +78,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
             stop: Some(&signals.stop),
             max_steps: cfg.max_steps,
             trace_search: cfg.debug_optimizer,
+            ..RunOptions::default()
         },
         console,
         cfg.track_csv.as_deref(),
@@ -118,13 +122,31 @@ fn recorded_run(
     assets: config::Assets,
     sinks: &Sinks,
     opts: RunOptions,
-    mut console: Console,
+    console: Console,
     track_csv: Option<&Path>,
 ) -> Result<sim::Summary, Failure> {
+    let (sim, scenery) = Scenery::simulation(scenario, assets).map_err(Failure::Input)?;
+    recorded_sim_run(sim, scenery, sinks, opts, console, track_csv).map(|r| r.0)
+}
+
+/// [`recorded_run`] of a simulation already set up; returns the summary
+/// and the simulation as it ended.
+pub(super) fn recorded_sim_run(
+    mut sim: Simulation,
+    scenery: std::sync::Arc<Scenery>,
+    sinks: &Sinks,
+    opts: RunOptions,
+    mut console: Console,
+    track_csv: Option<&Path>,
+) -> Result<(sim::Summary, Simulation), Failure> {
     let wall0 = Instant::now();
-    let (mut sim, scenery) = Scenery::simulation(scenario, assets).map_err(Failure::Input)?;
     let streams = sinks::open(sinks, &scenery).map_err(Failure::Runtime)?;
     let names = streams.names;
+    let recording = names.join(", ");
+    let opts = RunOptions {
+        recording: &recording,
+        ..opts
+    };
     let mut primary = streams.primary;
     let mut live = streams.live;
     let mut summary = {
@@ -169,7 +191,6 @@ fn recorded_run(
             .map_err(Failure::Runtime)?;
     }
     summary.wall_time_s = wall0.elapsed().as_secs_f64();
-    summary.recording = names.join(", ");
     console.say(&summary_text(&summary));
     if let Some(path) = &sinks.save {
         let size = std::fs::metadata(path).map_or(String::new(), |m| {
@@ -184,7 +205,7 @@ fn recorded_run(
         }
         console.say(&text);
     }
-    Ok(summary)
+    Ok((summary, sim))
 }
 
 /// `rhplan compare`: the replanning policies ([`Policy::COMPARED`]) on one
@@ -219,105 +240,6 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
         write_json(path, &rows)?;
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// `rhplan replay`: re-runs the recorded scenario on the recorded maps and
-/// compares the executed tracks (exit 0 when identical, 1 when not).
-pub fn replay(path: &Path, save: Option<&Path>) -> Result<ExitCode, Failure> {
-    if let Some(out) = save {
-        check_output_file("--save", out).map_err(Failure::Input)?;
-    }
-    let rec = crate::rrd::read(path).map_err(Failure::Input)?;
-    let ctx = |e: anyhow::Error| Failure::Input(e.context(path.display().to_string()));
-    let scenario = rec.scenario().map_err(ctx)?;
-    let assets = rec.assets(&scenario).map_err(ctx)?;
-    let recorded = rec.track_csv.clone().ok_or_else(|| {
-        ctx(anyhow::anyhow!(
-            "the recording has no meta/track: the run did not finish"
-        ))
-    })?;
-    let summary = rec.summary().unwrap_or_default();
-    // An interrupted run is replayed for as many steps as it made.
-    let max_steps = (summary["result"] == "interrupted")
-        .then(|| summary["steps"].as_u64())
-        .flatten();
-    println!(
-        "replaying {} (scenario {}, seed {}, policy {}{})",
-        path.display(),
-        scenario.name,
-        scenario.seed,
-        scenario.replanning.policy,
-        max_steps.map_or(String::new(), |n| format!(", {n} steps"))
-    );
-    let opts = RunOptions {
-        after_step: None,
-        stop: None,
-        max_steps,
-        ..RunOptions::default()
-    };
-    let dir = std::env::temp_dir().join(format!("rhplan-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("creating {}", dir.display()))
-        .map_err(Failure::Runtime)?;
-    let track = dir.join("track.csv");
-    let sinks = Sinks::file(save.map(Path::to_path_buf));
-    let console = Console::new(false, true);
-    let res = recorded_run(scenario, assets, &sinks, opts, console, Some(&track));
-    let replayed = std::fs::read_to_string(&track);
-    let _ = std::fs::remove_dir_all(&dir);
-    res?;
-    let replayed = replayed
-        .context("reading the replayed track")
-        .map_err(Failure::Runtime)?;
-    match first_difference(&recorded, &replayed) {
-        None => {
-            println!(
-                "track matches the recording: {} samples, bit for bit",
-                recorded.lines().count().saturating_sub(1)
-            );
-            Ok(ExitCode::SUCCESS)
-        }
-        Some(text) => {
-            println!("track DIFFERS from the recording: {text}");
-            Ok(ExitCode::from(1))
-        }
-    }
-}
-
-/// Where two track CSVs first differ, and by how much they drift apart.
-fn first_difference(recorded: &str, replayed: &str) -> Option<String> {
-    if recorded == replayed {
-        return None;
-    }
-    let parse = |l: &str| -> Vec<f64> { l.split(',').filter_map(|v| v.parse().ok()).collect() };
-    let (a, b): (Vec<&str>, Vec<&str>) = (recorded.lines().collect(), replayed.lines().collect());
-    let k = a
-        .iter()
-        .zip(&b)
-        .position(|(x, y)| x != y)
-        .unwrap_or(a.len().min(b.len()));
-    let max_dev = a
-        .iter()
-        .zip(&b)
-        .skip(1)
-        .map(|(x, y)| {
-            let (p, q) = (parse(x), parse(y));
-            if p.len() < 3 || q.len() < 3 {
-                return 0.0;
-            }
-            (p[1] - q[1]).hypot(p[2] - q[2])
-        })
-        .fold(0.0, f64::max);
-    Some(format!(
-        "{} recorded samples, {} replayed; first difference at sample {} \
-         (recorded `{}`, replayed `{}`); largest position difference {:.3} m",
-        a.len().saturating_sub(1),
-        b.len().saturating_sub(1),
-        k.saturating_sub(1),
-        a.get(k).unwrap_or(&"(none)"),
-        b.get(k).unwrap_or(&"(none)"),
-        max_dev
-    ))
 }
 
 /// `rhplan inspect`: what a recording holds, in text.

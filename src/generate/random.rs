@@ -959,14 +959,23 @@ mod tests {
         let river = random_river(&RiverSpec::random(3));
         let dir = std::env::temp_dir().join(format!("rhplan-random-{}", std::process::id()));
         let written = crate::config::Scenario::write_river(&river, &dir).unwrap();
-        let text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
-        let again = crate::config::Scenario::from_toml(&text).unwrap();
+        // Read back through the file, as `--scenario DIR/scenario.toml` does:
+        // the pictures resolve next to it, whatever the working directory.
+        let again = crate::config::Scenario::from_file(&dir.join("scenario.toml")).unwrap();
         let loaded = again.load_assets().unwrap();
         std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(again.map.imagery, "imagery.png");
         assert_eq!(again, written);
-        let (_, assets) = crate::config::Scenario::of_river(&river).unwrap();
+        let (generated, assets) = crate::config::Scenario::of_river(&river).unwrap();
         assert_eq!(loaded.prior, assets.prior);
         assert_eq!(loaded.truth, assets.truth);
+        // The same seed as `--scenario random-3`, so the same track.
+        assert_eq!(again.seed, 3);
+        assert_eq!(
+            crate::config::Scenario::random_river(3).unwrap().seed,
+            again.seed
+        );
+        assert_eq!(generated.seed, 3);
     }
 
     /// Writes seeds' pictures to $RHPLAN_DUMP (default /tmp/rhplan-random)

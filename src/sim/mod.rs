@@ -12,10 +12,12 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+mod fork;
 pub mod policy;
 mod setup;
 mod step;
 
+pub use fork::{check_branch, Branch, CannotBranch, Fork, ForkReport};
 pub use setup::{Horizon, Maps, Mission, Setup};
 
 use crate::grid::{Grid, Pos};
@@ -43,6 +45,9 @@ pub enum Outcome {
     Interrupted,
 }
 
+/// The header of [`Simulation::track_csv`].
+pub const TRACK_CSV_HEADER: &str = "t,north,east,beta,psi,r,u,step";
+
 /// Why the level set was computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum UpdateReason {
@@ -52,6 +57,9 @@ pub enum UpdateReason {
     MatchingFailed,
     /// The replanning policy's schedule (`every-step`, `periodic=…`).
     Scheduled,
+    /// A branched run changed the cost, the speed or the goal
+    /// ([`Simulation::branch`]).
+    Branched,
 }
 
 /// What the planner did after a check.
@@ -432,6 +440,9 @@ pub struct Summary {
     pub recording: String,
     /// Distance from the final position to the goal, m.
     pub final_distance_to_goal_m: f64,
+    /// A branched run's relation to its parent (`rhplan replay --from-step`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fork: Option<ForkReport>,
 }
 
 /// Receives everything the simulation computes. Every method has a no-op
@@ -447,6 +458,12 @@ pub trait Observer {
     fn matching(&mut self, _sim: &Simulation, _event: &MatchingEvent) {}
     /// After a step has been applied.
     fn step(&mut self, _sim: &Simulation, _report: &StepReport) {}
+    /// A branched run's parameters changed before the current step
+    /// ([`Fork`]); `label` says what changed.
+    fn branched(&mut self, _sim: &Simulation, _label: &str) {}
+    /// A branched run's track first left its parent's: at track sample
+    /// `sample`, executed by step `step`.
+    fn diverged(&mut self, _sim: &Simulation, _step: u64, _sample: usize) {}
     /// Once, at the end.
     fn finish(&mut self, _sim: &Simulation, _summary: &Summary) {}
 }
@@ -474,6 +491,14 @@ impl Observer for Each<'_> {
     }
     fn step(&mut self, sim: &Simulation, report: &StepReport) {
         self.0.iter_mut().for_each(|o| o.step(sim, report));
+    }
+    fn branched(&mut self, sim: &Simulation, label: &str) {
+        self.0.iter_mut().for_each(|o| o.branched(sim, label));
+    }
+    fn diverged(&mut self, sim: &Simulation, step: u64, sample: usize) {
+        self.0
+            .iter_mut()
+            .for_each(|o| o.diverged(sim, step, sample));
     }
     fn finish(&mut self, sim: &Simulation, summary: &Summary) {
         self.0.iter_mut().for_each(|o| o.finish(sim, summary));
@@ -651,8 +676,13 @@ impl Simulation {
     /// t (s), north, east (m), β, ψ (rad), r (rad/s), u and the step that
     /// executed it; full precision, so equal runs give equal bytes.
     pub fn track_csv(&self) -> String {
-        let mut out = String::from("t,north,east,beta,psi,r,u,step\n");
-        for (s, step) in self.track.iter().zip(&self.track_steps) {
+        format!("{TRACK_CSV_HEADER}\n{}", self.track_csv_rows(0))
+    }
+    /// The rows of [`Self::track_csv`] from track sample `from` on (no
+    /// header).
+    pub fn track_csv_rows(&self, from: usize) -> String {
+        let mut out = String::new();
+        for (s, step) in self.track.iter().zip(&self.track_steps).skip(from) {
             let x = &s.x;
             out.push_str(&format!(
                 "{},{},{},{},{},{},{},{step}\n",
@@ -839,6 +869,7 @@ impl Simulation {
             evals_per_step_median: percentile(&s.evals, 0.5),
             recording: recording.to_owned(),
             final_distance_to_goal_m: (self.state.position() - self.setup.mission.goal).norm(),
+            fork: None,
         }
     }
 }
@@ -870,6 +901,10 @@ pub struct RunOptions<'a> {
     /// Record every evaluation of the optimizer's searches
     /// ([`Simulation::trace_search`]).
     pub trace_search: bool,
+    /// Branch from a parent's track ([`Fork`]).
+    pub fork: Option<&'a Fork>,
+    /// Where the recording goes, for the summary (empty when nowhere).
+    pub recording: &'a str,
 }
 
 /// Runs the loop to its end and returns the summary.
@@ -883,6 +918,7 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
     if sim.goal_unreachable() {
         sim.outcome = Some(Outcome::Unreachable);
     }
+    let mut fork = opts.fork.map(ForkTracker::new);
     while sim.outcome.is_none() {
         if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed))
             || opts.max_steps.is_some_and(|n| sim.step >= n)
@@ -890,14 +926,104 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
             sim.outcome = Some(Outcome::Interrupted);
             break;
         }
+        if let Some(f) = fork.as_mut() {
+            if !f.before_step(sim, obs) {
+                sim.outcome = Some(Outcome::Interrupted);
+                break;
+            }
+        }
         sim.step(obs);
+        if let Some(f) = fork.as_mut() {
+            f.after_step(sim, obs);
+        }
         if let Some(after) = opts.after_step {
             after(sim);
         }
     }
-    let summary = sim.summary(wall0.elapsed(), "");
+    let mut summary = sim.summary(wall0.elapsed(), opts.recording);
+    summary.fork = fork.map(|f| f.finish(sim));
     obs.finish(sim, &summary);
     summary
+}
+
+/// Applies a [`Fork`]'s branches and watches where the run leaves the
+/// parent's track.
+struct ForkTracker<'a> {
+    fork: &'a Fork,
+    next: usize,
+    report: ForkReport,
+}
+
+impl<'a> ForkTracker<'a> {
+    fn new(fork: &'a Fork) -> Self {
+        Self {
+            fork,
+            next: 0,
+            report: ForkReport {
+                from_step: fork.from_step,
+                retraced_parent: true,
+                first_difference_step: None,
+                first_difference_sample: None,
+            },
+        }
+    }
+
+    /// Applies the branches due at this step; false when the run must stop
+    /// (it did not retrace the parent, or a change is impossible).
+    fn before_step(&mut self, sim: &mut Simulation, obs: &mut dyn Observer) -> bool {
+        while let Some(b) = self
+            .fork
+            .branches
+            .get(self.next)
+            .filter(|b| b.at <= sim.step)
+        {
+            if b.at == self.fork.from_step {
+                if let Some(k) = sim.first_difference(&self.fork.parent) {
+                    self.report.retraced_parent = false;
+                    self.note(sim, k);
+                    return false;
+                }
+            }
+            if sim.branch(b.setup.clone(), obs).is_err() {
+                self.report.retraced_parent = false;
+                return false;
+            }
+            obs.branched(sim, &b.label);
+            self.next += 1;
+        }
+        true
+    }
+
+    fn after_step(&mut self, sim: &Simulation, obs: &mut dyn Observer) {
+        if self.report.first_difference_sample.is_some() || sim.step <= self.fork.from_step {
+            return;
+        }
+        let parent = &self.fork.parent;
+        let k = sim
+            .first_difference(parent)
+            .or((sim.track.len() > parent.len()).then_some(parent.len()));
+        if let Some(k) = k {
+            self.note(sim, k);
+            obs.diverged(sim, sim.track_steps[k.min(sim.track_steps.len() - 1)], k);
+        }
+    }
+
+    fn note(&mut self, sim: &Simulation, k: usize) {
+        self.report.first_difference_sample = Some(k);
+        self.report.first_difference_step = sim.track_steps.get(k).copied().or(Some(sim.step));
+    }
+
+    fn finish(mut self, sim: &Simulation) -> ForkReport {
+        // The parent went on after the fork ended: they differ there.
+        if self.report.first_difference_sample.is_none()
+            && self.report.retraced_parent
+            && self.fork.parent.len() > sim.track.len()
+        {
+            self.report.first_difference_sample = Some(sim.track.len());
+            self.report.first_difference_step = Some(sim.step + 1);
+        }
+        self.report
+    }
 }
 
 fn ms(d: Duration) -> f64 {

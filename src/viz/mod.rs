@@ -159,10 +159,28 @@ fn time_color(x: f64) -> [u8; 3] {
 /// as resolved (logged as `meta/scenario`, so `rhplan replay` can re-run
 /// it) and the picture the prior map was classified from.
 pub struct Scenery {
-    /// The scenario.
+    /// The scenario (a branched run's: as in force at its end).
     pub scenario: Scenario,
     /// Its imagery, north up.
     pub imagery: RgbImage,
+    /// A branched run's parent and changes.
+    pub fork: Option<ForkMeta>,
+}
+
+/// What a branched run's recording says of its origin, at
+/// [`paths::META_FORK`].
+#[derive(Clone, Debug)]
+pub struct ForkMeta {
+    /// The parent recording's file, as given.
+    pub parent_file: String,
+    /// The parent's recording id.
+    pub parent_recording_id: String,
+    /// The step the changes apply before.
+    pub from_step: u64,
+    /// The changes, one per line (`replanning.stall_steps=6`).
+    pub changes: Vec<String>,
+    /// What reproduces the run (the base scenario and every branch), JSON.
+    pub json: String,
 }
 
 impl Scenery {
@@ -177,10 +195,44 @@ impl Scenery {
             prior,
             truth,
         } = assets;
-        let scenery = Arc::new(Scenery { scenario, imagery });
+        let scenery = Arc::new(Scenery {
+            scenario,
+            imagery,
+            fork: None,
+        });
+        Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
+    }
+
+    /// A branched run's simulation, started with `start`'s parameters,
+    /// and the scenery its recording shows: the scenario `last` (in force
+    /// at the end) and the fork's origin.
+    pub fn fork_simulation(
+        start: &Scenario,
+        last: Scenario,
+        assets: Assets,
+        fork: ForkMeta,
+    ) -> anyhow::Result<(Simulation, Arc<Scenery>)> {
+        let setup = start.setup()?;
+        let Assets {
+            imagery,
+            prior,
+            truth,
+        } = assets;
+        let scenery = Arc::new(Scenery {
+            scenario: last,
+            imagery,
+            fork: Some(fork),
+        });
         Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
     }
 }
+
+/// A branched run's lane at [`paths::STATE_FORK`]: (value, colour).
+pub const FORK_STATES: [(&str, u32); 3] = [
+    ("parent, re-simulated", 0x90A4AEFF),
+    ("fork: changes applied", 0x42A5F5FF),
+    ("fork: track differs from the parent", 0xFFA726FF),
+];
 
 /// The time series drawn as lines: (path, legend, colour).
 const SERIES_LINES: [(&str, &str, [u8; 3]); 8] = [
@@ -294,6 +346,8 @@ pub struct RerunObserver {
     belief_logged: Option<u64>,
     /// Q, q and the belief masses as numbers (set up at the start).
     values: Option<grids::Values>,
+    /// Track samples logged at [`paths::META_TRACK_ROWS`] so far.
+    track_rows: usize,
     /// Logging failures are reported once, not per call.
     error: Option<String>,
     /// How long the final flush may wait (a live viewer that went away
@@ -318,6 +372,7 @@ impl RerunObserver {
             step_state: 0,
             t_ref: 600.0,
             trail: std::collections::VecDeque::new(),
+            track_rows: 0,
             belief_dirty: false,
             belief_logged: None,
             values: None,
@@ -889,6 +944,44 @@ impl RerunObserver {
     }
 }
 
+impl RerunObserver {
+    /// The track samples executed since the last call, as CSV rows.
+    fn log_track_rows(&mut self, sim: &Simulation) {
+        let rows = sim.track_csv_rows(self.track_rows);
+        self.track_rows = sim.track().len();
+        self.log(paths::META_TRACK_ROWS, &rerun::TextLog::new(rows));
+    }
+
+    /// A branched run's origin, and its lane from step 0.
+    fn log_fork(&mut self, fork: &ForkMeta) {
+        let doc = format!(
+            "# Branched run\n\nParent: `{}` (recording {}), re-simulated up to step {} \
+             and checked against its track bit for bit; then:\n\n{}\n\n\
+             Reproduce it: `rhplan replay THIS.rrd`.\n\n```json\n{}\n```\n",
+            fork.parent_file,
+            fork.parent_recording_id,
+            fork.from_step,
+            fork.changes
+                .iter()
+                .map(|c| format!("- `{c}`"))
+                .collect::<Vec<_>>()
+                .join("\n"),
+            fork.json
+        );
+        self.log_static(paths::META_FORK, &rerun::TextDocument::from_markdown(doc));
+        self.log_static(
+            paths::STATE_FORK,
+            &rerun::StateConfiguration::new()
+                .with_values(FORK_STATES.map(|s| s.0))
+                .with_colors(FORK_STATES.map(|s| s.1)),
+        );
+        self.log(
+            paths::STATE_FORK,
+            &rerun::StateChange::single(FORK_STATES[0].0),
+        );
+    }
+}
+
 impl Observer for RerunObserver {
     fn start(&mut self, sim: &Simulation) {
         self.set_time(0, 0.0);
@@ -902,6 +995,42 @@ impl Observer for RerunObserver {
         }
         self.log_values(|v, rec| v.belief(rec, sim, true));
         self.log_belief(sim);
+        self.log_track_rows(sim);
+        if let Some(fork) = self.scenery.fork.clone() {
+            self.log_fork(&fork);
+        }
+    }
+
+    fn branched(&mut self, sim: &Simulation, label: &str) {
+        self.set_time(sim.steps(), sim.time());
+        self.log(
+            paths::STATE_FORK,
+            &rerun::StateChange::single(FORK_STATES[1].0),
+        );
+        self.log(
+            paths::EVENTS_FORK,
+            &rerun::TextLog::new(format!(
+                "BRANCH at step {}: from here on {label}",
+                sim.steps()
+            ))
+            .with_level(rerun::TextLogLevel::INFO),
+        );
+    }
+
+    fn diverged(&mut self, sim: &Simulation, step: u64, sample: usize) {
+        let t = sim.track().get(sample).map_or(sim.time(), |s| s.t);
+        self.set_time(step, t);
+        self.log(
+            paths::STATE_FORK,
+            &rerun::StateChange::single(FORK_STATES[2].0),
+        );
+        self.log(
+            paths::EVENTS_FORK,
+            &rerun::TextLog::new(format!(
+                "DIFFERS: the track first leaves the parent's at step {step} (sample {sample}, t = {t} s)"
+            ))
+            .with_level(rerun::TextLogLevel::WARN),
+        );
     }
 
     fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
@@ -1040,6 +1169,7 @@ impl Observer for RerunObserver {
 
     fn step(&mut self, sim: &Simulation, rep: &StepReport) {
         self.set_time(rep.step, rep.t);
+        self.log_track_rows(sim);
         self.log(
             paths::STATE_MATCHING,
             &rerun::StateChange::single(STATES[self.step_state].0),

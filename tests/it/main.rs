@@ -6,6 +6,7 @@ mod debugger;
 mod decode;
 mod e2e;
 mod figures;
+mod fork;
 mod grids;
 mod layers;
 mod levelset_incr;
