@@ -57,6 +57,7 @@ REQUIRED = [
     "meta/scenario",
     "meta/summary",
     "meta/track",
+    "meta/track_rows",
 ]
 REQUIRED_PREFIXES = [
     "plots/timing/",
