@@ -491,6 +491,7 @@ impl Scenario {
             }
             Ok(())
         };
+        check_name(&self.name)?;
         pos("map.cell_size", self.map.cell_size)?;
         pos("mission.goal_radius", self.mission.goal_radius)?;
         pos("mission.max_sim_time", self.mission.max_sim_time)?;
@@ -683,12 +684,43 @@ impl Scenario {
     }
 }
 
+/// A scenario name becomes a file name (`recordings/<name>.rrd`,
+/// `<name>-<policy>.rrd`): letters, digits, `.`, `_`, `+`, `-`, at most 64,
+/// not starting with `.` or `-`, so it can never leave its directory.
+fn check_name(name: &str) -> anyhow::Result<()> {
+    let shown: String = name
+        .chars()
+        .take(40)
+        .collect::<String>()
+        .escape_debug()
+        .to_string();
+    if name.is_empty() {
+        bail!("name is empty: recordings are named after it");
+    }
+    if name.chars().count() > 64 {
+        bail!("name \"{shown}…\" is longer than 64 characters");
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '+' | '-')))
+    {
+        bail!(
+            "name \"{shown}\": {:?} is not allowed (letters, digits, . _ + - only: recordings are named after it)",
+            c
+        );
+    }
+    if name.starts_with('.') || name.starts_with('-') {
+        bail!("name \"{shown}\" must not start with '.' or '-'");
+    }
+    Ok(())
+}
+
 /// Every scenario key with what it means: the one place the parameters are
 /// documented. `rhplan scenario show` prints them as comments and
 /// `rhplan scenario doc` as the table in `docs/scenario.md`; a test checks
 /// that this list and the [`Scenario`] struct have the same keys.
 pub const FIELDS: &[(&str, &str)] = &[
-    ("name", "scenario name; recordings are named after it"),
+    ("name", "scenario name; recordings are named after it (letters, digits, . _ + -; at most 64; not starting with . or -)"),
     ("description", "one line on what the scenario shows"),
     ("seed", "seed of the optimizer's random restarts (same scenario and seed, same track)"),
     ("map.imagery", "satellite-like picture, north up, PNG or JPEG: a path relative to this file, or builtin:NAME/imagery.png; the prior map is classified from it"),

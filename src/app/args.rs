@@ -61,13 +61,30 @@ pub fn scenario_and_assets(
 
 /// An output file can be written: not a directory, in a directory that exists.
 pub fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
-    if path.is_dir() {
+    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
         bail!(
             "{flag} {}: is a directory; give a file name",
             path.display()
         );
     }
+    // Following a symlink: what is there must be a regular file, never a
+    // device or a FIFO (a rename would replace the node itself).
+    if let Ok(meta) = std::fs::metadata(path) {
+        if !meta.is_file() {
+            bail!(
+                "{flag} {}: is not a regular file (a device, FIFO or socket); give a file name",
+                path.display()
+            );
+        }
+    }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if parent.exists() && !parent.is_dir() {
+            bail!(
+                "{flag} {}: {} is a file, not a directory",
+                path.display(),
+                parent.display()
+            );
+        }
         if !parent.is_dir() {
             bail!(
                 "{flag} {}: the directory {} does not exist",

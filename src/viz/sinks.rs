@@ -45,16 +45,53 @@ impl Sinks {
     }
 }
 
-/// The temporary name a recording file is written under until complete.
-pub fn partial_path(p: &Path) -> PathBuf {
-    let mut s = p.as_os_str().to_owned();
-    s.push(".partial");
-    PathBuf::from(s)
+/// Where a recording saved as `p` really goes: a symlink's target (its
+/// whole chain followed, a dangling link's target included), else `p`, so
+/// that saving through a link replaces the file it points to, never the
+/// link.
+pub fn resolved(p: &Path) -> PathBuf {
+    if let Ok(real) = std::fs::canonicalize(p) {
+        return real;
+    }
+    let mut at = p.to_path_buf();
+    for _ in 0..32 {
+        match std::fs::read_link(&at) {
+            Ok(t) if t.is_relative() => {
+                at = at.parent().map_or(t.clone(), |d| d.join(&t));
+            }
+            Ok(t) => at = t,
+            Err(_) => break,
+        }
+    }
+    at
 }
 
-/// Renames the complete recording [`partial_path`]`(path)` to `path`.
+/// The temporary name a recording file is written under until complete:
+/// beside its [`resolved`] target, unique to this process
+/// (`NAME.<pid>.partial`), so two runs saving to one name never write the
+/// same file; the last to finish renames its complete file into place.
+pub fn partial_path(p: &Path) -> PathBuf {
+    let target = resolved(p);
+    let mut name = target.file_name().unwrap_or_default().to_owned();
+    name.push(format!(".{}.partial", std::process::id()));
+    target.with_file_name(name)
+}
+
+/// Renames the complete recording [`partial_path`]`(path)` to `path` (its
+/// [`resolved`] target), atomically.
 pub fn publish(path: &Path) -> std::io::Result<()> {
-    std::fs::rename(partial_path(path), path)
+    std::fs::rename(partial_path(path), resolved(path))
+}
+
+/// Creates `path` for writing, failing if it exists (a partial file is
+/// this process's alone).
+pub fn create_exclusive(path: &Path) -> anyhow::Result<()> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .map(drop)
+        .with_context(|| format!("creating {}", path.display()))
 }
 
 /// A viewer URL, checked: `rerun+http(s)://HOST:PORT/proxy`.
@@ -122,6 +159,7 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let tmp = partial_path(path);
+        create_exclusive(&tmp)?;
         let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
         primary = Some(RerunObserver::new(
             builder().set_sinks((sink,))?,

@@ -66,7 +66,14 @@ fn run_saves_a_complete_recording_and_the_summary() {
     assert!(stdout.contains("Reached"), "{stdout}");
     let meta = std::fs::metadata(&rrd).unwrap();
     assert!(meta.len() > 100_000, "{meta:?}");
-    assert!(!dir.join("run.rrd.partial").exists());
+    let partials = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            let e = e.as_ref().unwrap();
+            e.file_name().to_string_lossy().ends_with(".partial")
+        })
+        .count();
+    assert_eq!(partials, 0, "no partial file is left");
     // An .rrd starts with the "RRF2" magic.
     let head = std::fs::read(&rrd).unwrap();
     assert_eq!(&head[..4], b"RRF2");

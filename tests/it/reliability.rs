@@ -378,7 +378,7 @@ fn interrupt(signal: &str, code: i32) {
     let steps = s["steps"].as_u64().unwrap();
     // 2.5 s at 30× real time is 75 s: about 12 steps, far from the goal (47).
     assert!((3..40).contains(&steps), "{steps}");
-    assert!(!dir.join("run.rrd.partial").exists());
+    no_partials(&dir);
     let rec = rhplan::rrd::read(&rrd).unwrap();
     assert_eq!(
         rec.rows["world/plan/local"] as u64, steps,
@@ -481,6 +481,123 @@ fn unreachable_and_timeout_end_honestly_with_a_valid_recording() {
         } else {
             assert_eq!(s["steps"], 2, "{s}");
         }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// No `*.partial` file is left in `dir`.
+fn no_partials(dir: &Path) {
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".partial"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+/// Issue 14, item 2: `--save` never replaces what is not a regular file,
+/// follows a symlink to its target, survives two runs racing for one name,
+/// and a scenario name cannot leave `recordings/`.
+#[test]
+fn saving_never_clobbers_nodes_links_or_a_racing_run() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = scratch("clobber");
+    let d = |n: &str| dir.join(n).to_str().unwrap().to_owned();
+    // A device node and a FIFO are refused; /dev/null stays a device.
+    rejects(
+        &["run", "--scenario", SMALL, "--save", "/dev/null"],
+        "not a regular file",
+    );
+    assert!(std::fs::metadata("/dev/null")
+        .unwrap()
+        .file_type()
+        .is_char_device());
+    let fifo = d("fifo");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    rejects(
+        &["run", "--scenario", SMALL, "--save", &fifo],
+        "not a regular file",
+    );
+    rejects(
+        &["run", "--scenario", SMALL, "--track-csv", &fifo],
+        "not a regular file",
+    );
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    rejects(
+        &[
+            "run",
+            "--scenario",
+            SMALL,
+            "--save",
+            &format!("{}/x.rrd", d("fifo")),
+        ],
+        "is a file, not a directory",
+    );
+    // A symlink is followed: the link stays, its target gets the recording.
+    std::fs::write(dir.join("target.rrd"), b"old").unwrap();
+    std::os::unix::fs::symlink("target.rrd", dir.join("link.rrd")).unwrap();
+    let (code, _, err) = call(&[
+        "run",
+        "--scenario",
+        SMALL,
+        "--max-steps",
+        "3",
+        "--save",
+        &d("link.rrd"),
+    ]);
+    assert_eq!(code, 130, "{err}");
+    assert!(std::fs::symlink_metadata(dir.join("link.rrd"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    let rec = rhplan::rrd::read(&dir.join("target.rrd")).unwrap();
+    assert_eq!(rec.summary().unwrap()["steps"], 3);
+    // Two runs saving to one name: each writes its own partial file, and
+    // the file under the name is one complete recording.
+    let race = d("race.rrd");
+    let spawn = |steps: &str| {
+        rhplan()
+            .args([
+                "run",
+                "--scenario",
+                SMALL,
+                "--max-steps",
+                steps,
+                "--save",
+                &race,
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let (mut a, mut b) = (spawn("20"), spawn("21"));
+    assert_eq!(a.wait().unwrap().code(), Some(130));
+    assert_eq!(b.wait().unwrap().code(), Some(130));
+    let rec = rhplan::rrd::read(Path::new(&race)).unwrap();
+    let steps = rec.summary().unwrap()["steps"].as_u64().unwrap();
+    assert!(steps == 20 || steps == 21, "{steps}");
+    assert_eq!(
+        rec.rows["world/plan/local"] as u64, steps,
+        "one run's rows, not both"
+    );
+    no_partials(&dir);
+    // A name is a file name, never a path.
+    for (name, needle) in [
+        ("\"../../x\"", "'/' is not allowed"),
+        ("\"\"", "name is empty"),
+        ("\"a\\u0000b\"", "is not allowed"),
+        ("\".hidden\"", "must not start with"),
+    ] {
+        rejects(
+            &["run", "--scenario", SMALL, "--set", &format!("name={name}")],
+            needle,
+        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }
