@@ -10,6 +10,7 @@ use rhplan::app::cli::{Cli, Command};
 use rhplan::app::{self, Failure};
 
 fn main() -> ExitCode {
+    app::panics::install();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // --help and --version: clap prints them, exit 0.

@@ -19,6 +19,7 @@ pub mod batch;
 pub mod cli;
 pub mod console;
 pub mod figures;
+pub mod panics;
 pub mod replay;
 pub mod runs;
 pub mod tools;

@@ -264,7 +264,9 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
     let max_steps = match &new_branch {
         Some(_) => req.max_steps,
         None => {
-            let stopped = !complete || summary["result"] == "interrupted";
+            // Stopped from outside, by a panic, or cut short: as far as it went.
+            let stopped =
+                !complete || summary["result"] == "interrupted" || summary["result"] == "crashed";
             req.max_steps.or(stopped.then_some(recorded_steps))
         }
     };

@@ -66,15 +66,27 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     let console = Console::new(cfg.sinks.stdout, true);
     let wall0 = Instant::now();
     let stop = &signals.stop;
-    let pacer = cfg
-        .pace
-        .map(|p| move |sim: &Simulation| pace_until(wall0, sim.time() / p, stop));
+    let pace = cfg.pace;
+    let fault = super::panics::fault_step();
+    let after_step = move |sim: &Simulation| {
+        if fault == Some(sim.steps()) {
+            panic!(
+                "injected fault after step {} ({})",
+                sim.steps(),
+                super::panics::FAULT_ENV
+            );
+        }
+        if let Some(p) = pace {
+            pace_until(wall0, sim.time() / p, stop);
+        }
+    };
+    let hooked = pace.is_some() || fault.is_some();
     let summary = recorded_run(
         cfg.scenario.clone(),
         assets,
         &cfg.sinks,
         RunOptions {
-            after_step: pacer.as_ref().map(|f| f as &dyn Fn(&Simulation)),
+            after_step: hooked.then_some(&after_step as &dyn Fn(&Simulation)),
             stop: Some(&signals.stop),
             max_steps: cfg.max_steps,
             trace_search: cfg.debug_optimizer,
@@ -90,6 +102,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         Outcome::Reached => ExitCode::SUCCESS,
         Outcome::Interrupted => ExitCode::from(signals.exit_code()),
         Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
+        Outcome::Crashed => ExitCode::from(101),
     })
 }
 
@@ -149,7 +162,7 @@ pub(super) fn recorded_sim_run(
     };
     let mut primary = streams.primary;
     let mut live = streams.live;
-    let mut summary = {
+    let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut all: Vec<&mut dyn Observer> = Vec::new();
         if let Some(o) = primary.as_mut() {
             all.push(o);
@@ -159,6 +172,33 @@ pub(super) fn recorded_sim_run(
         }
         all.push(&mut console);
         sim::run(&mut sim, &mut Each(all), opts)
+    }));
+    let mut summary = match ran {
+        Ok(summary) => summary,
+        // A panic mid-run: end the recording with what happened, where.
+        Err(_) => {
+            let message = super::panics::last();
+            sim.mark_crashed();
+            let summary = sim.summary(wall0.elapsed(), &recording);
+            let finished = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                for o in [primary.as_mut(), live.as_mut()].into_iter().flatten() {
+                    o.crashed(&sim, &message);
+                    o.finish(&sim, &summary);
+                }
+            }));
+            console.say(&format!(
+                "rhplan: error: the run crashed at step {}: {message}",
+                sim.steps()
+            ));
+            if finished.is_err() {
+                return Err(Failure::Runtime(anyhow::anyhow!(
+                    "the run crashed at step {} and its recording could not be finished; \
+                     the partial file holds the steps before it",
+                    sim.steps()
+                )));
+            }
+            summary
+        }
     };
     let log_error = primary.as_ref().and_then(|o| o.error()).map(str::to_owned);
     if let Some(e) = live.as_ref().and_then(|o| o.error()) {

@@ -43,6 +43,8 @@ pub enum Outcome {
     /// Stopped from outside (a signal).
     #[default]
     Interrupted,
+    /// A panic ended it (the recording says where).
+    Crashed,
 }
 
 /// The header of [`Simulation::track_csv`].
@@ -698,6 +700,10 @@ impl Simulation {
     /// How the run ended, once it has.
     pub fn outcome(&self) -> Option<Outcome> {
         self.outcome
+    }
+    /// Marks the run as ended by a panic ([`Outcome::Crashed`]).
+    pub fn mark_crashed(&mut self) {
+        self.outcome = Some(Outcome::Crashed);
     }
     /// True when the level set predates the latest map change.
     pub fn level_set_is_stale(&self) -> bool {

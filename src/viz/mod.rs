@@ -1289,6 +1289,17 @@ impl RerunObserver {
         self.close_at(sim, sim.steps(), sim.time(), note);
     }
 
+    /// A panic ended the run at its current step: `message` (with where)
+    /// as an ERROR line in `events/run`; [`Observer::finish`] follows.
+    pub fn crashed(&mut self, sim: &Simulation, message: &str) {
+        self.set_time(sim.steps(), sim.time());
+        self.log(
+            paths::EVENTS_RUN,
+            &rerun::TextLog::new(format!("CRASH at step {}: {message}", sim.steps()))
+                .with_level(rerun::TextLogLevel::ERROR),
+        );
+    }
+
     /// Ends the recording at step `step`, time `t` (an earlier moment than
     /// the simulation's own, for figures): `note` in `events/run`, a flush.
     pub fn close_at(&mut self, sim: &Simulation, step: u64, t: f64, note: &str) {

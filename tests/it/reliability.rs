@@ -601,3 +601,46 @@ fn saving_never_clobbers_nodes_links_or_a_racing_run() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 14, item 1: a panic mid-run still leaves a complete recording
+/// that says what happened and where, with `result = "crashed"`, exit 101;
+/// the crashed run replays as far as it went.
+#[test]
+fn a_panic_ends_the_recording_with_the_message_and_exit_101() {
+    let dir = scratch("crash");
+    let rrd = dir.join("crash.rrd");
+    let out = rhplan()
+        .env(rhplan::app::panics::FAULT_ENV, "5")
+        .args(["run", "--scenario", SMALL, "--save"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(101), "{err}");
+    assert!(err.contains("injected fault after step 5"), "{err}");
+    no_partials(&dir);
+    let rec = rhplan::rrd::read(&rrd).unwrap();
+    let summary = rec.summary().expect("the summary is written");
+    assert_eq!(summary["result"], "crashed");
+    assert_eq!(summary["steps"], 5);
+    assert_eq!(
+        rec.rows["world/plan/local"], 5,
+        "every finished step is recorded"
+    );
+    let crash: Vec<_> = rec
+        .events
+        .iter()
+        .filter(|e| e.path == "events/run" && e.text.starts_with("CRASH"))
+        .collect();
+    assert_eq!(crash.len(), 1, "{:?}", rec.events);
+    assert_eq!(crash[0].step, 5);
+    assert!(crash[0].text.contains("injected fault") && crash[0].text.contains("src/app/runs.rs:"));
+    assert!(rec.track_csv.is_some());
+    let (code, out, err) = call(&["replay", rrd.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("track matches the recording: 31 samples"),
+        "{out}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
