@@ -353,6 +353,9 @@ pub struct RerunObserver {
     /// How long the final flush may wait (a live viewer that went away
     /// must not hold the run up); `None` waits until done (files).
     flush_timeout: Option<std::time::Duration>,
+    /// Flush at a step boundary once this long has passed since the last
+    /// flush ([`sinks::FILE_FLUSH_EVERY`] for saved files).
+    step_flushes: Option<(std::time::Duration, std::time::Instant)>,
 }
 
 impl RerunObserver {
@@ -378,11 +381,18 @@ impl RerunObserver {
             values: None,
             error: None,
             flush_timeout: None,
+            step_flushes: None,
         }
     }
 
-    /// The same, with the final flush bounded by `timeout` (for a live
-    /// viewer's stream).
+    /// The same, flushed at the first step boundary `every` after the
+    /// previous flush (a saved file: see [`sinks::FILE_FLUSH_EVERY`]).
+    pub fn with_step_flushes(mut self, every: std::time::Duration) -> Self {
+        self.step_flushes = Some((every, std::time::Instant::now()));
+        self
+    }
+
+    /// Bounds the final flush by `timeout` (a live viewer).
     pub fn with_flush_timeout(mut self, timeout: std::time::Duration) -> Self {
         self.flush_timeout = Some(timeout);
         self
@@ -1256,6 +1266,14 @@ impl Observer for RerunObserver {
                     paths::EVENTS_THEOREM,
                     &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
                 );
+            }
+        }
+        if let Some((every, last)) = self.step_flushes {
+            if last.elapsed() >= every {
+                if let Err(e) = self.rec.flush_async() {
+                    self.error.get_or_insert(e.to_string());
+                }
+                self.step_flushes = Some((every, std::time::Instant::now()));
             }
         }
     }

@@ -19,6 +19,10 @@ use super::blueprint::blueprint;
 use super::{RerunObserver, Scenery};
 use std::sync::Arc;
 
+/// A saved recording is flushed at the first step boundary this long after
+/// its previous flush (and at the end).
+pub const FILE_FLUSH_EVERY: Duration = Duration::from_millis(500);
+
 /// The application id every rhplan recording carries.
 const APP_ID: &str = "rhplan";
 
@@ -145,9 +149,24 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
             .recording_id(id.clone())
             .with_blueprint(blueprint())
     };
+    // A saved file or stdout: the batcher never flushes on its own clock
+    // (only past 2 MiB of an entity's rows); the observer flushes at step
+    // boundaries instead, every FILE_FLUSH_EVERY at most, so the chunks end
+    // with whole steps and a killed run's file holds every step up to the
+    // last flush. (Per-step flushes made the riverine recording 23.8 MB
+    // against 9.3 MB; the batcher's own 200 ms tick cut steps in two.)
+    let saved = || {
+        builder().batcher_config(rerun::log::ChunkBatcherConfig {
+            flush_tick: Duration::MAX,
+            ..rerun::log::ChunkBatcherConfig::DEFAULT
+        })
+    };
     if sinks.stdout {
         return Ok(Streams {
-            primary: Some(RerunObserver::new(builder().stdout()?, Arc::clone(scenery))),
+            primary: Some(
+                RerunObserver::new(saved().stdout()?, Arc::clone(scenery))
+                    .with_step_flushes(FILE_FLUSH_EVERY),
+            ),
             live: None,
             names: vec!["stdout".into()],
         });
@@ -161,10 +180,10 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
         let tmp = partial_path(path);
         create_exclusive(&tmp)?;
         let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
-        primary = Some(RerunObserver::new(
-            builder().set_sinks((sink,))?,
-            Arc::clone(scenery),
-        ));
+        primary = Some(
+            RerunObserver::new(saved().set_sinks((sink,))?, Arc::clone(scenery))
+                .with_step_flushes(FILE_FLUSH_EVERY),
+        );
         names.push(path.display().to_string());
     }
     let mut urls = Vec::new();

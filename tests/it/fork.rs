@@ -211,7 +211,18 @@ fn a_fork_retraces_its_parent_then_changes_and_says_where_it_parts() {
 fn a_recording_cut_short_still_replays_as_far_as_it_goes() {
     let dir = scratch("cut");
     let full = dir.join("full.rrd");
-    let (code, _, err) = call(&["run", "--scenario", SMALL, "--save", full.to_str().unwrap()]);
+    // At 60× real time the 46 steps take about 4.6 s, so the file is
+    // flushed (every 0.5 s, at step boundaries) about 9 times before the
+    // end writes meta/summary and meta/track.
+    let (code, _, err) = call(&[
+        "run",
+        "--scenario",
+        SMALL,
+        "--pace",
+        "60",
+        "--save",
+        full.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     // What a killed writer leaves: the first 60% of the bytes, no
     // meta/track, no summary, the last message broken.

@@ -644,3 +644,52 @@ fn a_panic_ends_the_recording_with_the_message_and_exit_101() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 14, item 1: `kill -9` leaves `NAME.<pid>.partial` holding whole
+/// steps up to its last flush (at most `FILE_FLUSH_EVERY` before the
+/// kill), which decodes and replays as far as it goes.
+#[test]
+fn a_killed_run_leaves_a_partial_file_that_replays_as_far_as_it_goes() {
+    let dir = scratch("kill9");
+    let rrd = dir.join("k.rrd");
+    // 30× real time: a 6 s step every 0.2 s.
+    let mut child = rhplan()
+        .args(["run", "--scenario", SMALL, "--pace", "30", "--save"])
+        .arg(&rrd)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(2500));
+    let pid = child.id();
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !rrd.exists(),
+        "a killed run never names its file as complete"
+    );
+    let partial = dir.join(format!("k.rrd.{pid}.partial"));
+    let rec = rhplan::rrd::read(&partial).unwrap();
+    assert!(rec.summary_json.is_none());
+    let (track, complete) = rec.track().unwrap();
+    assert!(!complete);
+    let last_step: u64 = track
+        .lines()
+        .last()
+        .unwrap()
+        .rsplit(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // About 12 steps were made; the last flush was at most 0.5 s (2–3
+    // steps) before the kill.
+    assert!(last_step >= 5, "only {last_step} steps survived");
+    let (code, out, err) = call(&["replay", partial.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("bit for bit (as far as the recording goes)"),
+        "{out}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
