@@ -97,6 +97,32 @@ pub const PLAN_EVALS: &str = "plots/optimizer/evals";
 /// The scenario as TOML, seed, version.
 pub const META_SCENARIO: &str = "meta/scenario";
 
+/// The recording property (Rerun's `__properties/rhplan`, static) that
+/// names the run, so a directory of recordings served by `rerun server -d`
+/// can be filtered: `scenario`, `seed` and `policy` from the start,
+/// `result`, `steps`, `level_set_updates`, `matching_failures` and
+/// `collisions` at the end.
+pub const PROPERTIES: &str = "rhplan";
+/// The entity Rerun stores [`PROPERTIES`] at.
+pub const PROPERTIES_ENTITY: &str = "__properties/rhplan";
+/// Property fields: the scenario's name (text) …
+pub const PROPERTY_SCENARIO: &str = "scenario";
+/// … the seed (count) …
+pub const PROPERTY_SEED: &str = "seed";
+/// … the replanning policy (text) …
+pub const PROPERTY_POLICY: &str = "policy";
+/// … at the end: the result (`reached`, `unreachable`, `timeout`,
+/// `interrupted`; text) …
+pub const PROPERTY_RESULT: &str = "result";
+/// … the steps (count) …
+pub const PROPERTY_STEPS: &str = "steps";
+/// … the level-set updates (count) …
+pub const PROPERTY_UPDATES: &str = "level_set_updates";
+/// … the failed matching checks (count) …
+pub const PROPERTY_FAILURES: &str = "matching_failures";
+/// … and the collisions (count).
+pub const PROPERTY_COLLISIONS: &str = "collisions";
+
 /// The run's summary as JSON, at the end.
 pub const META_SUMMARY: &str = "meta/summary";
 /// The executed track as full-precision CSV, at the end.

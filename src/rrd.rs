@@ -115,6 +115,11 @@ pub struct Recording {
     pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
     /// The last Transform3D translation and scale per entity path.
     pub placements: BTreeMap<String, Placement>,
+    /// Rerun's recording properties (the `__properties/…` entities): per
+    /// entity path, each field's last value as text.
+    pub properties: BTreeMap<String, BTreeMap<String, String>>,
+    /// The last `step` any row was logged at (static rows aside).
+    pub last_step: Option<i64>,
 }
 
 /// Decodes the recording file at `path`.
@@ -167,6 +172,27 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         *r.rows.entry(path.clone()).or_default() += chunk.num_rows();
+        if let Some(last) = chunk
+            .timelines()
+            .get(&step)
+            .and_then(|c| c.times_raw().iter().copied().max())
+        {
+            r.last_step = Some(r.last_step.map_or(last, |l| l.max(last)));
+        }
+        if path.starts_with("__properties") {
+            for (field, column) in chunk.components().iter() {
+                let values = column.list_array.values();
+                let last = values.len().checked_sub(1).and_then(|k| {
+                    rerun::external::arrow::util::display::array_value_to_string(values, k).ok()
+                });
+                if let Some(v) = last {
+                    r.properties
+                        .entry(path.clone())
+                        .or_default()
+                        .insert(field.to_string(), v);
+                }
+            }
+        }
         for batch in chunk.iter_slices::<String>(text_log) {
             r.texts
                 .entry(path.clone())
@@ -372,6 +398,14 @@ impl Recording {
             prior,
             truth,
         })
+    }
+
+    /// The rhplan recording property `field` ([`paths::PROPERTIES`]), as text.
+    pub fn property(&self, field: &str) -> Option<&str> {
+        self.properties
+            .get(paths::PROPERTIES_ENTITY)?
+            .get(field)
+            .map(String::as_str)
     }
 
     /// The recorded summary, parsed.

@@ -501,6 +501,22 @@ impl RerunObserver {
             paths::META_SCENARIO,
             &rerun::TextDocument::from_markdown(text),
         );
+        let policy = sc.replanning.policy.to_string();
+        let name = format!("{} seed {} {}", sc.name, sc.seed, policy);
+        let props = Properties::default()
+            .text(paths::PROPERTY_SCENARIO, &sc.name)
+            .count(paths::PROPERTY_SEED, sc.seed)
+            .text(paths::PROPERTY_POLICY, &policy);
+        self.send_properties(props);
+        let r = self.rec.send_recording_name(name);
+        self.ok(r);
+    }
+
+    /// Logs `props` as the recording's [`paths::PROPERTIES`] property
+    /// (Rerun's `__properties/…` entity), static.
+    fn send_properties(&mut self, props: Properties) {
+        let r = self.rec.send_property(paths::PROPERTIES, &props.0);
+        self.ok(r);
     }
 
     /// Logs the belief map if it changed, at most every [`BELIEF_EVERY`]
@@ -1137,6 +1153,20 @@ impl Observer for RerunObserver {
             paths::META_TRACK,
             &rerun::TextDocument::new(sim.track_csv()),
         );
+        let result = serde_json::to_value(summary.result).expect("outcomes serialize");
+        let props = Properties::default()
+            .text(paths::PROPERTY_RESULT, result.as_str().unwrap_or_default())
+            .count(paths::PROPERTY_STEPS, summary.steps)
+            .count(
+                paths::PROPERTY_UPDATES,
+                u64::from(summary.level_set_updates),
+            )
+            .count(
+                paths::PROPERTY_FAILURES,
+                u64::from(summary.matching_failures),
+            )
+            .count(paths::PROPERTY_COLLISIONS, u64::from(summary.collisions));
+        self.send_properties(props);
         let text = format!(
             "END {:?}: {} steps, {:.0} s simulated, {} level-set updates, {} matching failures, {} collisions",
             summary.result,
@@ -1175,6 +1205,25 @@ impl RerunObserver {
         if let Err(e) = flushed {
             self.error.get_or_insert(e.to_string());
         }
+    }
+}
+
+/// Recording properties being put together: named text and count fields
+/// (Arrow `Utf8` and `UInt64`, so a catalog can filter on them).
+#[derive(Default)]
+struct Properties(rerun::AnyValues);
+
+impl Properties {
+    fn text(self, field: &'static str, value: &str) -> Self {
+        use rerun::external::arrow::array::StringArray;
+        let array = Arc::new(StringArray::from(vec![value.to_owned()]));
+        Self(self.0.with_component_from_data(field, array))
+    }
+
+    fn count(self, field: &'static str, value: u64) -> Self {
+        use rerun::external::arrow::array::UInt64Array;
+        let array = Arc::new(UInt64Array::from(vec![value]));
+        Self(self.0.with_component_from_data(field, array))
     }
 }
 
