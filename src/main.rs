@@ -45,7 +45,19 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Compare(args) => app::compare(args),
         Command::Batch(args) => app::batch(args),
         Command::Replay { recording, save } => app::replay(&recording, save.as_deref()),
-        Command::Inspect { recording } => app::inspect(&recording),
+        Command::Inspect {
+            recording,
+            failures,
+            step,
+            json,
+        } => {
+            let view = match (failures, step) {
+                (_, Some(n)) => app::inspect::View::Step(n),
+                (true, None) => app::inspect::View::Failures,
+                (false, None) => app::inspect::View::Overview,
+            };
+            app::inspect(&recording, view, json)
+        }
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),
         Command::Generate {

@@ -120,10 +120,24 @@ pub struct Recording {
     pub properties: BTreeMap<String, BTreeMap<String, String>>,
     /// The last `step` any row was logged at (static rows aside).
     pub last_step: Option<i64>,
+    /// Set when the file ends in the middle of a message (a cut or crashed
+    /// recording): the decoder's error; the rest holds what came before.
+    pub truncated: Option<String>,
 }
 
 /// Decodes the recording file at `path`.
 pub fn read(path: &Path) -> anyhow::Result<Recording> {
+    let (msgs, truncated) = messages(path)?;
+    let mut r = decode(msgs);
+    r.truncated = truncated;
+    Ok(r)
+}
+
+/// The messages of the recording file at `path`, and the decoder's error
+/// when the file ends in the middle of one (a cut or crashed recording:
+/// the messages before the cut are kept). A file that yields no message
+/// at all is not a recording.
+pub fn messages(path: &Path) -> anyhow::Result<(Vec<LogMsg>, Option<String>)> {
     let shown = path.display();
     if path.is_dir() {
         bail!("{shown}: is a directory, not a recording");
@@ -131,15 +145,23 @@ pub fn read(path: &Path) -> anyhow::Result<Recording> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {shown}"))?;
     let reader = std::io::BufReader::new(file);
     let mut msgs = Vec::new();
+    let mut truncated = None;
     for msg in DecoderApp::decode_lazy(reader) {
-        msgs.push(
-            msg.map_err(|e| anyhow::anyhow!("{shown}: not a readable Rerun recording ({e})"))?,
-        );
+        match msg {
+            Ok(m) => msgs.push(m),
+            Err(e) if msgs.is_empty() => {
+                bail!("{shown}: not a readable Rerun recording ({e})")
+            }
+            Err(e) => {
+                truncated = Some(e.to_string());
+                break;
+            }
+        }
     }
     if msgs.is_empty() {
         bail!("{shown}: not a Rerun recording (no messages)");
     }
-    Ok(decode(msgs))
+    Ok((msgs, truncated))
 }
 
 /// Decodes the messages of the recording store (the blueprint is skipped).

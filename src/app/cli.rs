@@ -47,12 +47,24 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         save: Option<PathBuf>,
     },
-    /// Print the scenario, the summary and the matching events, step by
-    /// step, of a recording.
+    /// Triage a recording: the run, its summary and only the steps worth a
+    /// look (failed checks, level-set updates, warnings); or the failed
+    /// checks; or everything at one step.
     Inspect {
-        /// An .rrd written by rhplan.
+        /// An .rrd written by rhplan (a partial one too).
         #[arg(value_name = "REC.rrd")]
         recording: PathBuf,
+        /// Only the failed matching checks: step, attempt, reason, margin,
+        /// angle, action.
+        #[arg(long, conflicts_with = "step")]
+        failures: bool,
+        /// Everything recorded at step N: its checks, the optimizer's
+        /// starts, every scalar, every event.
+        #[arg(long, value_name = "N")]
+        step: Option<u64>,
+        /// The same content as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Solve the Eikonal equation on a .npy slowness grid (numpy interop).
     Levelset(LevelsetArgs),

@@ -4,7 +4,8 @@
 //! was bad (exit 2) or something failed while running (exit 1).
 //!
 //! - [`args`]: the flags, validated into configurations;
-//! - [`runs`]: `run`, `compare`, `replay`, `inspect`;
+//! - [`runs`]: `run`, `compare`, `replay`;
+//! - [`inspect`](mod@inspect): `inspect`, a recording read back for triage;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -18,12 +19,14 @@ pub mod batch;
 pub mod cli;
 pub mod console;
 pub mod figures;
+pub mod inspect;
 pub mod runs;
 pub mod tools;
 
 pub use batch::batch;
 pub use figures::figures;
-pub use runs::{compare, inspect, replay, run};
+pub use inspect::inspect;
+pub use runs::{compare, replay, run};
 pub use tools::{generate, levelset, scenario, scenarios};
 
 /// Why a command failed.

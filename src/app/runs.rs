@@ -1,5 +1,4 @@
-//! The commands that run the planner: `run`, `compare`, `replay`, and
-//! `inspect`, which reads what a run recorded.
+//! The commands that run the planner: `run`, `compare`, `replay`.
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -13,7 +12,6 @@ use super::cli::{CompareArgs, RunArgs};
 use super::console::{compare_table, summary_text, Console};
 use super::Failure;
 use crate::config::{self, Policy, Scenario};
-use crate::paths;
 use crate::sim::{self, Each, Observer, Outcome, RunOptions, Simulation};
 use crate::viz::sinks::{self, partial_path, Sinks};
 use crate::viz::Scenery;
@@ -318,45 +316,4 @@ fn first_difference(recorded: &str, replayed: &str) -> Option<String> {
         b.get(k).unwrap_or(&"(none)"),
         max_dev
     ))
-}
-
-/// `rhplan inspect`: what a recording holds, in text.
-pub fn inspect(path: &Path) -> Result<ExitCode, Failure> {
-    let rec = crate::rrd::read(path).map_err(Failure::Input)?;
-    let toml = rec.scenario_toml().ok_or_else(|| {
-        Failure::Input(anyhow::anyhow!(
-            "{}: no meta/scenario document: not an rhplan recording",
-            path.display()
-        ))
-    })?;
-    let header = rec
-        .scenario_doc
-        .as_deref()
-        .and_then(|d| d.lines().find(|l| l.starts_with("seed ")))
-        .unwrap_or("");
-    println!("== scenario ({header})\n{toml}");
-    match rec.summary_json.as_deref() {
-        Some(json) => println!("== summary\n{json}\n"),
-        None => println!("== summary\n(none: the run did not finish)\n"),
-    }
-    println!("== matching events");
-    let mut fails = 0;
-    for ev in rec
-        .events
-        .iter()
-        .filter(|e| e.path == paths::EVENTS_MATCHING)
-    {
-        fails += usize::from(ev.text.starts_with("FAIL"));
-        println!("step {:>4}  {}", ev.step, ev.text);
-    }
-    let checks = rec
-        .events
-        .iter()
-        .filter(|e| e.path == paths::EVENTS_MATCHING)
-        .count();
-    println!("({checks} checks, {fails} failed)");
-    for ev in rec.events.iter().filter(|e| e.path == paths::EVENTS_RUN) {
-        println!("\n== end (step {})\n{}", ev.step, ev.text);
-    }
-    Ok(ExitCode::SUCCESS)
 }

@@ -249,17 +249,15 @@ fn a_recording_reproduces_itself_and_inspect_reads_it() {
     ]);
     assert_eq!(code, 130, "{err}");
 
-    // inspect: the scenario, the summary, every check by step.
+    // inspect: the run and its summary (the rest in tests/it/triage.rs).
     let (code, out, err) = call(&["inspect", rrd.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("name = \"small\""), "{out}");
-    assert!(out.contains("imagery = \"imagery.jpg\""), "{out}");
-    assert!(out.contains("\"result\": \"interrupted\""), "{out}");
+    assert!(
+        out.starts_with("small  seed 3  policy matching+stall"),
+        "{out}"
+    );
     assert!(out.contains("commit "), "{out}");
-    let checks: Vec<&str> = out.lines().filter(|l| l.starts_with("step ")).collect();
-    assert_eq!(checks.len(), 12, "{out}");
-    assert!(checks[0].starts_with("step    0  PASS"), "{}", checks[0]);
-    assert!(checks[11].starts_with("step   11  "), "{}", checks[11]);
+    assert!(out.contains("interrupted after 12 steps"), "{out}");
 
     // replay: the same 12 steps, bit for bit, recorded again on request.
     let again = dir.join("again.rrd");
