@@ -3,10 +3,35 @@
 
 use rayon::prelude::*;
 
-use crate::config::Scenario;
+use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
 use crate::levelset::{fast_marching, Order};
-use crate::sim::{self, NoopObserver, Outcome, RunOptions, Summary};
+use crate::sim::{self, NoopObserver, Observer, Outcome, RunOptions, Summary};
+
+/// Records a batch's runs (`rhplan batch --save-failures`): opened before
+/// each run, on the thread that runs it.
+pub trait Recorder: Sync {
+    /// The observer of run `index`, `scenario` on `assets`.
+    fn open(
+        &self,
+        index: usize,
+        scenario: &Scenario,
+        assets: &Assets,
+    ) -> anyhow::Result<Box<dyn RunRecording>>;
+}
+
+/// One run's recording.
+pub trait RunRecording: Observer {
+    /// After the run: keep the recording or drop it, given the run's
+    /// summary; returns where it was kept (empty when dropped).
+    fn close(self: Box<Self>, summary: &Summary) -> anyhow::Result<String>;
+}
+
+/// A run that a batch counts as bad: it did not reach the goal, or it
+/// entered true land on the way.
+pub fn failed(summary: &Summary) -> bool {
+    summary.result != Outcome::Reached || summary.collisions > 0
+}
 
 /// One run of a batch.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -44,17 +69,34 @@ pub fn shortest_path(truth: &Grid<bool>, start: crate::grid::Pos, goal: crate::g
     *fast_marching(&slow, g, Order::Second).get(s.0, s.1)
 }
 
-/// Runs `scenario` to its end, unrecorded, and makes its row.
-pub fn run_one(index: usize, scenario: anyhow::Result<Scenario>) -> Row {
+/// Runs `scenario` to its end and makes its row; recorded when `recorder`
+/// is given (the row's `recording` says where a kept recording went).
+pub fn run_one(
+    index: usize,
+    scenario: anyhow::Result<Scenario>,
+    recorder: Option<&dyn Recorder>,
+) -> Row {
     let built = scenario.and_then(|s| {
         let assets = s.load_assets()?;
         let shortest =
             (shortest_path(&assets.truth, s.start(), s.goal()) - s.mission.goal_radius).max(0.0);
-        Ok((s.simulation(assets)?, shortest))
+        let recording = recorder.map(|r| r.open(index, &s, &assets)).transpose()?;
+        Ok((s.simulation(assets)?, shortest, recording))
     });
     match built {
-        Ok((mut sim, shortest)) => {
-            let summary = sim::run(&mut sim, &mut NoopObserver, RunOptions::default());
+        Ok((mut sim, shortest, recording)) => {
+            let mut error = String::new();
+            let summary = match recording {
+                Some(mut rec) => {
+                    let mut summary = sim::run(&mut sim, rec.as_mut(), RunOptions::default());
+                    match rec.close(&summary) {
+                        Ok(kept) => summary.recording = kept,
+                        Err(e) => error = format!("recording: {e:#}"),
+                    }
+                    summary
+                }
+                None => sim::run(&mut sim, &mut NoopObserver, RunOptions::default()),
+            };
             Row {
                 index,
                 path_ratio: if shortest.is_finite() {
@@ -65,7 +107,7 @@ pub fn run_one(index: usize, scenario: anyhow::Result<Scenario>) -> Row {
                 shortest_path_m: shortest,
                 truth_has_path: shortest.is_finite(),
                 summary,
-                error: String::new(),
+                error,
             }
         }
         Err(e) => Row {
@@ -79,15 +121,24 @@ pub fn run_one(index: usize, scenario: anyhow::Result<Scenario>) -> Row {
     }
 }
 
-/// Runs `scenarios` in parallel (on the current rayon pool), calling
-/// `done` as each finishes (in completion order); returns the rows in batch
-/// order.
+/// Runs `scenarios` in parallel (on the current rayon pool), unrecorded,
+/// calling `done` as each finishes (in completion order); returns the rows
+/// in batch order.
 pub fn run_all(scenarios: Vec<anyhow::Result<Scenario>>, done: &(dyn Fn(&Row) + Sync)) -> Vec<Row> {
+    run_all_recorded(scenarios, None, done)
+}
+
+/// [`run_all`], each run recorded by `recorder` when given.
+pub fn run_all_recorded(
+    scenarios: Vec<anyhow::Result<Scenario>>,
+    recorder: Option<&dyn Recorder>,
+    done: &(dyn Fn(&Row) + Sync),
+) -> Vec<Row> {
     let mut rows: Vec<Row> = scenarios
         .into_par_iter()
         .enumerate()
         .map(|(k, s)| {
-            let row = run_one(k, s);
+            let row = run_one(k, s, recorder);
             done(&row);
             row
         })
@@ -178,30 +229,48 @@ impl Aggregate {
         }
     }
 
-    /// The table `rhplan batch` prints.
+    /// The table `rhplan batch` prints (`n/a` where no run gives a value).
     pub fn table(&self) -> String {
+        let rate = if self.success_rate.is_finite() {
+            format!("{:.1}%", 100.0 * self.success_rate)
+        } else {
+            "n/a".into()
+        };
+        let ratio = if self.path_ratio_mean.is_finite() {
+            format!(
+                "mean {:.3}, median {:.3}, max {:.3}",
+                self.path_ratio_mean, self.path_ratio_median, self.path_ratio_max
+            )
+        } else {
+            "n/a (no run reached the goal)".into()
+        };
+        let updates = if self.updates_mean.is_finite() {
+            format!("{:.2}", self.updates_mean)
+        } else {
+            "n/a".into()
+        };
         format!(
             "runs {}  (errors {})\n\
-             reached {} of {} with a true path: success rate {:.1}%\n\
+             reached {} of {} with a true path: success rate {rate}\n\
              unreachable {}, timeout {}\n\
-             collisions {} (in {} runs)\n\
-             level-set updates per run {:.2}\n\
-             path / shortest path (reached runs): mean {:.3}, median {:.3}, max {:.3}",
+             collisions {} (in {})\n\
+             level-set updates per run {updates}\n\
+             path / shortest path (reached runs): {ratio}",
             self.runs,
             self.errors,
             self.reached,
             self.with_path,
-            100.0 * self.success_rate,
             self.unreachable,
             self.timeout,
             self.collisions,
-            self.runs_with_collisions,
-            self.updates_mean,
-            self.path_ratio_mean,
-            self.path_ratio_median,
-            self.path_ratio_max
+            plural(self.runs_with_collisions as u64, "run", "runs"),
         )
     }
+}
+
+/// `n` and the noun, singular for 1: `1 update`, `2 updates`.
+pub fn plural(n: u64, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 /// The rows as CSV: a header of every field (the summary's flattened), one

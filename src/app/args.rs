@@ -175,6 +175,8 @@ pub struct BatchConfig {
     pub csv: PathBuf,
     /// `--summary-json`.
     pub summary_json: Option<PathBuf>,
+    /// `--save-failures`.
+    pub save_failures: Option<PathBuf>,
 }
 
 impl BatchConfig {
@@ -190,6 +192,11 @@ impl BatchConfig {
         if let Some(p) = &a.summary_json {
             check_output_file("--summary-json", p)?;
         }
+        if let Some(dir) = &a.save_failures {
+            if dir.exists() && !dir.is_dir() {
+                bail!("--save-failures {}: is not a directory", dir.display());
+            }
+        }
         let policy = a.policy;
         let make = |k: u64| -> anyhow::Result<Scenario> {
             let seed = a.seed.checked_add(k).context("--seed: seeds overflow")?;
@@ -201,6 +208,9 @@ impl BatchConfig {
             if let Some(p) = policy {
                 s.replanning.policy = p;
             }
+            if let Some(u) = a.level_set_update {
+                s.replanning.level_set_update = u;
+            }
             Ok(s)
         };
         // Bad flags or a bad scenario file fail at once, not in every row.
@@ -211,6 +221,7 @@ impl BatchConfig {
             jobs: a.jobs.unwrap_or(0),
             csv: a.csv,
             summary_json: a.summary_json,
+            save_failures: a.save_failures,
         })
     }
 }

@@ -1,7 +1,9 @@
 //! `rhplan batch`: many runs in parallel on [`crate::batch`], reported
 //! row by row (or on a progress bar), then the CSV and the aggregate.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use anyhow::Context;
 
@@ -9,13 +11,126 @@ use super::args::BatchConfig;
 use super::cli::BatchArgs;
 use super::runs::write_json;
 use super::Failure;
-use crate::batch::{self, Aggregate};
-use crate::sim::Outcome;
+use crate::batch::{self, plural, Aggregate, RunRecording};
+use crate::config::{Assets, Scenario};
+use crate::sim::{MatchingEvent, Observer, Simulation, StepReport, Summary, UpdateReason};
+use crate::viz::sinks::{self, partial_path, Sinks};
+use crate::viz::{RerunObserver, Scenery};
+
+/// The file a run's recording is kept under in `--save-failures DIR`:
+/// `SCENARIO-seedSEED.rrd` (characters other than letters, digits, `-`,
+/// `_` and `.` in the name replaced by `_`).
+pub fn failure_file(dir: &Path, scenario: &Scenario) -> PathBuf {
+    let name: String = scenario
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    dir.join(format!("{name}-seed{}.rrd", scenario.seed))
+}
+
+/// `--save-failures DIR`: every run is recorded to its
+/// [`failure_file`]'s `.partial`, kept (renamed into place) when the run
+/// failed ([`batch::failed`]), deleted when not.
+struct SaveFailures {
+    dir: PathBuf,
+}
+
+impl batch::Recorder for SaveFailures {
+    fn open(
+        &self,
+        _index: usize,
+        scenario: &Scenario,
+        assets: &Assets,
+    ) -> anyhow::Result<Box<dyn RunRecording>> {
+        let path = failure_file(&self.dir, scenario);
+        let scenery = Arc::new(Scenery {
+            scenario: scenario.clone(),
+            imagery: assets.imagery.clone(),
+        });
+        let streams = sinks::open(&Sinks::file(Some(path.clone())), &scenery)?;
+        let obs = streams.primary.context("the file stream did not open")?;
+        Ok(Box::new(Kept { obs, path }))
+    }
+}
+
+/// One run's recording under `--save-failures`.
+struct Kept {
+    obs: RerunObserver,
+    path: PathBuf,
+}
+
+impl Observer for Kept {
+    fn start(&mut self, sim: &Simulation) {
+        self.obs.start(sim);
+    }
+    fn level_set(&mut self, sim: &Simulation, reason: UpdateReason, ms: f64) {
+        self.obs.level_set(sim, reason, ms);
+    }
+    fn sensed(&mut self, sim: &Simulation, scan: &crate::sensor::Scan, changed: &[(usize, usize)]) {
+        self.obs.sensed(sim, scan, changed);
+    }
+    fn matching(&mut self, sim: &Simulation, event: &MatchingEvent) {
+        self.obs.matching(sim, event);
+    }
+    fn step(&mut self, sim: &Simulation, report: &StepReport) {
+        self.obs.step(sim, report);
+    }
+    fn finish(&mut self, sim: &Simulation, summary: &Summary) {
+        self.obs.finish(sim, summary);
+    }
+}
+
+impl RunRecording for Kept {
+    fn close(self: Box<Self>, summary: &Summary) -> anyhow::Result<String> {
+        let Kept { obs, path } = *self;
+        let error = obs.error().map(str::to_owned);
+        drop(obs); // closes the file sink and writes its footer
+        let tmp = partial_path(&path);
+        if let Some(e) = error {
+            anyhow::bail!("{e}; the partial file is {}", tmp.display());
+        }
+        if batch::failed(summary) {
+            sinks::publish(&path)
+                .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+            Ok(path.display().to_string())
+        } else {
+            std::fs::remove_file(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+            Ok(String::new())
+        }
+    }
+}
 
 /// `rhplan batch`.
 pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
     let a = BatchConfig::from_cli(a).map_err(Failure::Input)?;
     let scenarios = a.scenarios;
+    let recorder = match &a.save_failures {
+        Some(dir) => {
+            // Never overwrite a recording already there.
+            for s in scenarios.iter().flatten() {
+                let file = failure_file(dir, s);
+                if file.exists() {
+                    return Err(Failure::Input(anyhow::anyhow!(
+                        "--save-failures {}: {} exists; move it away or choose another directory",
+                        dir.display(),
+                        file.display()
+                    )));
+                }
+            }
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating {}", dir.display()))
+                .map_err(Failure::Runtime)?;
+            Some(SaveFailures { dir: dir.clone() })
+        }
+        None => None,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.jobs)
         .build()
@@ -41,13 +156,29 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
         use std::sync::atomic::Ordering::Relaxed;
         let k = finished.fetch_add(1, Relaxed) + 1;
         let s = &row.summary;
-        let bad = !row.error.is_empty() || s.collisions > 0 || s.result != Outcome::Reached;
+        let bad = !row.error.is_empty() || batch::failed(s);
         let fails = failures.fetch_add(usize::from(bad), Relaxed) + usize::from(bad);
         let line = if row.error.is_empty() {
+            let ratio = if row.path_ratio.is_finite() {
+                format!(" ({:.2}× shortest)", row.path_ratio)
+            } else {
+                " (no true path)".into()
+            };
+            let kept = if s.recording.is_empty() {
+                String::new()
+            } else {
+                format!(", recording {}", s.recording)
+            };
             format!(
-                "[{k}/{n}] {} seed {} {}: {:?} in {} steps, {} updates, {} collisions, path {:.0} m ({:.2}× shortest)",
-                s.scenario, s.seed, s.policy, s.result, s.steps, s.level_set_updates,
-                s.collisions, s.path_length_m, row.path_ratio
+                "[{k}/{n}] {} seed {} {}: {:?} in {}, {}, {}, path {:.0} m{ratio}{kept}",
+                s.scenario,
+                s.seed,
+                s.policy,
+                s.result,
+                plural(s.steps, "step", "steps"),
+                plural(u64::from(s.level_set_updates), "update", "updates"),
+                plural(u64::from(s.collisions), "collision", "collisions"),
+                s.path_length_m,
             )
         } else {
             format!("[{k}/{n}] run {}: error: {}", row.index, row.error)
@@ -63,7 +194,8 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
             None => println!("{line}"),
         }
     };
-    let rows = pool.install(|| batch::run_all(scenarios, &done));
+    let rec = recorder.as_ref().map(|r| r as &dyn batch::Recorder);
+    let rows = pool.install(|| batch::run_all_recorded(scenarios, rec, &done));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -72,6 +204,17 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
         .map_err(Failure::Runtime)?;
     let agg = Aggregate::of(&rows);
     println!("\n{}\nrows: {}", agg.table(), a.csv.display());
+    if let Some(dir) = &a.save_failures {
+        let kept = rows
+            .iter()
+            .filter(|r| !r.summary.recording.is_empty())
+            .count();
+        println!(
+            "recordings of the failed runs: {} in {}",
+            kept,
+            dir.display()
+        );
+    }
     if let Some(p) = &a.summary_json {
         write_json(p, &agg)?;
     }

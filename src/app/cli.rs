@@ -149,6 +149,15 @@ pub struct BatchArgs {
     /// Replanning policy of every run (default: the scenario's).
     #[arg(long, value_name = "POLICY")]
     pub policy: Option<Policy>,
+    /// How every run recomputes the level set: full or incremental
+    /// (default: the scenario's).
+    #[arg(long, value_name = "full|incremental")]
+    pub level_set_update: Option<LevelSetUpdate>,
+    /// Record every run and keep the recordings of those that did not
+    /// reach the goal or collided in DIR (`SCENARIO-seedSEED.rrd`, also in
+    /// the CSV's `recording` column); the others are deleted.
+    #[arg(long, value_name = "DIR")]
+    pub save_failures: Option<PathBuf>,
     /// Runs in parallel (default: the number of cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
