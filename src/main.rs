@@ -58,6 +58,22 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
             };
             app::inspect(&recording, view, json)
         }
+        Command::Snapshot {
+            recording,
+            step,
+            out,
+            size,
+            force,
+        } => {
+            let size = app::snapshot::parse_size(&size).map_err(Failure::Input)?;
+            app::snapshot(app::snapshot::SnapshotConfig {
+                recording,
+                step,
+                out,
+                size,
+                force,
+            })
+        }
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),
         Command::Generate {

@@ -66,6 +66,26 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Render one step of a recording to a PNG in the real Rerun viewer,
+    /// headless (needs `rerun` on PATH: pip install rerun-sdk==0.36.3).
+    Snapshot {
+        /// An .rrd written by rhplan.
+        #[arg(value_name = "REC.rrd")]
+        recording: PathBuf,
+        /// The step to show.
+        #[arg(long, value_name = "N")]
+        step: u64,
+        /// The PNG to write.
+        #[arg(long, value_name = "PNG")]
+        out: PathBuf,
+        /// The viewer's window in logical points (the PNG has 2 pixels per
+        /// point on the headless renderer).
+        #[arg(long, value_name = "WxH", default_value = "1600x900")]
+        size: String,
+        /// Overwrite --out if it exists.
+        #[arg(long)]
+        force: bool,
+    },
     /// Solve the Eikonal equation on a .npy slowness grid (numpy interop).
     Levelset(LevelsetArgs),
     /// List the built-in scenarios.

@@ -6,6 +6,8 @@
 //! - [`args`]: the flags, validated into configurations;
 //! - [`runs`]: `run`, `compare`, `replay`;
 //! - [`inspect`](mod@inspect): `inspect`, a recording read back for triage;
+//! - [`snapshot`](mod@snapshot): `snapshot`, one step of a recording rendered
+//!   by the real viewer;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -21,12 +23,14 @@ pub mod console;
 pub mod figures;
 pub mod inspect;
 pub mod runs;
+pub mod snapshot;
 pub mod tools;
 
 pub use batch::batch;
 pub use figures::figures;
 pub use inspect::inspect;
 pub use runs::{compare, replay, run};
+pub use snapshot::snapshot;
 pub use tools::{generate, levelset, scenario, scenarios};
 
 /// Why a command failed.
