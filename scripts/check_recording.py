@@ -57,6 +57,9 @@ REQUIRED = [
     "meta/scenario",
     "meta/summary",
     "meta/track",
+    # Rerun's recording properties: scenario, seed, policy, result, steps,
+    # level-set updates (what `rerun server -d DIR` lists per recording).
+    "__properties/rhplan",
 ]
 REQUIRED_PREFIXES = [
     "plots/timing/",

@@ -226,6 +226,7 @@ pub const REQUIRED: &[&str] = &[
     META_SCENARIO,
     META_SUMMARY,
     META_TRACK,
+    PROPERTIES_ENTITY,
 ];
 
 /// The layers every `rhplan run` recording must hold tiles of (at
