@@ -64,11 +64,6 @@ pub fn snapshot(c: SnapshotConfig) -> Result<ExitCode, Failure> {
             c.out.display()
         )));
     }
-    let Some(viewer) = on_path("rerun") else {
-        return Err(input(anyhow::anyhow!(
-            "no `rerun` viewer on PATH to render with; install the one matching rhplan's SDK: {GET_VIEWER}"
-        )));
-    };
     let (msgs, _) = crate::rrd::messages(&c.recording).map_err(input)?;
     let step = i64::try_from(c.step).unwrap_or(i64::MAX);
     let cut = cut::cut(msgs, step);
@@ -89,6 +84,11 @@ pub fn snapshot(c: SnapshotConfig) -> Result<ExitCode, Failure> {
         }
         Some(_) => {}
     }
+    let Some(viewer) = on_path("rerun") else {
+        return Err(input(anyhow::anyhow!(
+            "no `rerun` viewer on PATH to render with; install the one matching rhplan's SDK: {GET_VIEWER}"
+        )));
+    };
     let dir = std::env::temp_dir().join(format!("rhplan-snapshot-{}", std::process::id()));
     let res = render(&viewer, cut, &dir, &c);
     let _ = std::fs::remove_dir_all(&dir);

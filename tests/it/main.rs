@@ -14,4 +14,5 @@ mod reliability;
 mod sim;
 mod sweep;
 mod theorem;
+mod triage;
 mod workflow;
