@@ -60,7 +60,7 @@ pub fn cut_messages(msgs: Vec<LogMsg>, step: i64) -> (Vec<LogMsg>, CutStats) {
     /// A message, its chunk decoded when it is a recording's timed rows.
     enum Item {
         Keep(LogMsg),
-        Timed(LogMsg, Chunk, Vec<i64>),
+        Timed(LogMsg, Box<Chunk>, Vec<i64>),
     }
     let mut items = Vec::with_capacity(msgs.len());
     // Per (entity, component) under world/, the latest step ≤ `step` it
@@ -103,7 +103,7 @@ pub fn cut_messages(msgs: Vec<LogMsg>, step: i64) -> (Vec<LogMsg>, CutStats) {
                 }
             }
         }
-        items.push(Item::Timed(msg, chunk, times));
+        items.push(Item::Timed(msg, Box::new(chunk), times));
     }
     let mut out = Vec::with_capacity(items.len());
     for item in items {

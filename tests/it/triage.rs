@@ -201,8 +201,7 @@ fn inspect_gives_a_compact_overview_the_failures_and_one_step() {
     let csv = std::fs::read_to_string(&track).unwrap();
     let last7: Vec<f64> = csv
         .lines()
-        .filter(|l| l.ends_with(",7"))
-        .last()
+        .rfind(|l| l.ends_with(",7"))
         .unwrap()
         .split(',')
         .map(|v| v.parse().unwrap())
