@@ -192,7 +192,7 @@ impl About {
                 format!("it goes up to step {l}")
             });
             s.push_str(&format!(
-                "partial recording: no {} (the run did not finish, or the file was cut); {reach}\n",
+                "partial recording: no {} (a run that did not finish, a cut file, or a figure, which ends at its moment); {reach}\n",
                 self.missing.join(", ")
             ));
         }

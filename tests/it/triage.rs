@@ -272,7 +272,7 @@ fn inspect_reads_a_partial_recording_and_says_what_is_missing() {
         "{out}"
     );
     assert!(
-        out.contains("partial recording: no meta/summary, meta/track (the run did not finish, or the file was cut); it goes up to step 10"),
+        out.contains("partial recording: no meta/summary, meta/track (a run that did not finish, a cut file, or a figure, which ends at its moment); it goes up to step 10"),
         "{out}"
     );
     assert!(out.contains("no summary (the run did not finish)"), "{out}");
