@@ -58,6 +58,9 @@ REQUIRED = [
     "meta/summary",
     "meta/track",
     "meta/track_rows",
+    # Rerun's recording properties: scenario, seed, policy, result, steps,
+    # level-set updates (what `rerun server -d DIR` lists per recording).
+    "__properties/rhplan",
 ]
 REQUIRED_PREFIXES = [
     "plots/timing/",

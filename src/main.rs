@@ -53,7 +53,35 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
             max_steps: a.max_steps,
             save: a.save,
         }),
-        Command::Inspect { recording } => app::inspect(&recording),
+        Command::Inspect {
+            recording,
+            failures,
+            step,
+            json,
+        } => {
+            let view = match (failures, step) {
+                (_, Some(n)) => app::inspect::View::Step(n),
+                (true, None) => app::inspect::View::Failures,
+                (false, None) => app::inspect::View::Overview,
+            };
+            app::inspect(&recording, view, json)
+        }
+        Command::Snapshot {
+            recording,
+            step,
+            out,
+            size,
+            force,
+        } => {
+            let size = app::snapshot::parse_size(&size).map_err(Failure::Input)?;
+            app::snapshot(app::snapshot::SnapshotConfig {
+                recording,
+                step,
+                out,
+                size,
+                force,
+            })
+        }
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),
         Command::Generate {

@@ -98,11 +98,6 @@ pub struct Recording {
     pub fork_doc: Option<String>,
     /// The recording's id.
     pub recording_id: Option<String>,
-    /// The largest `step` any row carries (`None`: no row on it).
-    pub last_step: Option<i64>,
-    /// Why decoding stopped early: the file ends in a broken message (a
-    /// run killed while writing); what came before it is here.
-    pub truncated: Option<String>,
     /// The `world/imagery` picture as logged (PNG).
     pub imagery: Option<Vec<u8>>,
     /// The `world/map/truth` picture as logged (PNG, land opaque).
@@ -127,10 +122,29 @@ pub struct Recording {
     pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
     /// The last Transform3D translation and scale per entity path.
     pub placements: BTreeMap<String, Placement>,
+    /// Rerun's recording properties (the `__properties/…` entities): per
+    /// entity path, each field's last value as text.
+    pub properties: BTreeMap<String, BTreeMap<String, String>>,
+    /// The last `step` any row was logged at (static rows aside).
+    pub last_step: Option<i64>,
+    /// Set when the file ends in the middle of a message (a cut or crashed
+    /// recording): the decoder's error; the rest holds what came before.
+    pub truncated: Option<String>,
 }
 
 /// Decodes the recording file at `path`.
 pub fn read(path: &Path) -> anyhow::Result<Recording> {
+    let (msgs, truncated) = messages(path)?;
+    let mut r = decode(msgs);
+    r.truncated = truncated;
+    Ok(r)
+}
+
+/// The messages of the recording file at `path`, and the decoder's error
+/// when the file ends in the middle of one (a cut or crashed recording:
+/// the messages before the cut are kept). A file that yields no message
+/// at all is not a recording.
+pub fn messages(path: &Path) -> anyhow::Result<(Vec<LogMsg>, Option<String>)> {
     let shown = path.display();
     if path.is_dir() {
         bail!("{shown}: is a directory, not a recording");
@@ -138,24 +152,23 @@ pub fn read(path: &Path) -> anyhow::Result<Recording> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {shown}"))?;
     let reader = std::io::BufReader::new(file);
     let mut msgs = Vec::new();
-    let mut broken = None;
+    let mut truncated = None;
     for msg in DecoderApp::decode_lazy(reader) {
         match msg {
             Ok(m) => msgs.push(m),
-            // What a killed run leaves: every message before the cut.
-            Err(e) if !msgs.is_empty() => {
-                broken = Some(e.to_string());
+            Err(e) if msgs.is_empty() => {
+                bail!("{shown}: not a readable Rerun recording ({e})")
+            }
+            Err(e) => {
+                truncated = Some(e.to_string());
                 break;
             }
-            Err(e) => bail!("{shown}: not a readable Rerun recording ({e})"),
         }
     }
     if msgs.is_empty() {
         bail!("{shown}: not a Rerun recording (no messages)");
     }
-    let mut r = decode(msgs);
-    r.truncated = broken;
-    Ok(r)
+    Ok((msgs, truncated))
 }
 
 /// Decodes the messages of the recording store (the blueprint is skipped).
@@ -188,13 +201,30 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
         let Ok(chunk) = Chunk::from_arrow_msg(&arrow) else {
             continue;
         };
-        if let Some(range) = chunk.timelines().get(&step).map(|t| t.time_range()) {
-            let hi = range.max().as_i64();
-            r.last_step = Some(r.last_step.map_or(hi, |s| s.max(hi)));
-        }
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_owned();
         *r.rows.entry(path.clone()).or_default() += chunk.num_rows();
+        if let Some(last) = chunk
+            .timelines()
+            .get(&step)
+            .and_then(|c| c.times_raw().iter().copied().max())
+        {
+            r.last_step = Some(r.last_step.map_or(last, |l| l.max(last)));
+        }
+        if path.starts_with("__properties") {
+            for (field, column) in chunk.components().iter() {
+                let values = column.list_array.values();
+                let last = values.len().checked_sub(1).and_then(|k| {
+                    rerun::external::arrow::util::display::array_value_to_string(values, k).ok()
+                });
+                if let Some(v) = last {
+                    r.properties
+                        .entry(path.clone())
+                        .or_default()
+                        .insert(field.to_string(), v);
+                }
+            }
+        }
         for batch in chunk.iter_slices::<String>(text_log) {
             r.texts
                 .entry(path.clone())
@@ -435,6 +465,14 @@ impl Recording {
         let start = doc.find("```json\n")? + "```json\n".len();
         let len = doc[start..].find("```")?;
         Some(&doc[start..start + len])
+    }
+
+    /// The rhplan recording property `field` ([`paths::PROPERTIES`]), as text.
+    pub fn property(&self, field: &str) -> Option<&str> {
+        self.properties
+            .get(paths::PROPERTIES_ENTITY)?
+            .get(field)
+            .map(String::as_str)
     }
 
     /// The recorded summary, parsed.

@@ -43,12 +43,44 @@ pub enum Command {
     /// to `--from-step N`, check it retraced the recording, then apply
     /// `--set`/`--policy` changes and go on (a fork).
     Replay(ReplayArgs),
-    /// Print the scenario, the summary and the matching events, step by
-    /// step, of a recording.
+    /// Triage a recording: the run, its summary and only the steps worth a
+    /// look (failed checks, level-set updates, warnings); or the failed
+    /// checks; or everything at one step.
     Inspect {
+        /// An .rrd written by rhplan (a partial one too).
+        #[arg(value_name = "REC.rrd")]
+        recording: PathBuf,
+        /// Only the failed matching checks: step, attempt, reason, margin,
+        /// angle, action.
+        #[arg(long, conflicts_with = "step")]
+        failures: bool,
+        /// Everything recorded at step N: its checks, the optimizer's
+        /// starts, every scalar, every event.
+        #[arg(long, value_name = "N")]
+        step: Option<u64>,
+        /// The same content as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render one step of a recording to a PNG in the real Rerun viewer,
+    /// headless (needs `rerun` on PATH: pip install rerun-sdk==0.36.3).
+    Snapshot {
         /// An .rrd written by rhplan.
         #[arg(value_name = "REC.rrd")]
         recording: PathBuf,
+        /// The step to show.
+        #[arg(long, value_name = "N")]
+        step: u64,
+        /// The PNG to write.
+        #[arg(long, value_name = "PNG")]
+        out: PathBuf,
+        /// The viewer's window in logical points (the PNG has 2 pixels per
+        /// point on the headless renderer).
+        #[arg(long, value_name = "WxH", default_value = "1600x900")]
+        size: String,
+        /// Overwrite --out if it exists.
+        #[arg(long)]
+        force: bool,
     },
     /// Solve the Eikonal equation on a .npy slowness grid (numpy interop).
     Levelset(LevelsetArgs),
@@ -164,6 +196,15 @@ pub struct BatchArgs {
     /// Replanning policy of every run (default: the scenario's).
     #[arg(long, value_name = "POLICY")]
     pub policy: Option<Policy>,
+    /// How every run recomputes the level set: full or incremental
+    /// (default: the scenario's).
+    #[arg(long, value_name = "full|incremental")]
+    pub level_set_update: Option<LevelSetUpdate>,
+    /// Record every run and keep the recordings of those that did not
+    /// reach the goal or collided in DIR (`SCENARIO-seedSEED.rrd`, also in
+    /// the CSV's `recording` column); the others are deleted.
+    #[arg(long, value_name = "DIR")]
+    pub save_failures: Option<PathBuf>,
     /// Runs in parallel (default: the number of cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,

@@ -4,8 +4,11 @@
 //! was bad (exit 2) or something failed while running (exit 1).
 //!
 //! - [`args`]: the flags, validated into configurations;
-//! - [`runs`]: `run`, `compare`, `inspect`;
+//! - [`runs`]: `run`, `compare`;
 //! - [`replay`](mod@replay): `replay`, and branching a recorded run;
+//! - [`inspect`](mod@inspect): `inspect`, a recording read back for triage;
+//! - [`snapshot`](mod@snapshot): `snapshot`, one step of a recording rendered
+//!   by the real viewer;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -19,15 +22,19 @@ pub mod batch;
 pub mod cli;
 pub mod console;
 pub mod figures;
+pub mod inspect;
 pub mod panics;
 pub mod replay;
 pub mod runs;
+pub mod snapshot;
 pub mod tools;
 
 pub use batch::batch;
 pub use figures::figures;
+pub use inspect::inspect;
 pub use replay::replay;
-pub use runs::{compare, inspect, run};
+pub use runs::{compare, run};
+pub use snapshot::snapshot;
 pub use tools::{generate, levelset, scenario, scenarios};
 
 /// Why a command failed.

@@ -15,4 +15,5 @@ mod reliability;
 mod sim;
 mod sweep;
 mod theorem;
+mod triage;
 mod workflow;
