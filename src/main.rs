@@ -45,6 +45,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
         Command::Compare(args) => app::compare(args),
         Command::Batch(args) => app::batch(args),
         Command::Replay { recording, save } => app::replay(&recording, save.as_deref()),
+        Command::Diff { a, b, save } => app::diff(&a, &b, save.as_deref()),
         Command::Inspect { recording } => app::inspect(&recording),
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 
 use super::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
-use crate::config::Scenario;
+use crate::config::{Policy, Scenario};
 use crate::grid::Grid;
 use crate::viz::sinks::{proxy_uri, Sinks};
 
@@ -141,6 +141,8 @@ fn on_path(bin: &str) -> bool {
 pub struct CompareConfig {
     /// The scenario (its policy is replaced by each compared one).
     pub base: Scenario,
+    /// The policies to run, in order, each once.
+    pub policies: Vec<Policy>,
     /// The recordings' directory.
     pub out: PathBuf,
     /// `--summary-json`.
@@ -150,15 +152,32 @@ pub struct CompareConfig {
 impl CompareConfig {
     /// Checks the flags of `compare`.
     pub fn from_cli(a: CompareArgs) -> anyhow::Result<Self> {
-        let base = scenario_from(&a.scenario)?;
+        let base = scenario_from(&ScenarioArgs {
+            scenario: a.scenario,
+            sets: a.sets,
+            seed: a.seed,
+            policy: None,
+            level_set_update: a.level_set_update,
+        })?;
         if a.out.is_file() {
             bail!("--out {}: is a file; give a directory", a.out.display());
         }
         if let Some(path) = &a.summary_json {
             check_output_file("--summary-json", path)?;
         }
+        let mut policies: Vec<Policy> = Vec::new();
+        for p in if a.policies.is_empty() {
+            Policy::COMPARED.to_vec()
+        } else {
+            a.policies
+        } {
+            if !policies.contains(&p) {
+                policies.push(p);
+            }
+        }
         Ok(Self {
             base,
+            policies,
             out: a.out,
             summary_json: a.summary_json,
         })

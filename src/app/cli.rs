@@ -30,9 +30,10 @@ pub enum Command {
         #[arg(long, default_value = "riverine")]
         scenario: String,
     },
-    /// Run the five replanning policies (matching, matching+stall,
-    /// every-step, periodic=1, never) on one scenario: a table and one
-    /// recording per policy.
+    /// Run the replanning policies (by default the five: matching,
+    /// matching+stall, every-step, periodic=1, never) on one scenario: a
+    /// table, one recording per policy, and one recording with them all
+    /// side by side.
     Compare(CompareArgs),
     /// Run many scenarios in parallel — generated rivers (random-SEED), or
     /// one scenario with many seeds — one CSV row each, and the aggregate.
@@ -45,6 +46,21 @@ pub enum Command {
         recording: PathBuf,
         /// Record the re-run to FILE (.rrd).
         #[arg(long, value_name = "FILE")]
+        save: Option<PathBuf>,
+    },
+    /// Where two recorded runs differ: the first step where the tracks part,
+    /// the summaries side by side, the scenario keys, the matching outcome
+    /// per step (exit 0 identical, 1 different).
+    Diff {
+        /// The first recording (`a`).
+        #[arg(value_name = "A.rrd")]
+        a: PathBuf,
+        /// The second recording (`b`).
+        #[arg(value_name = "B.rrd")]
+        b: PathBuf,
+        /// Also write both runs into one recording, under `a/…` and `b/…`,
+        /// side by side on one timeline.
+        #[arg(long, value_name = "AB.rrd")]
         save: Option<PathBuf>,
     },
     /// Print the scenario, the summary and the matching events, step by
@@ -151,13 +167,28 @@ pub struct BatchArgs {
 /// `rhplan compare`.
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
-    /// The scenario (`--policy` is ignored: all five run).
-    #[command(flatten)]
-    pub scenario: ScenarioArgs,
-    /// Directory for the recordings (`<scenario>-<policy>.rrd`).
+    /// Built-in scenario name (see `rhplan scenarios`) or a scenario .toml file.
+    #[arg(long, default_value = "riverine")]
+    pub scenario: String,
+    /// Override a scenario key, e.g. `--set horizon.t=48` (repeatable; TOML values).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Seed of the optimizer's random restarts (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run only these policies, in this order (repeatable, or a comma
+    /// list: `--policy matching,never`); default the five: matching,
+    /// matching+stall, every-step, periodic=1, never.
+    #[arg(long = "policy", value_name = "POLICY", value_delimiter = ',')]
+    pub policies: Vec<Policy>,
+    /// How to recompute Q: full or incremental (default: the scenario's).
+    #[arg(long, value_name = "full|incremental")]
+    pub level_set_update: Option<LevelSetUpdate>,
+    /// Directory for the recordings (`<scenario>-<policy>.rrd`, and
+    /// `<scenario>-compare.rrd` with every policy under its own prefix).
     #[arg(long, default_value = "recordings/compare")]
     pub out: PathBuf,
-    /// Write the five summaries as a JSON array to FILE.
+    /// Write the summaries as a JSON array to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
 }

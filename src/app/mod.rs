@@ -5,6 +5,7 @@
 //!
 //! - [`args`]: the flags, validated into configurations;
 //! - [`runs`]: `run`, `compare`, `replay`, `inspect`;
+//! - [`diff`](mod@diff): `diff`, two recorded runs compared;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -17,11 +18,13 @@ pub mod args;
 pub mod batch;
 pub mod cli;
 pub mod console;
+pub mod diff;
 pub mod figures;
 pub mod runs;
 pub mod tools;
 
 pub use batch::batch;
+pub use diff::diff;
 pub use figures::figures;
 pub use runs::{compare, inspect, replay, run};
 pub use tools::{generate, levelset, scenario, scenarios};

@@ -12,9 +12,10 @@ use super::args::{check_output_file, CompareConfig, RunConfig};
 use super::cli::{CompareArgs, RunArgs};
 use super::console::{compare_table, summary_text, Console};
 use super::Failure;
-use crate::config::{self, Policy, Scenario};
+use crate::config::{self, Scenario};
 use crate::paths;
 use crate::sim::{self, Each, Observer, Outcome, RunOptions, Simulation};
+use crate::viz::combined::{self, prefix_for, Part};
 use crate::viz::sinks::{self, partial_path, Sinks};
 use crate::viz::Scenery;
 
@@ -187,8 +188,10 @@ fn recorded_run(
     Ok(summary)
 }
 
-/// `rhplan compare`: the replanning policies ([`Policy::COMPARED`]) on one
-/// scenario, one recording each, and the table.
+/// `rhplan compare`: the replanning policies (`--policy`, by default
+/// [`crate::config::Policy::COMPARED`]) on one scenario, one recording each, one recording
+/// with every policy under its own prefix (`<scenario>-compare.rrd`), and
+/// the table.
 pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
     let a = CompareConfig::from_cli(a).map_err(Failure::Input)?;
     let base = a.base;
@@ -197,11 +200,16 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
         .with_context(|| format!("creating {}", a.out.display()))
         .map_err(Failure::Runtime)?;
     let mut rows = Vec::new();
-    for policy in Policy::COMPARED {
+    let mut parts = Vec::new();
+    for &policy in &a.policies {
         let mut s = base.clone();
         s.replanning.policy = policy;
-        let file = format!("{}-{}.rrd", s.name, policy.to_string().replace('=', "-"));
-        let sinks = Sinks::file(Some(a.out.join(file)));
+        let file = a.out.join(format!(
+            "{}-{}.rrd",
+            s.name,
+            policy.to_string().replace('=', "-")
+        ));
+        let sinks = Sinks::file(Some(file.clone()));
         println!("\n== policy {policy}");
         let console = Console::new(false, true);
         let summary = recorded_run(
@@ -213,11 +221,24 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
             None,
         )?;
         rows.push(summary);
+        parts.push(Part {
+            prefix: prefix_for(&policy.to_string()),
+            label: policy.to_string(),
+            file,
+        });
     }
     print!("\n{}", compare_table(&rows));
     if let Some(path) = &a.summary_json {
         write_json(path, &rows)?;
     }
+    let all = a.out.join(format!("{}-compare.rrd", base.name));
+    combined::write(&all, &parts).map_err(Failure::Runtime)?;
+    let prefixes: Vec<String> = parts.iter().map(|p| format!("{}/", p.prefix)).collect();
+    println!(
+        "side by side: {0}  ({1}; open it with: rerun {0})",
+        all.display(),
+        prefixes.join(", ")
+    );
     Ok(ExitCode::SUCCESS)
 }
 

@@ -10,6 +10,7 @@
 //! `ARCHITECTURE.md`; see [`crate::paths`].
 
 pub mod blueprint;
+pub mod combined;
 pub mod figures;
 pub mod grids;
 pub mod layout;
