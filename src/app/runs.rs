@@ -235,7 +235,7 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
     combined::write(&all, &parts).map_err(Failure::Runtime)?;
     let prefixes: Vec<String> = parts.iter().map(|p| format!("{}/", p.prefix)).collect();
     println!(
-        "side by side: {0}  ({1}; open it with: rerun {0})",
+        "\nside by side: {0}  ({1}; open it with: rerun {0})",
         all.display(),
         prefixes.join(", ")
     );

@@ -40,8 +40,8 @@ pub struct Part {
 
 /// The series every run contributes to the shared plots, restyled in the
 /// combined recording with the run's label and colour (a static
-/// `SeriesLines` logged after the copy, so it wins over the run's own):
-/// (path, legend after the label).
+/// `SeriesLines` with a newer row id than the run's own): (path, legend
+/// after the label).
 pub const SHARED_SERIES: [(&str, &str); 3] = [
     (
         paths::MATCHING_SYMLOG_MARGIN,
@@ -128,13 +128,11 @@ pub fn write(out: &Path, parts: &[Part]) -> anyhow::Result<Written> {
         .with_blueprint(blueprint(parts))
         .save(&tmp)
         .with_context(|| format!("opening {}", tmp.display()))?;
-    let mut written = Written::default();
-    let copied = (|| -> anyhow::Result<()> {
-        for (k, p) in parts.iter().enumerate() {
-            let (chunks, rows) = copy(&rec, p, k as u64)?;
-            written.chunks.push(chunks);
-            written.rows.push(rows);
-        }
+    let copied = (|| -> anyhow::Result<Written> {
+        // The shared plots' styles first, so that a viewer still loading
+        // the file already shows them; they win over the copies' own
+        // because static data resolves to the newest row id, and theirs
+        // are newer than any row of the inputs.
         for (k, p) in parts.iter().enumerate() {
             let rgb = PALETTE[k % PALETTE.len()];
             for (path, legend) in SHARED_SERIES {
@@ -149,13 +147,19 @@ pub fn write(out: &Path, parts: &[Part]) -> anyhow::Result<Written> {
         }
         rec.flush_blocking()
             .with_context(|| format!("writing {}", tmp.display()))?;
-        Ok(())
+        let written = copy_all(&rec, parts)?;
+        rec.flush_blocking()
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        Ok(written)
     })();
     drop(rec); // closes the file and writes its footer
-    if let Err(e) = copied {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
+    let written = match copied {
+        Ok(w) => w,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
     publish(out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
     Ok(written)
 }
@@ -168,50 +172,103 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Copies the recording store of `part`'s file into `rec` under its
-/// prefix: (chunks, rows). The row ids are shifted by `k` ns so that the
-/// same file given twice does not repeat ids (the order within a part is
-/// kept, so the latest static value stays the latest).
-fn copy(rec: &rerun::RecordingStream, part: &Part, k: u64) -> anyhow::Result<(usize, usize)> {
-    let shown = part.file.display();
-    let file = std::fs::File::open(&part.file).with_context(|| format!("opening {shown}"))?;
-    let prefix = EntityPath::from_single_string(part.prefix.as_str());
-    let (mut chunks, mut rows) = (0, 0);
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-        let msg =
-            msg.map_err(|e| anyhow::anyhow!("{shown}: not a readable Rerun recording ({e})"))?;
-        let LogMsg::ArrowMsg(store, arrow) = msg else {
-            continue;
-        };
-        if store.kind() != rerun::StoreKind::Recording {
-            continue; // the input's blueprint
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow)
-            .map_err(|e| anyhow::anyhow!("{shown}: a chunk that does not decode ({e})"))?;
-        if chunk.entity_path().is_reserved() {
-            continue; // `__properties`: the new recording has its own
-        }
-        let ids: Vec<RowId> = chunk
-            .row_ids()
-            .map(|id| RowId::from_u128(id.as_u128().wrapping_add(u128::from(k) << 64)))
-            .collect();
-        let moved = Chunk::new(
-            ChunkId::new(),
-            prefix.join(chunk.entity_path()),
-            None,
-            RowId::arrow_from_slice(&ids),
-            chunk.timelines().clone(),
-            chunk.components().clone(),
-        )
-        .map_err(|e| anyhow::anyhow!("{shown}: re-chunking {} ({e})", chunk.entity_path()))?;
-        chunks += 1;
-        rows += moved.num_rows();
-        rec.send_chunk(moved);
+/// The recording store of one part's file, its chunks moved under the
+/// part's prefix, one at a time.
+struct Source {
+    shown: String,
+    prefix: EntityPath,
+    /// Added to every row id: the part's index in its high (nanosecond)
+    /// half, so that the same file given twice does not repeat ids (the
+    /// order within a part is kept, so the latest static value stays the
+    /// latest).
+    shift: u128,
+    msgs: Box<dyn Iterator<Item = anyhow::Result<LogMsg>>>,
+}
+
+impl Source {
+    fn open(part: &Part, k: u64) -> anyhow::Result<Self> {
+        let shown = part.file.display().to_string();
+        let file = std::fs::File::open(&part.file).with_context(|| format!("opening {shown}"))?;
+        let name = shown.clone();
+        let msgs = DecoderApp::decode_lazy(std::io::BufReader::new(file)).map(move |m| {
+            m.map_err(|e| anyhow::anyhow!("{name}: not a readable Rerun recording ({e})"))
+        });
+        Ok(Self {
+            shown,
+            prefix: EntityPath::from_single_string(part.prefix.as_str()),
+            shift: u128::from(k) << 64,
+            msgs: Box::new(msgs),
+        })
     }
-    if chunks == 0 {
-        bail!("{shown}: no recording data");
+
+    /// The next chunk of the recording store, moved; `None` at the end.
+    fn next_chunk(&mut self) -> anyhow::Result<Option<Chunk>> {
+        for msg in self.msgs.by_ref() {
+            let LogMsg::ArrowMsg(store, arrow) = msg? else {
+                continue;
+            };
+            if store.kind() != rerun::StoreKind::Recording {
+                continue; // the input's blueprint
+            }
+            let chunk = Chunk::from_arrow_msg(&arrow).map_err(|e| {
+                anyhow::anyhow!("{}: a chunk that does not decode ({e})", self.shown)
+            })?;
+            if chunk.entity_path().is_reserved() {
+                continue; // `__properties`: the new recording has its own
+            }
+            let ids: Vec<RowId> = chunk
+                .row_ids()
+                .map(|id| RowId::from_u128(id.as_u128().wrapping_add(self.shift)))
+                .collect();
+            let moved = Chunk::new(
+                ChunkId::new(),
+                self.prefix.join(chunk.entity_path()),
+                None,
+                RowId::arrow_from_slice(&ids),
+                chunk.timelines().clone(),
+                chunk.components().clone(),
+            )
+            .map_err(|e| {
+                anyhow::anyhow!("{}: re-chunking {} ({e})", self.shown, chunk.entity_path())
+            })?;
+            return Ok(Some(moved));
+        }
+        Ok(None)
     }
-    Ok((chunks, rows))
+}
+
+/// Copies every part's recording store into `rec`, a chunk of each in
+/// turn (so that a viewer still loading the file already shows every run,
+/// up to some step): chunks and rows per part.
+fn copy_all(rec: &rerun::RecordingStream, parts: &[Part]) -> anyhow::Result<Written> {
+    let mut sources = parts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Source::open(p, k as u64))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut written = Written {
+        chunks: vec![0; parts.len()],
+        rows: vec![0; parts.len()],
+    };
+    let mut live: Vec<usize> = (0..parts.len()).collect();
+    while !live.is_empty() {
+        let mut still = Vec::new();
+        for &k in &live {
+            if let Some(chunk) = sources[k].next_chunk()? {
+                written.chunks[k] += 1;
+                written.rows[k] += chunk.num_rows();
+                rec.send_chunk(chunk);
+                still.push(k);
+            }
+        }
+        live = still;
+    }
+    for (k, s) in sources.iter().enumerate() {
+        if written.chunks[k] == 0 {
+            bail!("{}: no recording data", s.shown);
+        }
+    }
+    Ok(written)
 }
 
 /// The side-by-side blueprint: a map per run on top (in a row for up to
@@ -284,8 +341,9 @@ pub fn blueprint(parts: &[Part]) -> Blueprint {
         );
     let bottom = Horizontal::new([margin, watchdog, cost, log.into()])
         .with_column_shares([1.0, 1.0, 1.0, 1.4]);
+    // The maps are the most of it; every lane gets its row.
     let map_share = if n <= 3 { 2.0 } else { 3.0 };
-    let lanes = 0.25 + 0.12 * n as f32;
+    let lanes = 0.3 + 0.22 * n as f32;
     Blueprint::new(
         Vertical::new([top, state.into(), bottom.into()]).with_row_shares([map_share, lanes, 1.0]),
     )

@@ -4,6 +4,7 @@
 mod cli;
 mod debugger;
 mod decode;
+mod diff;
 mod e2e;
 mod figures;
 mod grids;
