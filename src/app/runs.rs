@@ -227,18 +227,23 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
             file,
         });
     }
+    let all = a.out.join(format!("{}-compare.rrd", base.name));
+    // The table and the summaries even when the merge fails (its error
+    // then ends the command).
+    let merged = combined::write(&all, &parts);
+    if merged.is_ok() {
+        let prefixes: Vec<String> = parts.iter().map(|p| format!("{}/", p.prefix)).collect();
+        println!(
+            "\nside by side: {0}  ({1}; open it with: rerun {0})",
+            all.display(),
+            prefixes.join(", ")
+        );
+    }
     print!("\n{}", compare_table(&rows));
     if let Some(path) = &a.summary_json {
         write_json(path, &rows)?;
     }
-    let all = a.out.join(format!("{}-compare.rrd", base.name));
-    combined::write(&all, &parts).map_err(Failure::Runtime)?;
-    let prefixes: Vec<String> = parts.iter().map(|p| format!("{}/", p.prefix)).collect();
-    println!(
-        "\nside by side: {0}  ({1}; open it with: rerun {0})",
-        all.display(),
-        prefixes.join(", ")
-    );
+    merged.map_err(Failure::Runtime)?;
     Ok(ExitCode::SUCCESS)
 }
 
