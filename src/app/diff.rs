@@ -54,7 +54,7 @@ pub fn diff(a_path: &Path, b_path: &Path, save: Option<&Path>) -> Result<ExitCod
 
     let tracks_same = print_tracks(&a, &b);
     let outcome_same = print_summaries(&a, &b);
-    print_scenarios(&a, &b);
+    let keys = print_scenarios(&a, &b);
     let checks_same = print_matching(&a, &b);
     let lanes_same = print_states(&a, &b);
 
@@ -65,8 +65,13 @@ pub fn diff(a_path: &Path, b_path: &Path, save: Option<&Path>) -> Result<ExitCod
     };
     println!();
     if identical {
+        let scenarios = match keys {
+            0 => String::new(),
+            1 => " (from scenarios that differ in 1 key)".into(),
+            n => format!(" (from scenarios that differ in {n} keys)"),
+        };
         println!(
-            "the runs are identical{}",
+            "the runs are identical{}{scenarios}",
             if tracks_same.is_some() {
                 ": tracks bit for bit, the same summary outcome"
             } else {
@@ -365,8 +370,9 @@ fn build_line(r: &Recording) -> Option<String> {
     Some(line[at..].to_owned())
 }
 
-/// The differing scenario keys (the version and commit are not compared).
-fn print_scenarios(a: &Recording, b: &Recording) {
+/// The differing scenario keys (the version and commit are not compared);
+/// how many.
+fn print_scenarios(a: &Recording, b: &Recording) -> usize {
     let (ta, tb) = (
         a.scenario_toml().unwrap_or(""),
         b.scenario_toml().unwrap_or(""),
@@ -395,6 +401,7 @@ fn print_scenarios(a: &Recording, b: &Recording) {
             bb.unwrap_or_else(|| "?".into())
         );
     }
+    diffs.len()
 }
 
 /// The outcome of one matching check, from its event text: `PASS`,

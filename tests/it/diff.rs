@@ -75,6 +75,29 @@ fn a_recording_and_its_replay_are_identical() {
     // And with itself.
     let (code, out, _) = call(&["diff", &rrd, &rrd]);
     assert_eq!(code, 0, "{out}");
+    // On `small` no check ever fails, so `never` drives the same track as
+    // the default: identical runs from scenarios one key apart.
+    let (p, cp) = run(
+        &dir,
+        "p",
+        &[
+            "--scenario",
+            SMALL,
+            "--max-steps",
+            "12",
+            "--policy",
+            "never",
+        ],
+    );
+    let (q, cq) = run(&dir, "q", &["--scenario", SMALL, "--max-steps", "12"]);
+    assert_eq!(std::fs::read(&cp).unwrap(), std::fs::read(&cq).unwrap());
+    let (code, out, err) = call(&["diff", &p, &q]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert_eq!(differing_keys(&out), ["replanning.policy"], "{out}");
+    assert!(
+        out.contains("(from scenarios that differ in 1 key)"),
+        "{out}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
