@@ -182,11 +182,13 @@ struct Source {
     /// order within a part is kept, so the latest static value stays the
     /// latest).
     shift: u128,
+    /// Only the static chunks (the first pass), or only the others.
+    statics: bool,
     msgs: Box<dyn Iterator<Item = anyhow::Result<LogMsg>>>,
 }
 
 impl Source {
-    fn open(part: &Part, k: u64) -> anyhow::Result<Self> {
+    fn open(part: &Part, k: u64, statics: bool) -> anyhow::Result<Self> {
         let shown = part.file.display().to_string();
         let file = std::fs::File::open(&part.file).with_context(|| format!("opening {shown}"))?;
         let name = shown.clone();
@@ -197,6 +199,7 @@ impl Source {
             shown,
             prefix: EntityPath::from_single_string(part.prefix.as_str()),
             shift: u128::from(k) << 64,
+            statics,
             msgs: Box::new(msgs),
         })
     }
@@ -215,6 +218,9 @@ impl Source {
             })?;
             if chunk.entity_path().is_reserved() {
                 continue; // `__properties`: the new recording has its own
+            }
+            if chunk.is_static() != self.statics {
+                continue;
             }
             let ids: Vec<RowId> = chunk
                 .row_ids()
@@ -237,35 +243,42 @@ impl Source {
     }
 }
 
-/// Copies every part's recording store into `rec`, a chunk of each in
-/// turn (so that a viewer still loading the file already shows every run,
-/// up to some step): chunks and rows per part.
+/// Copies every part's recording store into `rec`: first the static
+/// chunks (the pictures, the styles), then the others, a chunk of each part
+/// in turn, so that a viewer still loading the file already shows every
+/// run on its pictures, up to some step. Chunks and rows per part.
 fn copy_all(rec: &rerun::RecordingStream, parts: &[Part]) -> anyhow::Result<Written> {
-    let mut sources = parts
-        .iter()
-        .enumerate()
-        .map(|(k, p)| Source::open(p, k as u64))
-        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut written = Written {
         chunks: vec![0; parts.len()],
         rows: vec![0; parts.len()],
     };
-    let mut live: Vec<usize> = (0..parts.len()).collect();
-    while !live.is_empty() {
-        let mut still = Vec::new();
-        for &k in &live {
-            if let Some(chunk) = sources[k].next_chunk()? {
-                written.chunks[k] += 1;
-                written.rows[k] += chunk.num_rows();
-                rec.send_chunk(chunk);
-                still.push(k);
+    for statics in [true, false] {
+        let mut sources = parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| Source::open(p, k as u64, statics))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let mut live: Vec<usize> = (0..parts.len()).collect();
+        while !live.is_empty() {
+            let mut still = Vec::new();
+            for &k in &live {
+                if let Some(chunk) = sources[k].next_chunk()? {
+                    written.chunks[k] += 1;
+                    written.rows[k] += chunk.num_rows();
+                    rec.send_chunk(chunk);
+                    still.push(k);
+                }
             }
+            live = still;
         }
-        live = still;
+        if statics {
+            // The pictures ahead of the steps in the file.
+            rec.flush_blocking()?;
+        }
     }
-    for (k, s) in sources.iter().enumerate() {
+    for (k, p) in parts.iter().enumerate() {
         if written.chunks[k] == 0 {
-            bail!("{}: no recording data", s.shown);
+            bail!("{}: no recording data", p.file.display());
         }
     }
     Ok(written)
