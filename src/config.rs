@@ -391,9 +391,9 @@ impl Scenario {
         let bytes = std::fs::read(path).with_context(|| format!("scenario {shown}"))?;
         if bytes.starts_with(b"RRF") {
             bail!(
-                "scenario {shown}: is a Rerun recording, not a TOML file; `rhplan run --scenario` \
-                 and `figures --scenario` take recordings, `rhplan replay` re-runs or branches one, \
-                 and `rhplan scenario show` on it is `rhplan inspect`"
+                "scenario {shown}: is a Rerun recording, not a TOML file; `run`, `compare` and \
+                 `figures` take a recording as --scenario, `rhplan replay` re-runs or branches one, \
+                 and `rhplan inspect` shows its scenario"
             );
         }
         let text = String::from_utf8(bytes)

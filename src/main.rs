@@ -82,6 +82,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
                 force,
             })
         }
+        Command::Diff { a, b, save } => app::diff(&a, &b, save.as_deref()),
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),
         Command::Generate {

@@ -192,7 +192,7 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
                 b.set_message(format!("{fails} not reached"));
                 b.inc(1);
             }
-            None => println!("{line}"),
+            None => outln!("{line}"),
         }
     };
     let rec = recorder.as_ref().map(|r| r as &dyn batch::Recorder);
@@ -204,13 +204,13 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
         .with_context(|| format!("writing {}", a.csv.display()))
         .map_err(Failure::Runtime)?;
     let agg = Aggregate::of(&rows);
-    println!("\n{}\nrows: {}", agg.table(), a.csv.display());
+    outln!("\n{}\nrows: {}", agg.table(), a.csv.display());
     if let Some(dir) = &a.save_failures {
         let kept = rows
             .iter()
             .filter(|r| !r.summary.recording.is_empty())
             .count();
-        println!(
+        outln!(
             "recordings of the failed runs: {} in {}",
             kept,
             dir.display()

@@ -288,8 +288,8 @@ pub fn figures(out: &Path, spec: &str) -> Result<ExitCode, Failure> {
             Figure::Fig5 => format!("step {}", m.circumvent_step),
             Figure::Fig6 => format!("{} steps, {:?}", m.summary.steps, m.summary.result),
         };
-        println!("{}  ({when}): {}", final_path.display(), f.caption());
+        outln!("{}  ({when}): {}", final_path.display(), f.caption());
     }
-    println!("open one with: rerun {}", path(Figure::Fig3).display());
+    outln!("open one with: rerun {}", path(Figure::Fig3).display());
     Ok(ExitCode::SUCCESS)
 }

@@ -77,7 +77,7 @@ pub fn inspect(path: &Path, view: View, json: bool) -> Result<ExitCode, Failure>
             }
         }
     };
-    print!("{out}");
+    out!("{out}");
     Ok(ExitCode::SUCCESS)
 }
 

@@ -9,6 +9,7 @@
 //! - [`inspect`](mod@inspect): `inspect`, a recording read back for triage;
 //! - [`snapshot`](mod@snapshot): `snapshot`, one step of a recording rendered
 //!   by the real viewer;
+//! - [`diff`](mod@diff): `diff`, two recorded runs compared;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -17,10 +18,29 @@
 //! Recordings are opened through [`crate::viz::sinks`]: this layer does not
 //! talk to Rerun itself.
 
+/// `println!` for the commands' output: a closed standard output
+/// (`rhplan inspect REC | head`) is not an error — the command goes on and
+/// exits with its own code, as Unix tools do — where `println!` panics.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` likewise ([`outln!`]).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod args;
 pub mod batch;
 pub mod cli;
 pub mod console;
+pub mod diff;
 pub mod figures;
 pub mod inspect;
 pub mod panics;
@@ -30,6 +50,7 @@ pub mod snapshot;
 pub mod tools;
 
 pub use batch::batch;
+pub use diff::diff;
 pub use figures::figures;
 pub use inspect::inspect;
 pub use replay::replay;

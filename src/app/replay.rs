@@ -64,48 +64,11 @@ pub struct LineageBranch {
 }
 
 /// The scenario keys whose values differ between two scenarios (dotted,
-/// sorted), with the two values as TOML.
-pub fn changed_keys(a: &Scenario, b: &Scenario) -> Vec<(String, String, String)> {
-    fn flatten(
-        prefix: &str,
-        v: &toml::Value,
-        out: &mut std::collections::BTreeMap<String, String>,
-    ) {
-        match v {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    flatten(&key, v, out);
-                }
-            }
-            other => {
-                out.insert(prefix.to_owned(), other.to_string());
-            }
-        }
-    }
-    let table = |s: &Scenario| {
-        let mut out = std::collections::BTreeMap::new();
-        if let Ok(v) = toml::Value::try_from(s) {
-            flatten("", &v, &mut out);
-        }
-        out
-    };
-    let (ta, tb) = (table(a), table(b));
-    let mut keys: Vec<&String> = ta.keys().chain(tb.keys()).collect();
-    keys.sort();
-    keys.dedup();
-    keys.into_iter()
-        .filter_map(|k| {
-            let (va, vb) = (ta.get(k), tb.get(k));
-            (va != vb).then(|| {
-                let show = |v: Option<&String>| v.cloned().unwrap_or_else(|| "(none)".into());
-                (k.clone(), show(va), show(vb))
-            })
-        })
+/// sorted).
+fn changed_keys(a: &Scenario, b: &Scenario) -> Vec<String> {
+    super::diff::scenario_differences(&a.to_toml(), &b.to_toml())
+        .into_iter()
+        .map(|(k, _, _)| k)
         .collect()
 }
 
@@ -286,7 +249,7 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
             parent_recording_id,
         }
     });
-    println!(
+    outln!(
         "replaying {} (scenario {}, seed {}, policy {}, {} steps{}{})",
         path.display(),
         base.name,
@@ -304,7 +267,7 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
         }
     );
     if let Some(b) = &new_branch {
-        println!("branching at step {}: {}", b.step, b.sets.join(", "));
+        outln!("branching at step {}: {}", b.step, b.sets.join(", "));
     }
     let (sim0, scenery) = match &lineage {
         Some(l) => {
@@ -349,7 +312,7 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
     match &new_branch {
         None => match first_difference(&recorded_csv, &replayed) {
             None => {
-                println!(
+                outln!(
                     "track matches the recording: {} samples, bit for bit{}",
                     recorded.len(),
                     if complete {
@@ -361,13 +324,13 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
                 Ok(ExitCode::SUCCESS)
             }
             Some(text) => {
-                println!("track DIFFERS from the recording: {text}");
+                outln!("track DIFFERS from the recording: {text}");
                 Ok(ExitCode::from(1))
             }
         },
         Some(b) => {
             if b.step > 0 {
-                println!(
+                outln!(
                     "steps 0–{} retraced the recording bit for bit ({} samples)",
                     b.step - 1,
                     sim.track_steps().iter().filter(|&&s| s < b.step).count()
@@ -381,11 +344,11 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
                         }
                         _ => " (one of the two tracks ends there)".into(),
                     };
-                    println!("the fork first differs from the recording at step {step} (sample {k}{gap})");
+                    outln!("the fork first differs from the recording at step {step} (sample {k}{gap})");
                 }
-                _ => println!(
-                    "the fork's track equals the recording's: the changes did not alter it"
-                ),
+                _ => {
+                    outln!("the fork's track equals the recording's: the changes did not alter it")
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -405,7 +368,7 @@ fn plan_branches(
     let start_branches: Vec<LineageBranch> =
         branches.iter().filter(|b| b.step == 0).cloned().collect();
     let start = apply(base, &start_branches)?;
-    for (key, _, _) in changed_keys(base, &start) {
+    for key in changed_keys(base, &start) {
         if key == "map.imagery" || key == "map.truth" {
             bail!("{key} cannot change in a replay: the pictures are the recording's");
         }
@@ -414,7 +377,7 @@ fn plan_branches(
     let mut out = Vec::new();
     for b in branches.iter().filter(|b| b.step > 0) {
         let next = apply(&current, std::slice::from_ref(b))?;
-        for (key, _, _) in changed_keys(&current, &next) {
+        for key in changed_keys(&current, &next) {
             if key.starts_with("map.") || key.starts_with("mission.start") {
                 bail!(
                     "{key} cannot change at step {} (only at step 0: --from-step 0)",

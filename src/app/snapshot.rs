@@ -93,7 +93,7 @@ pub fn snapshot(c: SnapshotConfig) -> Result<ExitCode, Failure> {
     let res = render(&viewer, cut, &dir, &c);
     let _ = std::fs::remove_dir_all(&dir);
     let (w, h, bytes) = res.map_err(Failure::Runtime)?;
-    println!(
+    outln!(
         "{}: step {} of {} ({w}×{h} px, {} KB; rows after step {} left out: {})",
         c.out.display(),
         c.step,

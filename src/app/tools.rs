@@ -23,7 +23,7 @@ pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
     let q = fast_marching(&a.slowness, a.source, order);
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
     crate::npy::write_grid(&a.out, &q).map_err(Failure::Runtime)?;
-    println!("solve_ms={solve_ms:.3}");
+    outln!("solve_ms={solve_ms:.3}");
     Ok(ExitCode::SUCCESS)
 }
 
@@ -31,7 +31,7 @@ pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
 pub fn scenarios() -> Result<ExitCode, Failure> {
     for name in config::builtin_names() {
         let s = Scenario::builtin(name).expect("built-in scenarios are valid");
-        println!("{name}\t{}", s.description);
+        outln!("{name}\t{}", s.description);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -41,12 +41,12 @@ pub fn scenario(what: ScenarioCommand) -> Result<ExitCode, Failure> {
     match what {
         ScenarioCommand::Show { name, sets } => Scenario::resolve(&name, &sets)
             .map(|s| {
-                print!("{}", s.annotated_toml());
+                out!("{}", s.annotated_toml());
                 ExitCode::SUCCESS
             })
             .map_err(Failure::Input),
         ScenarioCommand::Doc => {
-            print!("{}", Scenario::reference_markdown());
+            out!("{}", Scenario::reference_markdown());
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -64,7 +64,7 @@ pub fn generate(
         let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
         let r = generate::random_river(&generate::RiverSpec::random(seed));
         Scenario::write_river(&r, &dir).map_err(Failure::Runtime)?;
-        println!(
+        outln!(
             "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
             dir.display()
         );
@@ -90,7 +90,7 @@ pub fn generate(
             .clone()
             .unwrap_or_else(|| Path::new("assets").join(name));
         generate::write_builtin(name, &dir).map_err(Failure::Runtime)?;
-        println!("wrote {}/imagery.png and truth.png", dir.display());
+        outln!("wrote {}/imagery.png and truth.png", dir.display());
     }
     Ok(ExitCode::SUCCESS)
 }

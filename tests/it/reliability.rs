@@ -693,3 +693,50 @@ fn a_killed_run_leaves_a_partial_file_that_replays_as_far_as_it_goes() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 14, item 6: a closed standard output (`rhplan … | head -c1`) is
+/// not a panic: the command goes on and exits with its own code.
+#[test]
+fn a_closed_stdout_never_panics_and_keeps_the_exit_code() {
+    let dir = scratch("epipe");
+    let rrd = dir.join("r.rrd");
+    let (code, _, err) = call(&[
+        "run",
+        "--scenario",
+        SMALL,
+        "--max-steps",
+        "4",
+        "--save",
+        rrd.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 130, "{err}");
+    let r = rrd.to_str().unwrap();
+    let gen = dir.join("gen");
+    let cases: Vec<(Vec<&str>, i32)> = vec![
+        (vec!["scenarios"], 0),
+        (vec!["scenario", "show", "riverine"], 0),
+        (vec!["scenario", "doc"], 0),
+        (vec!["inspect", r], 0),
+        (vec!["inspect", r, "--json"], 0),
+        (vec!["replay", r], 0),
+        (vec!["diff", r, r], 0),
+        (
+            vec!["generate", "--river", "2", "--out", gen.to_str().unwrap()],
+            0,
+        ),
+    ];
+    for (args, want) in cases {
+        let mut child = rhplan()
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // the reader went away before the first byte
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(out.status.code(), Some(want), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
