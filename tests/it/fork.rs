@@ -301,3 +301,52 @@ fn a_generated_river_written_to_disk_runs_from_anywhere_as_the_same_scenario() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn figures_take_a_scenario_file_or_a_recording_like_every_other_command() {
+    let dir = scratch("figures-file");
+    let island = super::workflow::ISLAND90;
+    let out = dir.join("figs");
+    let (code, text, err) = call(&[
+        "figures",
+        "--scenario",
+        island,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{text}{err}");
+    // The whole-run figure is the run `run --scenario FILE` makes under
+    // the paper's policy (the figures' own).
+    let rrd = dir.join("run.rrd");
+    let (code, _, err) = call(&[
+        "run",
+        "--scenario",
+        island,
+        "--policy",
+        "matching",
+        "--save",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let run = rhplan::rrd::read(&rrd).unwrap().summary().unwrap();
+    for f in ["fig2", "fig3", "fig4", "fig5", "fig6"] {
+        assert!(out.join(format!("{f}.rrd")).is_file(), "{f}: {text}");
+    }
+    assert!(
+        text.contains(&format!("fig6.rrd  ({} steps, ", run["steps"])),
+        "{text}"
+    );
+    // A recording names the same scenario and pictures.
+    let out2 = dir.join("figs2");
+    let (code, text2, err) = call(&[
+        "figures",
+        "--scenario",
+        rrd.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{text2}{err}");
+    let strip = |t: &str, d: &std::path::Path| t.replace(d.to_str().unwrap(), "DIR");
+    assert_eq!(strip(&text, &out), strip(&text2, &out2));
+    std::fs::remove_dir_all(&dir).ok();
+}
