@@ -83,6 +83,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
             })
         }
         Command::Diff { a, b, save } => app::diff(&a, &b, save.as_deref()),
+        Command::Recover { partial, out } => app::recover(&partial, out.as_deref()),
         Command::Scenarios => app::scenarios(),
         Command::Scenario { what } => app::scenario(what),
         Command::Generate {

@@ -59,6 +59,18 @@ pub enum Command {
         #[arg(long, value_name = "AB.rrd")]
         save: Option<PathBuf>,
     },
+    /// Make a killed run's partial recording (FILE.rrd.<pid>.partial) whole:
+    /// the steps that survived, the summary and the track rebuilt from
+    /// them, the run blueprint; it then verifies, inspects and replays.
+    Recover {
+        /// The partial recording.
+        #[arg(value_name = "FILE.partial")]
+        partial: PathBuf,
+        /// Where the recording goes (default: the name it was to have,
+        /// FILE.rrd; never overwritten).
+        #[arg(long, value_name = "FILE.rrd")]
+        out: Option<PathBuf>,
+    },
     /// Triage a recording: the run, its summary and only the steps worth a
     /// look (failed checks, level-set updates, warnings); or the failed
     /// checks; or everything at one step.

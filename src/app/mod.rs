@@ -10,6 +10,7 @@
 //! - [`snapshot`](mod@snapshot): `snapshot`, one step of a recording rendered
 //!   by the real viewer;
 //! - [`diff`](mod@diff): `diff`, two recorded runs compared;
+//! - [`recover`](mod@recover): `recover`, a killed run's partial recording made whole;
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
@@ -44,6 +45,7 @@ pub mod diff;
 pub mod figures;
 pub mod inspect;
 pub mod panics;
+pub mod recover;
 pub mod replay;
 pub mod runs;
 pub mod snapshot;
@@ -53,6 +55,7 @@ pub use batch::batch;
 pub use diff::diff;
 pub use figures::figures;
 pub use inspect::inspect;
+pub use recover::recover;
 pub use replay::replay;
 pub use runs::{compare, run};
 pub use snapshot::snapshot;

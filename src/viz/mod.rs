@@ -15,6 +15,7 @@ pub mod cut;
 pub mod figures;
 pub mod grids;
 pub mod layout;
+pub mod recover;
 pub mod sinks;
 
 use std::sync::Arc;

@@ -691,6 +691,29 @@ fn a_killed_run_leaves_a_partial_file_that_replays_as_far_as_it_goes() {
         out.contains("bit for bit (as far as the recording goes)"),
         "{out}"
     );
+
+    // recover: the name it was to have, whole: the surviving steps, the
+    // summary and the track rebuilt from them.
+    let (code, out, err) = call(&["recover", partial.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    let whole = rhplan::rrd::read(&rrd).unwrap();
+    assert_eq!(whole.track_csv.as_deref(), Some(track.as_str()));
+    let summary = whole.summary().unwrap();
+    assert_eq!(summary["result"], "interrupted");
+    assert_eq!(summary["steps"], last_step + 1);
+    assert!(whole
+        .texts("events/run")
+        .iter()
+        .any(|t| t.starts_with("RECOVERED")));
+    assert_eq!(whole.rows("world/plan/local"), rec.rows("world/plan/local"));
+    assert_eq!(whole.recording_id, rec.recording_id);
+    let (code, out, err) = call(&["replay", rrd.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("track matches the recording"), "{out}");
+    // Never over an existing file.
+    let (code, _, err) = call(&["recover", partial.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("exists") && err.lines().count() == 1, "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -1,0 +1,93 @@
+//! A recording that never reached its end (a killed run's `.partial`),
+//! made whole (`rhplan recover`): every chunk that survived, copied as it
+//! is under the same recording id, then what the end of a run would have
+//! logged — `meta/summary`, `meta/track` and a line in `events/run` — and
+//! the run blueprint, written under a partial name and renamed when
+//! complete, so the result verifies.
+
+use std::path::Path;
+
+use anyhow::Context;
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+
+use super::blueprint::blueprint;
+use super::sinks::{create_exclusive, partial_path, publish};
+use crate::paths;
+
+/// What [`write`] adds at the end.
+pub struct Ending<'a> {
+    /// The recording id to keep.
+    pub recording_id: &'a str,
+    /// The step and simulated time the added rows are logged at.
+    pub step: i64,
+    /// Simulated time there, s.
+    pub t: f64,
+    /// `meta/summary` (JSON).
+    pub summary_json: &'a str,
+    /// `meta/track` (CSV).
+    pub track_csv: &'a str,
+    /// The `events/run` line.
+    pub note: &'a str,
+}
+
+/// Copies the recording store of `input` into `out` and ends it with
+/// `end`; returns the number of chunks copied.
+pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
+    let tmp = partial_path(out);
+    create_exclusive(&tmp)?;
+    let rec = rerun::RecordingStreamBuilder::new("rhplan")
+        .recording_id(end.recording_id)
+        .with_blueprint(blueprint())
+        .save(&tmp)
+        .with_context(|| format!("opening {}", tmp.display()))?;
+    rec.disable_timeline("log_time");
+    rec.disable_timeline("log_tick");
+    let copied = (|| -> anyhow::Result<usize> {
+        let file =
+            std::fs::File::open(input).with_context(|| format!("opening {}", input.display()))?;
+        let mut n = 0;
+        for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+            // The first broken message is where the writer was killed.
+            let Ok(LogMsg::ArrowMsg(store, arrow)) = msg else {
+                if msg.is_err() {
+                    break;
+                }
+                continue;
+            };
+            if store.kind() != rerun::StoreKind::Recording {
+                continue;
+            }
+            if let Ok(chunk) = Chunk::from_arrow_msg(&arrow) {
+                rec.send_chunk(chunk);
+                n += 1;
+            }
+        }
+        rec.set_time_sequence(paths::STEP, end.step);
+        rec.set_duration_secs(paths::SIM_TIME, end.t);
+        rec.log(
+            paths::EVENTS_RUN,
+            &rerun::TextLog::new(end.note).with_level(rerun::TextLogLevel::WARN),
+        )?;
+        rec.log_static(
+            paths::META_SUMMARY,
+            &rerun::TextDocument::new(end.summary_json),
+        )?;
+        rec.log_static(paths::META_TRACK, &rerun::TextDocument::new(end.track_csv))?;
+        rec.flush_blocking()
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        Ok(n)
+    })();
+    drop(rec); // closes the file and writes its footer
+    match copied {
+        Ok(n) => {
+            publish(out)
+                .with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+            Ok(n)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
