@@ -61,9 +61,15 @@ pub fn scenario_and_assets(
 
 /// An output file can be written: not a directory, in a directory that exists.
 pub fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
-    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+    if path.is_dir() {
         bail!(
             "{flag} {}: is a directory; give a file name",
+            path.display()
+        );
+    }
+    if path.as_os_str().to_string_lossy().ends_with('/') {
+        bail!(
+            "{flag} {}: names a directory (it ends in /); give a file name",
             path.display()
         );
     }

@@ -27,11 +27,12 @@ struct Signals {
 
 impl Signals {
     fn install() -> anyhow::Result<Self> {
-        use signal_hook::consts::{SIGINT, SIGTERM};
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
         use signal_hook::flag;
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let which = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-        for sig in [SIGINT, SIGTERM] {
+        // SIGHUP (the terminal closed) as SIGTERM.
+        for sig in [SIGINT, SIGTERM, SIGHUP] {
             // Registered first, so it sees the flag as it was: set means
             // this is the second signal.
             flag::register_conditional_shutdown(sig, 128 + sig, std::sync::Arc::clone(&stop))?;
@@ -212,11 +213,8 @@ pub(super) fn recorded_sim_run(
     }
     drop(live);
     drop(primary); // closes the file sink and writes its footer
-    if let Some(path) = track_csv {
-        std::fs::write(path, sim.track_csv())
-            .with_context(|| format!("writing {}", path.display()))
-            .map_err(Failure::Runtime)?;
-    }
+                   // The recording first: a CSV that cannot be written must not strand a
+                   // complete recording under its partial name.
     if let Some(path) = &sinks.save {
         let tmp = partial_path(path);
         if let Some(e) = &log_error {
@@ -227,6 +225,20 @@ pub(super) fn recorded_sim_run(
         }
         sinks::publish(path)
             .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+            .map_err(Failure::Runtime)?;
+    }
+    if let Some(path) = track_csv {
+        std::fs::write(path, sim.track_csv())
+            .with_context(|| {
+                format!(
+                    "writing {}{}",
+                    path.display(),
+                    sinks.save.as_ref().map_or(String::new(), |r| format!(
+                        " (the recording {} is complete)",
+                        r.display()
+                    ))
+                )
+            })
             .map_err(Failure::Runtime)?;
     }
     summary.wall_time_s = wall0.elapsed().as_secs_f64();

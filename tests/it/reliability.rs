@@ -405,6 +405,46 @@ fn sigterm_stops_at_a_step_boundary_with_exit_code_143_and_loses_nothing() {
     interrupt("TERM", 143);
 }
 
+/// Issue 14, item 5: a closed terminal (SIGHUP) is handled like SIGTERM.
+#[test]
+fn sighup_stops_at_a_step_boundary_with_exit_code_129_and_loses_nothing() {
+    interrupt("HUP", 129);
+}
+
+/// Issue 14, item 3: a track CSV that cannot be written does not strand
+/// the complete recording under its partial name.
+#[test]
+fn an_unwritable_track_csv_leaves_the_recording_complete() {
+    let dir = scratch("csvfail");
+    let rrd = dir.join("run.rrd");
+    // A dangling link into a directory that does not exist: it passes the
+    // up-front check (nothing is there), and the write fails, even as root.
+    let csv = dir.join("t.csv");
+    std::os::unix::fs::symlink("/nonexistent-rhplan-dir/t.csv", &csv).unwrap();
+    let (code, out, err) = call(&[
+        "run",
+        "--scenario",
+        SMALL,
+        "--max-steps",
+        "3",
+        "--save",
+        rrd.to_str().unwrap(),
+        "--track-csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        err.contains("the recording") && err.contains("is complete"),
+        "{err}"
+    );
+    no_partials(&dir);
+    assert_eq!(
+        rhplan::rrd::read(&rrd).unwrap().summary().unwrap()["steps"],
+        3
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn a_viewer_that_is_not_there_does_not_stop_the_run_or_lose_the_file() {
     let dir = scratch("noviewer");
