@@ -388,14 +388,20 @@ impl Scenario {
         if path.is_dir() {
             bail!("scenario {shown}: is a directory, not a TOML file");
         }
-        let bytes = std::fs::read(path).with_context(|| format!("scenario {shown}"))?;
-        if bytes.starts_with(b"RRF") {
+        // A recording (regular files only are opened: a FIFO would block).
+        let magic = || -> Option<[u8; 3]> {
+            let mut m = [0u8; 3];
+            std::io::Read::read_exact(&mut std::fs::File::open(path).ok()?, &mut m).ok()?;
+            Some(m)
+        };
+        if path.is_file() && magic().is_some_and(|m| &m == b"RRF") {
             bail!(
                 "scenario {shown}: is a Rerun recording, not a TOML file; `run`, `compare` and \
                  `figures` take a recording as --scenario, `rhplan replay` re-runs or branches one, \
                  and `rhplan inspect` shows its scenario"
             );
         }
+        let bytes = crate::input::read_regular(path, "scenario", MAX_SCENARIO_BYTES)?;
         let text = String::from_utf8(bytes)
             .map_err(|_| anyhow::anyhow!("scenario {shown}: not UTF-8 text"))?;
         if text.trim().is_empty() {
@@ -659,6 +665,13 @@ impl Scenario {
             }
             crate::map::mask_from_image(&truth_img, h)
         };
+        if prior.data().iter().all(|&land| land) {
+            bail!(
+                "map.imagery = {:?}: the prior map has no water (no pixel's blurred blue minus green exceeds map.classifier.threshold = {}): is the picture in colour?",
+                self.map.imagery,
+                self.map.classifier.threshold
+            );
+        }
         for (n, p) in [
             ("mission.start", self.start()),
             ("mission.goal", self.goal()),
@@ -966,13 +979,18 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
         if std::path::Path::new(src).is_dir() {
             bail!("{src} is a directory, not a picture");
         }
-        std::fs::read(src).with_context(|| format!("reading {src}"))?
+        crate::input::read_regular(std::path::Path::new(src), "picture", MAX_PICTURE_BYTES)?
     };
     decode_picture(src, &bytes)
 }
 
 /// The largest map picture, in pixels (a 1 m grid of 8 × 8 km).
 pub const MAX_PICTURE_PIXELS: u64 = 64_000_000;
+/// The largest picture file read: an uncompressed RGBA PNG of
+/// [`MAX_PICTURE_PIXELS`], and room for its chunks.
+pub const MAX_PICTURE_BYTES: u64 = 4 * MAX_PICTURE_PIXELS + (1 << 20);
+/// The largest scenario file read (a documented one is about 10 kB).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
 /// Decodes the PNG or JPEG picture `bytes` (named `src` in the errors),
 /// refusing pictures above [`MAX_PICTURE_PIXELS`] before they are decoded.
@@ -984,6 +1002,16 @@ pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicI
         .map_err(|_| anyhow::anyhow!("{src} is not a PNG or JPEG picture"))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         bail!("{src} is a {format:?} picture; use PNG or JPEG");
+    }
+    // The JPEG decoder fills a truncated file's missing rows in silence: a
+    // JPEG must end with its end-of-image marker (trailing padding aside).
+    if format == image::ImageFormat::Jpeg {
+        let tail = &bytes[bytes.len().saturating_sub(4096)..];
+        if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
+            bail!(
+                "{src}: cannot decode the JPEG picture: it is truncated (no end-of-image marker)"
+            );
+        }
     }
     let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
     let (w, h) = reader

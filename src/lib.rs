@@ -23,6 +23,7 @@ pub mod batch;
 pub mod config;
 pub mod generate;
 pub mod grid;
+pub mod input;
 pub mod levelset;
 pub mod map;
 pub mod npy;

@@ -15,7 +15,9 @@ pub const MAX_CELLS: usize = 1 << 28;
 /// Reads a 2-D `.npy` of f32 or f64 (C or Fortran order) into a grid of
 /// cell size `cell`.
 pub fn read_grid(path: &Path, cell: f64) -> anyhow::Result<Grid<f64>> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    // The largest grid read, as f64, and a generous header.
+    let max = (MAX_CELLS as u64) * 8 + (1 << 20);
+    let bytes = crate::input::read_regular(path, "the .npy file", max)?;
     read_grid_bytes(&path.display().to_string(), &bytes, cell)
 }
 

@@ -21,6 +21,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("generate", 1),
     ("batch", 1),
     ("npy", 1),
+    ("input", 1),
     ("paths", 2),
     ("viz", 2),
     ("rrd", 2),

@@ -803,3 +803,71 @@ fn a_closed_stdout_never_panics_and_keeps_the_exit_code() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 14, item 8: input files are regular files, read no further than
+/// their format needs, and decoded honestly.
+#[test]
+fn input_files_are_regular_bounded_and_decoded_honestly() {
+    let dir = scratch("inputs");
+    // Devices: refused before a byte is read (`/dev/zero` grew to 6 GB).
+    rejects(&["run", "--scenario", "/dev/zero"], "not a regular file");
+    let img = small_with(&dir, "zero.toml", |t| {
+        t.replace("imagery = \"imagery.jpg\"", "imagery = \"/dev/zero\"")
+    });
+    rejects(&["run", "--scenario", &img], "not a regular file");
+    rejects(
+        &[
+            "levelset",
+            "--slowness",
+            "/dev/zero",
+            "--cell-size",
+            "1",
+            "--goal",
+            "0,0",
+            "--out",
+            dir.join("q.npy").to_str().unwrap(),
+        ],
+        "not a regular file",
+    );
+    // A FIFO as the scenario: an error at once, not a read that never ends.
+    let fifo = dir.join("fifo.toml");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let mut child = rhplan()
+        .args(["run", "--scenario", fifo.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > Duration::from_secs(20) {
+            child.kill().ok();
+            panic!("a FIFO scenario hangs");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a regular file"));
+    // A truncated JPEG is not a picture (it used to decode, gray-filled,
+    // into a run that ended `unreachable`).
+    let small_dir = Path::new(SMALL).parent().unwrap();
+    let jpeg = std::fs::read(small_dir.join("imagery.jpg")).unwrap();
+    let cut = small_with(&dir, "cut.toml", |t| {
+        t.replace("imagery = \"imagery.jpg\"", "imagery = \"cut.jpg\"")
+    });
+    std::fs::write(dir.join("cut.jpg"), &jpeg[..jpeg.len() * 6 / 10]).unwrap();
+    rejects(&["run", "--scenario", &cut], "truncated");
+    // A grayscale picture classifies to no water at all: say so.
+    let gray = image::load_from_memory(&jpeg).unwrap().to_luma8();
+    gray.save(dir.join("gray.png")).unwrap();
+    let g = small_with(&dir, "gray.toml", |t| {
+        t.replace("imagery = \"imagery.jpg\"", "imagery = \"gray.png\"")
+    });
+    rejects(&["run", "--scenario", &g], "is the picture in colour?");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,57 @@
+//! Reading the files a user names (scenarios, pictures, `.npy` grids):
+//! regular files only, never more than their format can need, so that
+//! `/dev/zero` or a FIFO is an error at once, not a hang or a 6 GB read.
+
+use std::io::Read;
+use std::path::Path;
+
+use anyhow::{bail, Context};
+
+/// The bytes of the regular file `path` (`what` names it in the errors),
+/// refusing devices, FIFOs, sockets and directories, and files over `max`
+/// bytes (checked before reading, and again while reading, for a file that
+/// grows).
+pub fn read_regular(path: &Path, what: &str, max: u64) -> anyhow::Result<Vec<u8>> {
+    let shown = path.display();
+    let meta = std::fs::metadata(path).with_context(|| format!("{what} {shown}"))?;
+    if meta.is_dir() {
+        bail!("{what} {shown}: is a directory, not a file");
+    }
+    if !meta.is_file() {
+        bail!("{what} {shown}: is not a regular file (a device, FIFO or socket)");
+    }
+    if meta.len() > max {
+        bail!(
+            "{what} {shown}: is {} bytes; at most {max} are read",
+            meta.len()
+        );
+    }
+    let file = std::fs::File::open(path).with_context(|| format!("{what} {shown}"))?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("reading {what} {shown}"))?;
+    if bytes.len() as u64 > max {
+        bail!("{what} {shown}: grew past {max} bytes while being read");
+    }
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_fifos_and_oversized_files_are_refused_before_reading() {
+        let e = read_regular(Path::new("/dev/zero"), "scenario", 1 << 20).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let e = read_regular(Path::new("/tmp"), "scenario", 1 << 20).unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        let p = std::env::temp_dir().join(format!("rhplan-input-{}", std::process::id()));
+        std::fs::write(&p, vec![b'x'; 100]).unwrap();
+        let e = read_regular(&p, "scenario", 99).unwrap_err();
+        assert!(e.to_string().contains("is 100 bytes; at most 99"), "{e}");
+        assert_eq!(read_regular(&p, "scenario", 100).unwrap().len(), 100);
+        std::fs::remove_file(&p).ok();
+    }
+}
