@@ -115,15 +115,25 @@ pub struct MapSpec {
     pub classifier: Classifier,
 }
 
+/// A `[a, b]` pair, exactly two numbers: a third is an error, not dropped.
+fn exact_pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v: Vec<f64> = serde::Deserialize::deserialize(d)?;
+    <[f64; 2]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!("expected exactly 2 numbers, found {}", v.len()))
+    })
+}
+
 /// Start, goal and how a run ends.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Mission {
     /// Start (north, east), meters.
+    #[serde(deserialize_with = "exact_pair")]
     pub start: [f64; 2],
     /// Initial heading ψ, degrees from north toward east.
     pub start_heading_deg: f64,
     /// Goal ξ (north, east), meters.
+    #[serde(deserialize_with = "exact_pair")]
     pub goal: [f64; 2],
     /// The goal counts as reached within this distance, meters.
     #[serde(default = "default_goal_radius")]
@@ -228,12 +238,16 @@ impl SensorSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct FusionSpec {
     /// Prior mass of a cell the imagery calls land.
+    #[serde(deserialize_with = "exact_pair")]
     pub prior_land: [f64; 2],
     /// Prior mass of a cell the imagery calls water.
+    #[serde(deserialize_with = "exact_pair")]
     pub prior_water: [f64; 2],
     /// Evidence of a laser return in a cell.
+    #[serde(deserialize_with = "exact_pair")]
     pub hit: [f64; 2],
     /// Evidence of a beam passing through a cell.
+    #[serde(deserialize_with = "exact_pair")]
     pub free: [f64; 2],
 }
 
@@ -522,6 +536,42 @@ impl Scenario {
         ] {
             pos(n, x)?;
         }
+        // Ranges past which a run is meaningless or its work explodes
+        // (docs/scenario.md lists them with the keys).
+        for (key, v, lo, hi) in [
+            ("map.cell_size", self.map.cell_size, 0.05, 100.0),
+            ("vehicle.speed", self.vehicle.speed, 0.01, 50.0),
+            (
+                "mission.start_heading_deg",
+                self.mission.start_heading_deg,
+                -360.0,
+                360.0,
+            ),
+            ("cost.inflate", self.cost.inflate, 0.0, 50.0),
+            (
+                "cost.near_land_distance",
+                self.cost.near_land_distance,
+                0.0,
+                200.0,
+            ),
+            ("sensor.range", self.sensor.range, 0.0, 2000.0),
+            ("mission.max_sim_time", self.mission.max_sim_time, 0.0, 1e6),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                let shown = if format!("{v}").len() > 16 {
+                    format!("{v:e}")
+                } else {
+                    format!("{v}")
+                };
+                bail!("{key} = {shown} is outside its range {lo}..={hi}");
+            }
+        }
+        if !(1..=64).contains(&self.optimizer.starts) {
+            bail!(
+                "optimizer.starts = {} is outside its range 1..=64",
+                self.optimizer.starts
+            );
+        }
         if !(self.cost.risk_scale.is_finite() && self.cost.risk_scale >= 1.0) {
             bail!(
                 "cost.risk_scale = {} must be ≥ 1 (below 1 the level set no longer dominates q near land, and (6) cannot hold there)",
@@ -738,19 +788,19 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("seed", "seed of the optimizer's random restarts (same scenario and seed, same track)"),
     ("map.imagery", "satellite-like picture, north up, PNG or JPEG: a path relative to this file, or builtin:NAME/imagery.png; the prior map is classified from it"),
     ("map.truth", "ground-truth land mask the sensor sees (PNG or JPEG, north up, luma >= 128 = land, same size as the imagery), or \"prior\": the world is as the prior says"),
-    ("map.cell_size", "meters per pixel = grid cell size, m"),
+    ("map.cell_size", "meters per pixel = grid cell size, m (0.05 to 100)"),
     ("map.classifier.threshold", "water classifier: a pixel is water when its box-blurred blue minus green (0-255 scale) exceeds this"),
     ("map.classifier.blur_radius", "water classifier: box-blur radius in pixels applied to blue minus green before thresholding (0 = none)"),
     ("mission.start", "start position [north, east], m (row 0 / north 0 is the picture's bottom edge)"),
-    ("mission.start_heading_deg", "initial heading psi, degrees clockwise from north (90 = east)"),
+    ("mission.start_heading_deg", "initial heading psi, degrees clockwise from north (90 = east; -360 to 360)"),
     ("mission.goal", "goal xi [north, east], m"),
     ("mission.goal_radius", "the goal counts as reached within this distance, m"),
-    ("mission.max_sim_time", "the run ends as `timeout` after this much simulated time, s"),
+    ("mission.max_sim_time", "the run ends as `timeout` after this much simulated time, s (at most 1e6)"),
     ("vehicle.k_beta", "side-slip gain K_beta of eq. (7), rad per unit control"),
     ("vehicle.k_r", "yaw-rate gain K_r of eq. (7), rad/s per unit control"),
     ("vehicle.tau_beta", "side-slip time constant tau_beta of eq. (7), s"),
     ("vehicle.tau_r", "yaw-rate time constant tau_r of eq. (7), s"),
-    ("vehicle.speed", "constant forward speed nu of eq. (8), m/s"),
+    ("vehicle.speed", "constant forward speed nu of eq. (8), m/s (0.01 to 50)"),
     ("vehicle.u_max", "control bound |u| <= u_max (an assumption: the paper gives none)"),
     ("horizon.t", "optimization horizon T, s; a whole number of segments delta"),
     ("horizon.delta", "implementation horizon delta = length of one control segment, s"),
@@ -758,15 +808,15 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("horizon.substeps", "integration sub-steps per segment; cost and matching are sampled there"),
     ("cost.land", "running cost q on land (fused map), per second"),
     ("cost.near_land", "running cost q within near_land_distance of land, per second"),
-    ("cost.near_land_distance", "width of the near-land band, m"),
+    ("cost.near_land_distance", "width of the near-land band, m (at most 200)"),
     ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 3 leaves (6) an angle slack of 70.5 degrees in the near-land band (kappa = 1: 3.1 degrees), and covers the grid cells at the band's edge, where |grad W| is only about half of the slowness (kappa >= 2.1 needed)"),
-    ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m"),
+    ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m (0 to 50)"),
     ("optimizer.initial_step", "Hooke-Jeeves initial pattern step, in units of u"),
     ("optimizer.shrink", "Hooke-Jeeves step reduction factor, in (0, 1)"),
     ("optimizer.min_step", "Hooke-Jeeves stops when the step falls below this"),
     ("optimizer.max_evals", "cost evaluations allowed per start"),
-    ("optimizer.starts", "starts solved in parallel: warm start, straight, hard left, hard right, then seeded random"),
-    ("sensor.range", "laser line scanner range, m"),
+    ("optimizer.starts", "starts solved in parallel: warm start, straight, hard left, hard right, then seeded random (1 to 64)"),
+    ("sensor.range", "laser line scanner range, m (at most 2000)"),
     ("sensor.fov_deg", "field of view centered on the heading, degrees"),
     ("sensor.beams", "number of beams across the field of view"),
     ("fusion.prior_land", "Dempster-Shafer prior mass [m(land), m(water)] of a cell the imagery calls land; the rest is m(unknown)"),

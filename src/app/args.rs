@@ -265,6 +265,12 @@ impl BatchConfig {
         if a.count == 0 || a.count > 100_000 {
             bail!("--count {}: must be between 1 and 100000", a.count);
         }
+        if a.jobs.is_some_and(|j| j > 256) {
+            bail!(
+                "--jobs {}: at most 256 (each job holds a whole run's maps)",
+                a.jobs.unwrap_or(0)
+            );
+        }
         if a.jobs == Some(0) {
             bail!("--jobs 0: must be at least 1");
         }

@@ -871,3 +871,50 @@ fn input_files_are_regular_bounded_and_decoded_honestly() {
     rejects(&["run", "--scenario", &g], "is the picture in colour?");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 14, item 7 (in part): every key that could hang a run or blow up
+/// its memory has a range, and an array has exactly its length.
+#[test]
+fn parameters_outside_their_ranges_are_refused() {
+    for (set, needle) in [
+        (
+            "cost.inflate=1e6",
+            "cost.inflate = 1000000 is outside its range 0..=50",
+        ),
+        (
+            "optimizer.starts=100000000",
+            "optimizer.starts = 100000000 is outside its range 1..=64",
+        ),
+        (
+            "map.cell_size=1e-3",
+            "map.cell_size = 0.001 is outside its range",
+        ),
+        (
+            "vehicle.speed=1e6",
+            "vehicle.speed = 1000000 is outside its range",
+        ),
+        (
+            "mission.start_heading_deg=1e300",
+            "start_heading_deg = 1e300 is outside its range",
+        ),
+        (
+            "mission.goal=[115,440,99999]",
+            "expected exactly 2 numbers, found 3",
+        ),
+        ("fusion.hit=[0.1]", "expected exactly 2 numbers, found 1"),
+    ] {
+        rejects(&["run", "--scenario", SMALL, "--set", set], needle);
+    }
+    rejects(
+        &[
+            "batch",
+            "--count",
+            "2",
+            "--jobs",
+            "100000",
+            "--csv",
+            "/tmp/x.csv",
+        ],
+        "--jobs 100000: at most 256",
+    );
+}
