@@ -151,10 +151,33 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
             bar
         })
     };
+    // Each row is appended and flushed as its run finishes, so an
+    // interrupted batch keeps the rows it finished; the file is rewritten
+    // in run order at the end.
+    let stream = std::fs::File::create(&a.csv)
+        .with_context(|| format!("writing {}", a.csv.display()))
+        .map_err(Failure::Runtime)?;
+    let stream = std::sync::Mutex::new((stream, false, None::<String>));
     let finished = std::sync::atomic::AtomicUsize::new(0);
     let failures = std::sync::atomic::AtomicUsize::new(0);
     let done = |row: &batch::Row| {
         use std::sync::atomic::Ordering::Relaxed;
+        if let Ok(mut guard) = stream.lock() {
+            let (file, started, error) = &mut *guard;
+            let text = batch::csv(std::slice::from_ref(row));
+            let text = if *started {
+                text.split_once('\n')
+                    .map_or("", |(_, rest)| rest)
+                    .to_owned()
+            } else {
+                text
+            };
+            *started = true;
+            use std::io::Write as _;
+            if let Err(e) = file.write_all(text.as_bytes()).and_then(|()| file.flush()) {
+                error.get_or_insert(e.to_string());
+            }
+        }
         let k = finished.fetch_add(1, Relaxed) + 1;
         let s = &row.summary;
         let bad = !row.error.is_empty() || batch::failed(s);
@@ -200,7 +223,24 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    std::fs::write(&a.csv, batch::csv(&rows))
+    let (file, _, stream_error) = stream
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    drop(file);
+    if let Some(e) = stream_error {
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "writing {}: {e}",
+            a.csv.display()
+        )));
+    }
+    // In run order, replacing the streamed file in one rename.
+    let tmp = a.csv.with_file_name(format!(
+        "{}.{}.partial",
+        a.csv.file_name().unwrap_or_default().to_string_lossy(),
+        std::process::id()
+    ));
+    std::fs::write(&tmp, batch::csv(&rows))
+        .and_then(|()| std::fs::rename(&tmp, &a.csv))
         .with_context(|| format!("writing {}", a.csv.display()))
         .map_err(Failure::Runtime)?;
     let agg = Aggregate::of(&rows);

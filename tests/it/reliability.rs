@@ -918,3 +918,45 @@ fn parameters_outside_their_ranges_are_refused() {
         "--jobs 100000: at most 256",
     );
 }
+
+/// Issue 14, item 5 (in part): a batch appends and flushes each row as its
+/// run finishes, so a batch killed midway keeps the rows it finished.
+#[test]
+fn a_killed_batch_keeps_the_rows_it_finished() {
+    let dir = scratch("batchkill");
+    let csv = dir.join("rows.csv");
+    let mut child = rhplan()
+        .args([
+            "batch",
+            "--count",
+            "40",
+            "--jobs",
+            "1",
+            "--scenario",
+            SMALL,
+            "--csv",
+        ])
+        .arg(&csv)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // A small run takes about 0.3 s: some finish, most do not.
+    std::thread::sleep(Duration::from_millis(4000));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() >= 2, "no finished row was kept: {text:?}");
+    assert!(lines.len() < 61, "the batch finished before the kill");
+    assert!(
+        lines[0].starts_with("index,") || lines[0].contains(",seed,"),
+        "{}",
+        lines[0]
+    );
+    let cols = lines[0].split(',').count();
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), cols, "a torn row: {l}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
