@@ -19,6 +19,7 @@ use super::Failure;
 use crate::paths;
 use crate::rrd::{self, Recording};
 use crate::viz::combined::{self, Part};
+use crate::viz::sinks::same_file;
 
 /// How many differing steps are listed.
 const LISTED: usize = 5;
@@ -101,14 +102,6 @@ pub fn diff(a_path: &Path, b_path: &Path, save: Option<&Path>) -> Result<ExitCod
     } else {
         ExitCode::from(1)
     })
-}
-
-/// True when `a` and `b` name the same existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
 }
 
 /// Scenario, seed, policy and how the run ended, in a few words.

@@ -21,7 +21,7 @@ use crate::planner::Sample;
 use crate::rrd::Recording;
 use crate::sim::{self, Fork, RunOptions};
 use crate::vehicle::State;
-use crate::viz::sinks::Sinks;
+use crate::viz::sinks::{same_file, Sinks};
 use crate::viz::{ForkMeta, Scenery};
 
 /// `rhplan replay`'s flags.
@@ -390,14 +390,6 @@ fn plan_branches(
         current = next;
     }
     Ok((start, out))
-}
-
-/// True when `a` and `b` name the same existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
 }
 
 /// Where two track CSVs first differ, and by how much they drift apart.

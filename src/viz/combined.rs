@@ -23,7 +23,7 @@ use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, ChunkId, LogMsg, RowId};
 use rerun::EntityPath;
 
-use super::sinks::{partial_path, publish};
+use super::sinks::{partial_path, publish, same_file};
 use crate::paths;
 
 /// One run to copy in.
@@ -162,14 +162,6 @@ pub fn write(out: &Path, parts: &[Part]) -> anyhow::Result<Written> {
     };
     publish(out).with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
     Ok(written)
-}
-
-/// True when `a` and `b` name the same existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
 }
 
 /// The recording store of one part's file, its chunks moved under the

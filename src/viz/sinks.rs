@@ -87,6 +87,15 @@ pub fn publish(path: &Path) -> std::io::Result<()> {
     std::fs::rename(partial_path(path), resolved(path))
 }
 
+/// True when `a` and `b` name the same existing file (an output that
+/// would overwrite an input).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
 /// Creates `path` for writing, failing if it exists (a partial file is
 /// this process's alone).
 pub fn create_exclusive(path: &Path) -> anyhow::Result<()> {
