@@ -115,6 +115,17 @@ pub struct MapSpec {
     pub classifier: Classifier,
 }
 
+/// True when `path` is a regular file that starts like a Rerun recording
+/// (`RRF`); only regular files are opened (a FIFO would block).
+pub fn is_recording_file(path: &std::path::Path) -> bool {
+    let magic = || -> Option<[u8; 3]> {
+        let mut m = [0u8; 3];
+        std::io::Read::read_exact(&mut std::fs::File::open(path).ok()?, &mut m).ok()?;
+        Some(m)
+    };
+    path.is_file() && magic().is_some_and(|m| &m == b"RRF")
+}
+
 /// A `[a, b]` pair, exactly two numbers: a third is an error, not dropped.
 fn exact_pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
     let v: Vec<f64> = serde::Deserialize::deserialize(d)?;
@@ -402,13 +413,7 @@ impl Scenario {
         if path.is_dir() {
             bail!("scenario {shown}: is a directory, not a TOML file");
         }
-        // A recording (regular files only are opened: a FIFO would block).
-        let magic = || -> Option<[u8; 3]> {
-            let mut m = [0u8; 3];
-            std::io::Read::read_exact(&mut std::fs::File::open(path).ok()?, &mut m).ok()?;
-            Some(m)
-        };
-        if path.is_file() && magic().is_some_and(|m| &m == b"RRF") {
+        if is_recording_file(path) {
             bail!(
                 "scenario {shown}: is a Rerun recording, not a TOML file; `run`, `compare` and \
                  `figures` take a recording as --scenario, `rhplan replay` re-runs or branches one, \

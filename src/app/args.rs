@@ -20,15 +20,7 @@ pub fn scenario_from(a: &ScenarioArgs) -> anyhow::Result<Scenario> {
 /// True when `spec` names a Rerun recording (by its name or its first
 /// bytes), not a scenario.
 pub fn is_recording(spec: &str) -> bool {
-    let path = Path::new(spec);
-    spec.ends_with(".rrd")
-        || (path.is_file()
-            && std::fs::File::open(path)
-                .and_then(|mut f| {
-                    let mut magic = [0u8; 3];
-                    std::io::Read::read_exact(&mut f, &mut magic).map(|_| magic)
-                })
-                .is_ok_and(|m| &m == b"RRF"))
+    spec.ends_with(".rrd") || crate::config::is_recording_file(Path::new(spec))
 }
 
 /// [`scenario_from`], and the pictures when the scenario comes from a
