@@ -835,7 +835,7 @@ pub const FIELDS: &[(&str, &str)] = &[
 ];
 
 /// The flattened keys (`section.key`) and values of a TOML table, in order.
-fn flat_keys(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+pub fn flat_keys(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in t {
         let key = if prefix.is_empty() {
             k.clone()

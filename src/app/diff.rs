@@ -325,26 +325,11 @@ fn print_summaries(a: &Recording, b: &Recording) -> bool {
 
 /// A scenario TOML as dotted keys (`horizon.t`) and their values.
 pub fn flatten_toml(text: &str) -> BTreeMap<String, String> {
-    fn walk(prefix: &str, t: &toml::Table, out: &mut BTreeMap<String, String>) {
-        for (k, v) in t {
-            let key = if prefix.is_empty() {
-                k.clone()
-            } else {
-                format!("{prefix}.{k}")
-            };
-            match v {
-                toml::Value::Table(inner) => walk(&key, inner, out),
-                v => {
-                    out.insert(key, v.to_string());
-                }
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
+    let mut flat = Vec::new();
     if let Ok(t) = text.parse::<toml::Table>() {
-        walk("", &t, &mut out);
+        crate::config::flat_keys("", &t, &mut flat);
     }
-    out
+    flat.into_iter().map(|(k, v)| (k, v.to_string())).collect()
 }
 
 /// The scenario keys whose values differ: (key, a's value, b's value),
