@@ -98,15 +98,20 @@ pub fn blueprint() -> Blueprint {
         log.into(),
     ])
     .with_column_shares([1.0, 0.8, 0.8, 1.0, 1.6]);
-    Blueprint::new(
+    with_run_panels(Blueprint::new(
         Vertical::new([top.into(), state.into(), bottom.into()]).with_row_shares([2.2, 0.45, 1.0]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    .with_time_panel(
-        TimePanel::new()
-            .with_state(PanelState::Collapsed)
-            .with_timeline(paths::STEP)
-            .with_play_state(rerun::blueprint::components::PlayState::Following),
-    )
+    ))
+}
+
+/// The panels every run blueprint has: the side panels collapsed, the
+/// time panel collapsed on the `step` timeline, following the latest data.
+pub fn with_run_panels(bp: Blueprint) -> Blueprint {
+    bp.with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_state(PanelState::Collapsed)
+                .with_timeline(paths::STEP)
+                .with_play_state(rerun::blueprint::components::PlayState::Following),
+        )
 }

@@ -14,10 +14,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView,
-    StateTimelineView, TextLogView, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, StateTimelineView, TextLogView,
+    TimeSeriesView, Vertical,
 };
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, ChunkId, LogMsg, RowId};
@@ -349,17 +348,9 @@ pub fn blueprint(parts: &[Part]) -> Blueprint {
     // The maps are the most of it; every lane gets its row.
     let map_share = if n <= 3 { 2.0 } else { 3.0 };
     let lanes = 0.3 + 0.22 * n as f32;
-    Blueprint::new(
+    super::blueprint::with_run_panels(Blueprint::new(
         Vertical::new([top, state.into(), bottom.into()]).with_row_shares([map_share, lanes, 1.0]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    .with_time_panel(
-        TimePanel::new()
-            .with_state(PanelState::Collapsed)
-            .with_timeline(paths::STEP)
-            .with_play_state(rerun::blueprint::components::PlayState::Following),
-    )
+    ))
 }
 
 #[cfg(test)]
