@@ -392,39 +392,21 @@ fn plan_branches(
     Ok((start, out))
 }
 
-/// Where two track CSVs first differ, and by how much they drift apart.
+/// Where two track CSVs first differ, and by how much they drift apart
+/// ([`super::diff::track_diff`]), in words.
 pub fn first_difference(recorded: &str, replayed: &str) -> Option<String> {
-    if recorded == replayed {
-        return None;
-    }
-    let parse = |l: &str| -> Vec<f64> { l.split(',').filter_map(|v| v.parse().ok()).collect() };
-    let (a, b): (Vec<&str>, Vec<&str>) = (recorded.lines().collect(), replayed.lines().collect());
-    let k = a
-        .iter()
-        .zip(&b)
-        .position(|(x, y)| x != y)
-        .unwrap_or(a.len().min(b.len()));
-    let max_dev = a
-        .iter()
-        .zip(&b)
-        .skip(1)
-        .map(|(x, y)| {
-            let (p, q) = (parse(x), parse(y));
-            if p.len() < 3 || q.len() < 3 {
-                return 0.0;
-            }
-            (p[1] - q[1]).hypot(p[2] - q[2])
-        })
-        .fold(0.0, f64::max);
+    let d = super::diff::track_diff(recorded, replayed);
+    let f = d.first?;
+    let row = |csv: &str| csv.lines().nth(f.sample + 1).unwrap_or("(none)").to_owned();
     Some(format!(
         "{} recorded samples, {} replayed; first difference at sample {} \
          (recorded `{}`, replayed `{}`); largest position difference {:.3} m",
-        a.len().saturating_sub(1),
-        b.len().saturating_sub(1),
-        k.saturating_sub(1),
-        a.get(k).unwrap_or(&"(none)"),
-        b.get(k).unwrap_or(&"(none)"),
-        max_dev
+        d.samples.0,
+        d.samples.1,
+        f.sample,
+        row(recorded),
+        row(replayed),
+        d.max_gap.0
     ))
 }
 
