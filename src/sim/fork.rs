@@ -119,13 +119,16 @@ impl Simulation {
         Ok(())
     }
 
-    /// The first track sample (index) where this run and `parent` differ,
-    /// looking only at samples both have; `None` when they agree so far.
-    pub fn first_difference(&self, parent: &[Sample]) -> Option<usize> {
+    /// The first track sample (index, from `from` on) where this run and
+    /// `parent` differ, looking only at samples both have; `None` when they
+    /// agree so far.
+    pub fn first_difference(&self, parent: &[Sample], from: usize) -> Option<usize> {
         self.track
             .iter()
             .zip(parent)
+            .skip(from)
             .position(|(a, b)| !same_sample(a, b))
+            .map(|k| k + from)
     }
 }
 

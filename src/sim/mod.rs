@@ -957,6 +957,8 @@ pub fn run(sim: &mut Simulation, obs: &mut dyn Observer, opts: RunOptions) -> Su
 struct ForkTracker<'a> {
     fork: &'a Fork,
     next: usize,
+    /// Track samples already found equal to the parent's.
+    same: usize,
     report: ForkReport,
 }
 
@@ -965,6 +967,7 @@ impl<'a> ForkTracker<'a> {
         Self {
             fork,
             next: 0,
+            same: 0,
             report: ForkReport {
                 from_step: fork.from_step,
                 retraced_parent: true,
@@ -984,7 +987,7 @@ impl<'a> ForkTracker<'a> {
             .filter(|b| b.at <= sim.step)
         {
             if b.at == self.fork.from_step {
-                if let Some(k) = sim.first_difference(&self.fork.parent) {
+                if let Some(k) = sim.first_difference(&self.fork.parent, 0) {
                     self.report.retraced_parent = false;
                     self.note(sim, k);
                     return false;
@@ -1005,9 +1008,11 @@ impl<'a> ForkTracker<'a> {
             return;
         }
         let parent = &self.fork.parent;
+        // Only the samples since the last step are new.
         let k = sim
-            .first_difference(parent)
+            .first_difference(parent, self.same)
             .or((sim.track.len() > parent.len()).then_some(parent.len()));
+        self.same = sim.track.len().min(parent.len());
         if let Some(k) = k {
             self.note(sim, k);
             obs.diverged(sim, sim.track_steps[k.min(sim.track_steps.len() - 1)], k);
