@@ -68,7 +68,7 @@ fn whole_run(c: &mut Criterion) {
     let path = std::env::temp_dir().join("rhplan-bench.rrd");
     c.bench_function("run/riverine_file", |b| {
         b.iter(|| {
-            let rec = sinks::file_stream(&path).unwrap();
+            let (rec, _writes) = sinks::file_stream(&path).unwrap();
             let s = Scenario::builtin("riverine").unwrap();
             let a = s.load_assets().unwrap();
             let (mut sim, scenery) = Scenery::simulation(s, a).unwrap();

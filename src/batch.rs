@@ -2,6 +2,7 @@
 //! seeds) in parallel, one row each, and the aggregate.
 
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::config::{Assets, Scenario};
 use crate::grid::Grid;
@@ -71,11 +72,19 @@ pub fn shortest_path(truth: &Grid<bool>, start: crate::grid::Pos, goal: crate::g
 
 /// Runs `scenario` to its end and makes its row; recorded when `recorder`
 /// is given (the row's `recording` says where a kept recording went).
+///
+/// With `stop`, a run still going when it is set ends `interrupted` at its
+/// next step boundary.
 pub fn run_one(
     index: usize,
     scenario: anyhow::Result<Scenario>,
     recorder: Option<&dyn Recorder>,
+    stop: Option<&AtomicBool>,
 ) -> Row {
+    let opts = || RunOptions {
+        stop,
+        ..RunOptions::default()
+    };
     let built = scenario.and_then(|s| {
         let assets = s.load_assets()?;
         let shortest =
@@ -88,14 +97,14 @@ pub fn run_one(
             let mut error = String::new();
             let summary = match recording {
                 Some(mut rec) => {
-                    let mut summary = sim::run(&mut sim, rec.as_mut(), RunOptions::default());
+                    let mut summary = sim::run(&mut sim, rec.as_mut(), opts());
                     match rec.close(&summary) {
                         Ok(kept) => summary.recording = kept,
                         Err(e) => error = format!("recording: {e:#}"),
                     }
                     summary
                 }
-                None => sim::run(&mut sim, &mut NoopObserver, RunOptions::default()),
+                None => sim::run(&mut sim, &mut NoopObserver, opts()),
             };
             Row {
                 index,
@@ -125,22 +134,33 @@ pub fn run_one(
 /// calling `done` as each finishes (in completion order); returns the rows
 /// in batch order.
 pub fn run_all(scenarios: Vec<anyhow::Result<Scenario>>, done: &(dyn Fn(&Row) + Sync)) -> Vec<Row> {
-    run_all_recorded(scenarios, None, done)
+    run_all_recorded(scenarios, None, None, done)
 }
 
-/// [`run_all`], each run recorded by `recorder` when given.
+/// [`run_all`], each run recorded by `recorder` when given. Once `stop` is
+/// set, no further run starts, and the runs still going end at their next
+/// step boundary and are left out: the rows returned (and given to
+/// `done`) are the runs that finished.
 pub fn run_all_recorded(
     scenarios: Vec<anyhow::Result<Scenario>>,
     recorder: Option<&dyn Recorder>,
+    stop: Option<&AtomicBool>,
     done: &(dyn Fn(&Row) + Sync),
 ) -> Vec<Row> {
+    let stopped = || stop.is_some_and(|s| s.load(Ordering::SeqCst));
     let mut rows: Vec<Row> = scenarios
         .into_par_iter()
         .enumerate()
-        .map(|(k, s)| {
-            let row = run_one(k, s, recorder);
+        .filter_map(|(k, s)| {
+            if stopped() {
+                return None;
+            }
+            let row = run_one(k, s, recorder, stop);
+            if row.summary.result == Outcome::Interrupted {
+                return None;
+            }
             done(&row);
-            row
+            Some(row)
         })
         .collect();
     rows.sort_by_key(|r| r.index);

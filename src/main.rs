@@ -11,6 +11,10 @@ use rhplan::app::{self, Failure};
 
 fn main() -> ExitCode {
     app::panics::install();
+    if let Err(e) = app::signals::install() {
+        eprintln!("rhplan: error: installing the signal handlers: {e}");
+        return ExitCode::from(1);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // --help and --version: clap prints them, exit 0.
@@ -29,6 +33,9 @@ fn main() -> ExitCode {
         }
     };
     match run(cli) {
+        // A signal that came while the command wrote its files, and that
+        // it let them finish: the signal's code, as it would have been.
+        Ok(_) if app::signals::stopped() => ExitCode::from(app::signals::exit_code()),
         Ok(code) => code,
         Err(failure) => {
             eprintln!("rhplan: error: {}", chain(failure.error()));

@@ -164,13 +164,14 @@ pub fn resolve_sinks(a: &SinkArgs, scenario: &str) -> Sinks {
             connect: a.connect.clone(),
             spawn: a.spawn,
             stdout: a.stdout,
+            ..Sinks::default()
         };
     }
     Sinks {
         save: Some(Path::new("recordings").join(format!("{scenario}.rrd"))),
         connect: None,
         spawn: has_screen() && on_path("rerun"),
-        stdout: false,
+        ..Sinks::default()
     }
 }
 

@@ -97,7 +97,8 @@ impl RunRecording for Kept {
         if let Some(e) = error {
             anyhow::bail!("{e}; the partial file is {}", tmp.display());
         }
-        if batch::failed(summary) {
+        // An interrupted run is no finding: its row and file are left out.
+        if batch::failed(summary) && summary.result != crate::sim::Outcome::Interrupted {
             sinks::publish(&path)
                 .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
             Ok(path.display().to_string())
@@ -153,7 +154,9 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
     };
     // Each row is appended and flushed as its run finishes, so an
     // interrupted batch keeps the rows it finished; the file is rewritten
-    // in run order at the end.
+    // in run order at the end. A signal from here on stops the runs at
+    // their next step boundary (the unfinished ones are left out).
+    let _writing = super::signals::writing();
     let stream = std::fs::File::create(&a.csv)
         .with_context(|| format!("writing {}", a.csv.display()))
         .map_err(Failure::Runtime)?;
@@ -219,7 +222,8 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
         }
     };
     let rec = recorder.as_ref().map(|r| r as &dyn batch::Recorder);
-    let rows = pool.install(|| batch::run_all_recorded(scenarios, rec, &done));
+    let rows = pool
+        .install(|| batch::run_all_recorded(scenarios, rec, Some(super::signals::stop()), &done));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -258,6 +262,14 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
     }
     if let Some(p) = &a.summary_json {
         write_json(p, &agg)?;
+    }
+    if super::signals::stopped() {
+        outln!(
+            "interrupted ({}): {} of {n} runs finished; the others are left out",
+            super::signals::name(),
+            rows.len()
+        );
+        return Ok(ExitCode::from(super::signals::exit_code()));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -91,6 +91,8 @@ pub fn diff(a_path: &Path, b_path: &Path, save: Option<&Path>) -> Result<ExitCod
             label: p.to_owned(),
             file: file.to_path_buf(),
         });
+        // A signal while it is written lets it finish (see main).
+        let _writing = super::signals::writing();
         combined::write(out, &parts).map_err(Failure::Runtime)?;
         outln!(
             "combined recording: {0}  (a/… and b/… side by side; open it with: rerun {0})",

@@ -231,8 +231,18 @@ pub fn record_figures(
         cuts.push(Cut::new(fig, rec, Arc::clone(&scenery), moments.clone()));
     }
     let mut all = Each(cuts.iter_mut().map(|c| c as &mut dyn Observer).collect());
-    let summary = sim::run(&mut sim, &mut all, RunOptions::default());
-    if summary.result != moments.summary.result || summary.steps != moments.summary.steps {
+    let summary = sim::run(
+        &mut sim,
+        &mut all,
+        RunOptions {
+            stop: Some(super::signals::stop()),
+            ..RunOptions::default()
+        },
+    );
+    let stopped = summary.result == Outcome::Interrupted && super::signals::stopped();
+    if !stopped
+        && (summary.result != moments.summary.result || summary.steps != moments.summary.steps)
+    {
         bail!("the recorded run differs from the first one: the planner is not deterministic");
     }
     let errors = cuts
@@ -265,10 +275,37 @@ pub fn figures(out: &Path, spec: &str) -> Result<ExitCode, Failure> {
         .with_context(|| format!("creating {}", out.display()))
         .map_err(Failure::Runtime)?;
     let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
+    // A signal while the figures are written stops the run; the partial
+    // files are then removed (figures of a run cut short would show other
+    // moments than their captions say).
+    let writing = super::signals::writing();
+    let mut writes = Vec::new();
     let report = record_figures(&scenario, assets, |f| {
-        sinks::file_stream(&sinks::partial_path(&path(f)))
-    })
-    .map_err(Failure::Runtime)?;
+        let (rec, w) = sinks::file_stream(&sinks::partial_path(&path(f)))?;
+        writes.push((f, w));
+        Ok(rec)
+    });
+    if super::signals::stopped() {
+        for f in Figure::ALL {
+            let _ = std::fs::remove_file(sinks::partial_path(&path(f)));
+        }
+        outln!(
+            "interrupted ({}): no figures written",
+            super::signals::name()
+        );
+        return Ok(ExitCode::from(super::signals::exit_code()));
+    }
+    drop(writing);
+    let report = report.map_err(Failure::Runtime)?;
+    if let Some((f, e)) = writes.iter().find_map(|(f, w)| w.error().map(|e| (f, e))) {
+        for f in Figure::ALL {
+            let _ = std::fs::remove_file(sinks::partial_path(&path(f)));
+        }
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "recording {} failed: {e}",
+            f.name()
+        )));
+    }
     if let Some((f, e)) = report.errors.first() {
         return Err(Failure::Runtime(anyhow::anyhow!(
             "recording {} failed: {e}",

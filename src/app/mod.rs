@@ -14,7 +14,8 @@
 //! - [`batch`](mod@batch): `batch`, on [`crate::batch`];
 //! - [`figures`](mod@figures): `figures`, the paper's Figures 2–6;
 //! - [`tools`]: `levelset`, `generate`, `scenarios`, `scenario`;
-//! - [`console`]: what is printed while and after a run.
+//! - [`console`]: what is printed while and after a run;
+//! - [`signals`]: SIGINT, SIGTERM and SIGHUP for every command.
 //!
 //! Recordings are opened through [`crate::viz::sinks`]: this layer does not
 //! talk to Rerun itself.
@@ -48,6 +49,7 @@ pub mod panics;
 pub mod recover;
 pub mod replay;
 pub mod runs;
+pub mod signals;
 pub mod snapshot;
 pub mod tools;
 

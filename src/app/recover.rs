@@ -92,6 +92,8 @@ pub fn recover(input: &Path, out: Option<&Path>) -> Result<ExitCode, Failure> {
          (t = {t} s) survived, the summary and the track were rebuilt from them",
         input.display()
     );
+    // A signal while it is written lets it finish (see main).
+    let _writing = super::signals::writing();
     let chunks = recover::write(
         input,
         &out,

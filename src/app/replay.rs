@@ -295,6 +295,18 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
     };
     let (summary, sim) =
         recorded_sim_run(sim0, scenery, &sinks, opts, Console::new(false, true), None)?;
+    if super::signals::stopped() {
+        outln!(
+            "interrupted ({}) at step {}: nothing compared{}",
+            super::signals::name(),
+            sim.steps(),
+            req.save.as_ref().map_or(String::new(), |p| format!(
+                "; {} holds the steps so far",
+                p.display()
+            ))
+        );
+        return Ok(ExitCode::from(super::signals::exit_code()));
+    }
     let report = summary.fork.unwrap_or_default();
     if summary.fork.is_some_and(|r| !r.retraced_parent) {
         if let Some(out) = &req.save {

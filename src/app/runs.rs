@@ -10,47 +10,12 @@ use anyhow::Context;
 use super::args::{CompareConfig, RunConfig};
 use super::cli::{CompareArgs, RunArgs};
 use super::console::{compare_table, summary_text, Console};
-use super::Failure;
+use super::{signals, Failure};
 use crate::config::{self, Scenario};
 use crate::sim::{self, Each, Observer, Outcome, RunOptions, Simulation};
 use crate::viz::combined::{self, prefix_for, Part};
 use crate::viz::sinks::{self, partial_path, Sinks};
 use crate::viz::Scenery;
-
-/// SIGINT and SIGTERM: the first one asks the run to stop at the next step
-/// boundary (the recording and summary are then completed as usual); a
-/// second one ends the process at once.
-struct Signals {
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    which: std::sync::Arc<std::sync::atomic::AtomicUsize>,
-}
-
-impl Signals {
-    fn install() -> anyhow::Result<Self> {
-        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-        use signal_hook::flag;
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let which = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-        // SIGHUP (the terminal closed) as SIGTERM.
-        for sig in [SIGINT, SIGTERM, SIGHUP] {
-            // Registered first, so it sees the flag as it was: set means
-            // this is the second signal.
-            flag::register_conditional_shutdown(sig, 128 + sig, std::sync::Arc::clone(&stop))?;
-            flag::register_usize(sig, std::sync::Arc::clone(&which), sig as usize)?;
-            flag::register(sig, std::sync::Arc::clone(&stop))?;
-        }
-        Ok(Self { stop, which })
-    }
-
-    /// The exit code of a run that ended `interrupted`: 128 + the signal,
-    /// or 130 when it was stopped by `--max-steps`.
-    fn exit_code(&self) -> u8 {
-        match self.which.load(std::sync::atomic::Ordering::Relaxed) {
-            0 => 130,
-            sig => (128 + sig).min(255) as u8,
-        }
-    }
-}
 
 /// `rhplan run`: one run, recorded; exit 0 when it reached the goal, 1
 /// when not, 128 + the signal when interrupted.
@@ -60,12 +25,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         Some(a) => a,
         None => cfg.scenario.load_assets().map_err(Failure::Input)?,
     };
-    let signals = Signals::install()
-        .context("installing the signal handlers")
-        .map_err(Failure::Runtime)?;
     let console = Console::new(cfg.sinks.stdout, true);
     let wall0 = Instant::now();
-    let stop = &signals.stop;
+    let stop = signals::stop();
     let pace = cfg.pace;
     let fault = super::panics::fault_step();
     let after_step = move |sim: &Simulation| {
@@ -87,7 +49,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         &cfg.sinks,
         RunOptions {
             after_step: hooked.then_some(&after_step as &dyn Fn(&Simulation)),
-            stop: Some(&signals.stop),
+            stop: Some(signals::stop()),
             max_steps: cfg.max_steps,
             trace_search: cfg.debug_optimizer,
             ..RunOptions::default()
@@ -100,7 +62,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
     }
     Ok(match summary.result {
         Outcome::Reached => ExitCode::SUCCESS,
-        Outcome::Interrupted => ExitCode::from(signals.exit_code()),
+        Outcome::Interrupted => ExitCode::from(signals::exit_code()),
         Outcome::Unreachable | Outcome::Timeout => ExitCode::from(1),
         Outcome::Crashed => ExitCode::from(101),
     })
@@ -120,10 +82,17 @@ fn pace_until(start: Instant, seconds: f64, stop: &AtomicBool) {
     }
 }
 
-/// Writes `value` as pretty JSON.
+/// Writes `value` as pretty JSON, under a partial name renamed into place,
+/// so a signal (which ends the process at once outside a run) never
+/// leaves half a file.
 pub(super) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Failure> {
     let json = serde_json::to_string_pretty(value).expect("summaries serialize");
-    std::fs::write(path, json + "\n")
+    let tmp = partial_path(path);
+    std::fs::write(&tmp, json + "\n")
+        .and_then(|()| sinks::publish(path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })
         .with_context(|| format!("writing {}", path.display()))
         .map_err(Failure::Runtime)
 }
@@ -153,11 +122,20 @@ pub(super) fn recorded_sim_run(
     track_csv: Option<&Path>,
 ) -> Result<(sim::Summary, Simulation), Failure> {
     let wall0 = Instant::now();
-    let streams = sinks::open(sinks, &scenery).map_err(Failure::Runtime)?;
+    // From here a signal stops the run at a step boundary, and the files
+    // are completed; before, it ends the process at once.
+    let _writing = signals::writing();
+    let hurried = Sinks {
+        hurry: Some(signals::stop()),
+        ..sinks.clone()
+    };
+    let streams = sinks::open(&hurried, &scenery).map_err(Failure::Runtime)?;
     let names = streams.names;
+    let written = streams.written;
     let recording = names.join(", ");
     let opts = RunOptions {
         recording: &recording,
+        stop: opts.stop.or(Some(signals::stop())),
         ..opts
     };
     let mut primary = streams.primary;
@@ -213,13 +191,24 @@ pub(super) fn recorded_sim_run(
     }
     drop(live);
     drop(primary); // closes the file sink and writes its footer
-                   // The recording first: a CSV that cannot be written must not strand a
-                   // complete recording under its partial name.
+                   // A failed write's cause (a full disk, a closed pipe) before the
+                   // logging error it led to.
+    let log_error = written.and_then(|w| w.error()).or(log_error);
+    if sinks.stdout {
+        if let Some(e) = &log_error {
+            return Err(Failure::Runtime(anyhow::anyhow!(
+                "the recording on standard output is incomplete: {e}"
+            )));
+        }
+    }
+    // The recording first: a CSV that cannot be written must not strand a
+    // complete recording under its partial name.
     if let Some(path) = &sinks.save {
         let tmp = partial_path(path);
         if let Some(e) = &log_error {
             return Err(Failure::Runtime(anyhow::anyhow!(
-                "recording failed ({e}); the partial file is {}",
+                "the recording failed: {e}; {0} keeps the steps written before \
+                 (`rhplan recover {0}` makes it a complete recording)",
                 tmp.display()
             )));
         }
@@ -300,6 +289,24 @@ pub fn compare(a: CompareArgs) -> Result<ExitCode, Failure> {
             label: policy.to_string(),
             file,
         });
+        if signals::stopped() {
+            break;
+        }
+    }
+    if signals::stopped() {
+        // The finished policies' recordings are complete (the last one
+        // `interrupted`); no merged file.
+        out!("\n{}", compare_table(&rows));
+        outln!(
+            "interrupted ({}) during policy {}; {} left out, no side-by-side file",
+            signals::name(),
+            rows.len(),
+            a.policies.len() - rows.len()
+        );
+        if let Some(path) = &a.summary_json {
+            write_json(path, &rows)?;
+        }
+        return Ok(ExitCode::from(signals::exit_code()));
     }
     let all = a.out.join(format!("{}-compare.rrd", base.name));
     // The table and the summaries even when the merge fails (its error

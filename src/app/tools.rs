@@ -60,6 +60,8 @@ pub fn generate(
     river: Option<u64>,
 ) -> Result<ExitCode, Failure> {
     use crate::generate;
+    // The pictures are written whole: a signal lets them finish (see main).
+    let _writing = super::signals::writing();
     if let Some(seed) = river {
         let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
         let r = generate::random_river(&generate::RiverSpec::random(seed));

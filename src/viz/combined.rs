@@ -123,10 +123,10 @@ pub fn write(out: &Path, parts: &[Part]) -> anyhow::Result<Written> {
         }
     }
     let tmp = partial_path(out);
-    let rec = rerun::RecordingStreamBuilder::new("rhplan")
-        .with_blueprint(blueprint(parts))
-        .save(&tmp)
-        .with_context(|| format!("opening {}", tmp.display()))?;
+    let (rec, writes) = super::sinks::save_to(
+        rerun::RecordingStreamBuilder::new("rhplan").with_blueprint(blueprint(parts)),
+        &tmp,
+    )?;
     let copied = (|| -> anyhow::Result<Written> {
         // The shared plots' styles first, so that a viewer still loading
         // the file already shows them; they win over the copies' own
@@ -152,6 +152,8 @@ pub fn write(out: &Path, parts: &[Part]) -> anyhow::Result<Written> {
         Ok(written)
     })();
     drop(rec); // closes the file and writes its footer
+               // A failed write (a full disk), with its cause, fails the copy.
+    let copied = copied.and_then(|n| writes.check().map(|()| n));
     let written = match copied {
         Ok(w) => w,
         Err(e) => {

@@ -5,12 +5,9 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::time::Duration;
 
-use anyhow::{bail, Context};
 use rerun::external::arrow::array::{Array, BooleanArray};
 use rerun::log::{Chunk, LogMsg};
-use rerun::sink::FileSink;
 
 use crate::paths;
 
@@ -159,15 +156,7 @@ fn is_map(entity: &str) -> bool {
 
 /// Writes `msgs` to the recording file `path` as they are.
 pub fn write(msgs: Vec<LogMsg>, path: &Path) -> anyhow::Result<()> {
-    let sink = FileSink::new(path).with_context(|| format!("opening {}", path.display()))?;
-    for msg in msgs {
-        sink.send(msg);
-    }
-    if let Err(e) = sink.flush_blocking(Duration::from_secs(60)) {
-        bail!("writing {}: {e}", path.display());
-    }
-    drop(sink); // writes the footer
-    Ok(())
+    super::sinks::write_messages(msgs, path)
 }
 
 #[cfg(test)]

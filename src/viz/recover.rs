@@ -36,11 +36,12 @@ pub struct Ending<'a> {
 pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
     let tmp = partial_path(out);
     create_exclusive(&tmp)?;
-    let rec = rerun::RecordingStreamBuilder::new("rhplan")
-        .recording_id(end.recording_id)
-        .with_blueprint(blueprint())
-        .save(&tmp)
-        .with_context(|| format!("opening {}", tmp.display()))?;
+    let (rec, writes) = super::sinks::save_to(
+        rerun::RecordingStreamBuilder::new("rhplan")
+            .recording_id(end.recording_id)
+            .with_blueprint(blueprint()),
+        &tmp,
+    )?;
     rec.disable_timeline("log_time");
     rec.disable_timeline("log_tick");
     let copied = (|| -> anyhow::Result<usize> {
@@ -79,6 +80,8 @@ pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
         Ok(n)
     })();
     drop(rec); // closes the file and writes its footer
+               // A failed write (a full disk), with its cause, fails the copy.
+    let copied = copied.and_then(|n| writes.check().map(|()| n));
     match copied {
         Ok(n) => {
             publish(out)

@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{bail, Context};
 use rerun::external::re_uri::{ProxyUri, RedapUri};
 use rerun::sink::MemorySinkStorage;
-use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::sink::{GrpcSink, LogSink};
 use rerun::RecordingStreamBuilder;
 
 /// A recording stream (what a figure or a run is logged into).
@@ -22,6 +22,14 @@ use std::sync::Arc;
 /// A saved recording is flushed at the first step boundary this long after
 /// its previous flush (and at the end).
 pub const FILE_FLUSH_EVERY: Duration = Duration::from_millis(500);
+
+/// The longest a live viewer's stream is waited for, at a flush and at the
+/// end: a viewer that is slow or hung never holds a run up longer.
+pub const LIVE_FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// [`LIVE_FLUSH_TIMEOUT`] once [`Sinks::hurry`] is set: an interrupted run
+/// ends within a second of its step, whatever the viewer does.
+pub const LIVE_FLUSH_HURRIED: Duration = Duration::from_millis(200);
 
 /// The application id every rhplan recording carries.
 const APP_ID: &str = "rhplan";
@@ -37,6 +45,9 @@ pub struct Sinks {
     pub spawn: bool,
     /// Write the recording to standard output.
     pub stdout: bool,
+    /// Once set (a signal asked the run to stop), a live viewer is waited
+    /// for at most [`LIVE_FLUSH_HURRIED`], not [`LIVE_FLUSH_TIMEOUT`].
+    pub hurry: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Sinks {
@@ -116,10 +127,164 @@ pub fn proxy_uri(url: &str) -> anyhow::Result<ProxyUri> {
     }
 }
 
-/// A recording written to the file `path` as is (no blueprint).
-pub fn file_stream(path: &Path) -> anyhow::Result<RecordingStream> {
-    let sink = FileSink::new(path).with_context(|| format!("opening {}", path.display()))?;
-    Ok(RecordingStreamBuilder::new(APP_ID).set_sinks((sink,))?)
+/// A recording written to the file `path` as is (no blueprint). Check
+/// [`Writes`] once the stream is dropped: a write that failed (a full
+/// disk) is reported there, with its cause.
+pub fn file_stream(path: &Path) -> anyhow::Result<(RecordingStream, Writes)> {
+    save_to(RecordingStreamBuilder::new(APP_ID), path)
+}
+
+/// The recording `builder` describes, written to the file `path` by
+/// [`RrdWriter`] (check the [`Writes`] once the stream is dropped).
+pub fn save_to(
+    builder: RecordingStreamBuilder,
+    path: &Path,
+) -> anyhow::Result<(RecordingStream, Writes)> {
+    let (sink, writes) = RrdWriter::file(path)?;
+    Ok((
+        builder.set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])?,
+        writes,
+    ))
+}
+
+/// Writes `msgs` to the recording file `path` as they are.
+pub fn write_messages(msgs: Vec<rerun::log::LogMsg>, path: &Path) -> anyhow::Result<()> {
+    let (sink, writes) = RrdWriter::file(path)?;
+    for msg in msgs {
+        sink.send(msg);
+    }
+    drop(sink); // writes the footer
+    writes.check()
+}
+
+/// The outcome of an [`RrdWriter`]'s writes, readable after the stream
+/// that wrote them is gone.
+#[derive(Clone, Debug, Default)]
+pub struct Writes(Arc<std::sync::Mutex<Option<String>>>);
+
+impl Writes {
+    /// The first write error, with its cause (`writing F: No space left on
+    /// device (os error 28)`), or none.
+    pub fn error(&self) -> Option<String> {
+        self.0.lock().map_or(None, |e| e.clone())
+    }
+
+    /// [`Self::error`] as a result.
+    pub fn check(&self) -> anyhow::Result<()> {
+        match self.error() {
+            Some(e) => bail!("{e}"),
+            None => Ok(()),
+        }
+    }
+
+    fn keep(&self, e: impl std::fmt::Display) {
+        if let Ok(mut slot) = self.0.lock() {
+            slot.get_or_insert_with(|| e.to_string());
+        }
+    }
+}
+
+/// A recording's bytes, encoded as rerun's file sink encodes them, to a
+/// file or standard output. Rerun's `FileSink` logs a failed write and
+/// stops, and its flush then says only "File-writer thread shut down
+/// prematurely"; this sink keeps the first error with its cause
+/// ([`Writes`]), returns it from every later flush, and ends the file
+/// (its footer) when dropped, reporting a failure there too.
+struct RrdWriter {
+    encoder: std::sync::Mutex<Option<Encoder>>,
+    /// What is written to, for messages.
+    target: String,
+    written: Writes,
+}
+
+type Encoder = re_log_encoding::Encoder<Box<dyn std::io::Write + Send>>;
+
+impl RrdWriter {
+    /// Writes to the file `path` (created or truncated).
+    fn file(path: &Path) -> anyhow::Result<(Self, Writes)> {
+        let file =
+            std::fs::File::create(path).with_context(|| format!("opening {}", path.display()))?;
+        Self::new(Box::new(file), path.display().to_string())
+    }
+
+    /// Writes to standard output.
+    fn stdout() -> anyhow::Result<(Self, Writes)> {
+        Self::new(Box::new(std::io::stdout()), "standard output".into())
+    }
+
+    fn new(out: Box<dyn std::io::Write + Send>, target: String) -> anyhow::Result<(Self, Writes)> {
+        let encoder = re_log_encoding::Encoder::new_eager(
+            re_log_encoding::CrateVersion::LOCAL,
+            re_log_encoding::EncodingOptions::PROTOBUF_COMPRESSED,
+            out,
+        )
+        .map_err(|e| anyhow::anyhow!("writing {target}: {}", cause(&e)))?;
+        let written = Writes::default();
+        Ok((
+            Self {
+                encoder: std::sync::Mutex::new(Some(encoder)),
+                target,
+                written: written.clone(),
+            },
+            written,
+        ))
+    }
+
+    /// Runs `f` on the encoder unless a write already failed; a failure
+    /// is kept and the encoder dropped (nothing more is written).
+    fn with(&self, f: impl FnOnce(&mut Encoder) -> Result<(), re_log_encoding::EncodeError>) {
+        let Ok(mut slot) = self.encoder.lock() else {
+            return;
+        };
+        if let Some(encoder) = slot.as_mut() {
+            if let Err(e) = f(encoder) {
+                self.written
+                    .keep(format!("writing {}: {}", self.target, cause(&e)));
+                // Dropped unfinished: `into_inner` keeps Drop from writing.
+                if let Some(encoder) = slot.take() {
+                    let _ = encoder.into_inner();
+                }
+            }
+        }
+    }
+}
+
+/// The innermost cause of an encoder error (the I/O error: `No space left
+/// on device (os error 28)`).
+fn cause(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut at = e;
+    while let Some(next) = at.source() {
+        at = next;
+    }
+    at.to_string()
+}
+
+impl LogSink for RrdWriter {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        self.with(|enc| enc.append(&msg).map(drop));
+    }
+
+    fn flush_blocking(&self, _timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
+        self.with(|enc| enc.flush_blocking());
+        match self.written.error() {
+            Some(e) => Err(rerun::sink::SinkFlushError::failed(e)),
+            None => Ok(()),
+        }
+    }
+
+    fn defers_finalization_to_shutdown(&self) -> bool {
+        true
+    }
+}
+
+impl Drop for RrdWriter {
+    /// Ends the file: the footer, then a flush.
+    fn drop(&mut self) {
+        self.with(|enc| {
+            enc.finish()?;
+            enc.flush_blocking()
+        });
+    }
 }
 
 /// A run's recording kept in memory, with the run blueprint, and the
@@ -136,7 +301,9 @@ pub fn memory_stream() -> anyhow::Result<(RecordingStream, MemorySinkStorage)> {
 pub struct Streams {
     /// The file or stdout stream.
     pub primary: Option<RerunObserver>,
-    /// The live viewers' stream (a 2 s flush timeout).
+    /// Its writes' outcome, complete once `primary` is dropped.
+    pub written: Option<Writes>,
+    /// The live viewers' stream (flushes bounded by [`LIVE_FLUSH_TIMEOUT`]).
     pub live: Option<RerunObserver>,
     /// Where the recording goes, for the summary.
     pub names: Vec<String>,
@@ -171,27 +338,37 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
         })
     };
     if sinks.stdout {
+        let (sink, written) = RrdWriter::stdout()?;
         return Ok(Streams {
             primary: Some(
-                RerunObserver::new(saved().stdout()?, Arc::clone(scenery))
-                    .with_step_flushes(FILE_FLUSH_EVERY),
+                RerunObserver::new(
+                    saved().set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])?,
+                    Arc::clone(scenery),
+                )
+                .with_step_flushes(FILE_FLUSH_EVERY),
             ),
+            written: Some(written),
             live: None,
             names: vec!["stdout".into()],
         });
     }
     let mut names = Vec::new();
     let mut primary = None;
+    let mut written = None;
     if let Some(path) = &sinks.save {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let tmp = partial_path(path);
         create_exclusive(&tmp)?;
-        let sink = FileSink::new(&tmp).with_context(|| format!("opening {}", tmp.display()))?;
+        let (sink, w) = RrdWriter::file(&tmp)?;
+        written = Some(w);
         primary = Some(
-            RerunObserver::new(saved().set_sinks((sink,))?, Arc::clone(scenery))
-                .with_step_flushes(FILE_FLUSH_EVERY),
+            RerunObserver::new(
+                saved().set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])?,
+                Arc::clone(scenery),
+            )
+            .with_step_flushes(FILE_FLUSH_EVERY),
         );
         names.push(path.display().to_string());
     }
@@ -207,7 +384,10 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     }
     let mut out: Vec<Box<dyn LogSink>> = Vec::new();
     for url in urls {
-        out.push(Box::new(Unblocked::new(GrpcSink::new(proxy_uri(&url)?))));
+        out.push(Box::new(Unblocked::new(
+            GrpcSink::new(proxy_uri(&url)?),
+            sinks.hurry,
+        )));
         names.push(url);
     }
     let live = if out.is_empty() {
@@ -215,11 +395,12 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     } else {
         Some(
             RerunObserver::new(builder().set_sinks(out)?, Arc::clone(scenery))
-                .with_flush_timeout(Duration::from_secs(2)),
+                .with_flush_timeout(LIVE_FLUSH_TIMEOUT),
         )
     };
     Ok(Streams {
         primary,
+        written,
         live,
         names,
     })
@@ -236,10 +417,11 @@ struct Unblocked {
     /// Messages queued and not yet handed over.
     pending: Arc<std::sync::atomic::AtomicUsize>,
     inner: Arc<dyn LogSink>,
+    hurry: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Unblocked {
-    fn new(inner: impl LogSink) -> Self {
+    fn new(inner: impl LogSink, hurry: Option<&'static std::sync::atomic::AtomicBool>) -> Self {
         let inner: Arc<dyn LogSink> = Arc::new(inner);
         let pending = Arc::new(std::sync::atomic::AtomicUsize::new(0));
         let (tx, rx) = std::sync::mpsc::channel::<rerun::log::LogMsg>();
@@ -256,6 +438,7 @@ impl Unblocked {
             tx: std::sync::Mutex::new(tx),
             pending,
             inner,
+            hurry,
         }
     }
 }
@@ -272,6 +455,18 @@ impl LogSink for Unblocked {
     }
 
     fn flush_blocking(&self, timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
+        // Never longer than LIVE_FLUSH_TIMEOUT (LIVE_FLUSH_HURRIED once the
+        // run was asked to stop): the recording stream's own shutdown asks
+        // for `Duration::MAX`, which a viewer that never answers would turn
+        // into a hang.
+        let hurried = self
+            .hurry
+            .is_some_and(|h| h.load(std::sync::atomic::Ordering::SeqCst));
+        let timeout = timeout.min(if hurried {
+            LIVE_FLUSH_HURRIED
+        } else {
+            LIVE_FLUSH_TIMEOUT
+        });
         let deadline = std::time::Instant::now() + timeout;
         loop {
             let n = self.pending.load(std::sync::atomic::Ordering::SeqCst);

@@ -13,6 +13,7 @@ mod layers;
 mod levelset_incr;
 mod properties;
 mod reliability;
+mod signals;
 mod sim;
 mod sweep;
 mod theorem;
