@@ -45,6 +45,27 @@ pub fn recover(input: &Path, out: Option<&Path>) -> Result<ExitCode, Failure> {
             input.display()
         )));
     };
+    // A file cut inside a flush (a full disk) can hold a step's track rows
+    // and not the rest of it: only the steps whose local plan (one a step)
+    // is there count, and the track is cut to them.
+    let planned = rec.rows.get(crate::paths::PLAN_LOCAL).copied().unwrap_or(0) as u64;
+    let track = if complete {
+        track
+    } else {
+        // Each sample's step is its row's last column.
+        let whole = |line: &&str| {
+            line.rsplit(',')
+                .next()
+                .and_then(|v| v.parse::<u64>().ok())
+                .is_some_and(|step| step < planned)
+        };
+        let mut csv = format!("{}\n", crate::sim::TRACK_CSV_HEADER);
+        for line in track.lines().skip(1).filter(whole) {
+            csv.push_str(line);
+            csv.push('\n');
+        }
+        csv
+    };
     let scenario = rec
         .scenario()
         .map_err(|e| bad(format!("{}: {e}", input.display())))?;
@@ -62,10 +83,11 @@ pub fn recover(input: &Path, out: Option<&Path>) -> Result<ExitCode, Failure> {
             Some((v.next()??, v.next()??))
         })
         .collect();
+    // Folded from +0 (an empty f64 sum is -0).
     let path_m: f64 = points
         .windows(2)
         .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
-        .sum();
+        .fold(0.0, |a, b| a + b);
     let to_goal = points.last().map(|&(n, e)| {
         let g = scenario.mission.goal;
         (n - g[0]).hypot(e - g[1])

@@ -51,9 +51,10 @@ fn finish(child: Child, since: Instant) -> (i32, String, String, Duration) {
     )
 }
 
-/// A complete rhplan recording: every chunk decodes (the reader reports a
-/// broken or cut tail as truncated) and its summary is there; returns the
-/// summary.
+/// A complete rhplan recording (`rerun rrd verify` passes a file cut to
+/// 100 bytes, so it is no proof): every chunk decodes (the reader reports a
+/// broken or cut tail as truncated), the summary and the track are there,
+/// and so is every step the summary counts; returns the summary.
 fn complete(path: &Path) -> serde_json::Value {
     let rec = rhplan::rrd::read(path).unwrap();
     assert!(
@@ -66,6 +67,13 @@ fn complete(path: &Path) -> serde_json::Value {
         .summary()
         .unwrap_or_else(|| panic!("{}: no meta/summary", path.display()));
     assert!(rec.track_csv.is_some(), "{}: no meta/track", path.display());
+    // The last step is there: one local plan a step.
+    assert_eq!(
+        rec.rows.get("world/plan/local").copied().unwrap_or(0) as u64,
+        summary["steps"].as_u64().unwrap(),
+        "{}: steps recorded",
+        path.display()
+    );
     summary
 }
 
@@ -356,12 +364,12 @@ fn a_failing_stdout_is_exit_1_with_its_cause() {
 
 /// Item 3: a full disk under `--save` is reported as such (ENOSPC), and the
 /// partial file it leaves is one `rhplan recover` makes whole. Needs a
-/// 2 MB tmpfs (root); elsewhere the test says so and checks nothing.
+/// 4 MB tmpfs (root: the riverine recording is 8.7 MB); elsewhere the test says so and checks nothing.
 #[test]
 fn a_full_disk_is_reported_with_its_cause() {
     let dir = scratch("enospc");
     let mounted = Command::new("mount")
-        .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs"])
+        .args(["-t", "tmpfs", "-o", "size=4m", "tmpfs"])
         .arg(&dir)
         .stderr(Stdio::null())
         .status()
