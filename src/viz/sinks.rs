@@ -185,16 +185,25 @@ impl Writes {
 }
 
 /// A recording's bytes, encoded as rerun's file sink encodes them, to a
-/// file or standard output. Rerun's `FileSink` logs a failed write and
-/// stops, and its flush then says only "File-writer thread shut down
-/// prematurely"; this sink keeps the first error with its cause
-/// ([`Writes`]), returns it from every later flush, and ends the file
-/// (its footer) when dropped, reporting a failure there too.
+/// file or standard output, on a writer thread of its own (as rerun's
+/// `FileSink` does, so the batcher never waits for the disk). Rerun's sink
+/// logs a failed write and stops, and its flush then says only
+/// "File-writer thread shut down prematurely"; this one keeps the first
+/// error with its cause ([`Writes`]), returns it from every later flush,
+/// and ends the file (its footer) when dropped, reporting a failure there
+/// too.
 struct RrdWriter {
-    encoder: std::sync::Mutex<Option<Encoder>>,
-    /// What is written to, for messages.
-    target: String,
-    written: Writes,
+    /// To the writer thread; `None` once closed.
+    tx: std::sync::Mutex<Option<std::sync::mpsc::SyncSender<Write>>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    writes: Writes,
+}
+
+/// What the writer thread is asked to do.
+enum Write {
+    Message(Box<rerun::log::LogMsg>),
+    /// Flush, then answer.
+    Flush(std::sync::mpsc::Sender<()>),
 }
 
 type Encoder = re_log_encoding::Encoder<Box<dyn std::io::Write + Send>>;
@@ -213,39 +222,64 @@ impl RrdWriter {
     }
 
     fn new(out: Box<dyn std::io::Write + Send>, target: String) -> anyhow::Result<(Self, Writes)> {
-        let encoder = re_log_encoding::Encoder::new_eager(
+        let mut encoder: Encoder = re_log_encoding::Encoder::new_eager(
             re_log_encoding::CrateVersion::LOCAL,
             re_log_encoding::EncodingOptions::PROTOBUF_COMPRESSED,
             out,
         )
         .map_err(|e| anyhow::anyhow!("writing {target}: {}", cause(&e)))?;
-        let written = Writes::default();
+        let writes = Writes::default();
+        let kept = writes.clone();
+        // As many queued messages as rerun's file sink allows.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Write>(1024);
+        let thread = std::thread::Builder::new()
+            .name("rrd_writer".into())
+            .spawn(move || {
+                // After a failure nothing more is written; the queue is
+                // still drained, and flushes answered.
+                let mut ok = true;
+                let check = |r: Result<(), re_log_encoding::EncodeError>| {
+                    if let Err(e) = r {
+                        kept.keep(format!("writing {target}: {}", cause(&e)));
+                        false
+                    } else {
+                        true
+                    }
+                };
+                for cmd in rx {
+                    match cmd {
+                        Write::Message(msg) if ok => ok = check(encoder.append(&msg).map(drop)),
+                        Write::Message(_) => {}
+                        Write::Flush(done) => {
+                            if ok {
+                                ok = check(encoder.flush_blocking());
+                            }
+                            let _ = done.send(());
+                        }
+                    }
+                }
+                if ok {
+                    check(encoder.finish().and_then(|()| encoder.flush_blocking()));
+                } else {
+                    // Dropped unfinished: `into_inner` keeps Drop from
+                    // writing a footer after the failure.
+                    let _ = encoder.into_inner();
+                }
+            })
+            .context("starting the recording's writer thread")?;
         Ok((
             Self {
-                encoder: std::sync::Mutex::new(Some(encoder)),
-                target,
-                written: written.clone(),
+                tx: std::sync::Mutex::new(Some(tx)),
+                thread: Some(thread),
+                writes: writes.clone(),
             },
-            written,
+            writes,
         ))
     }
 
-    /// Runs `f` on the encoder unless a write already failed; a failure
-    /// is kept and the encoder dropped (nothing more is written).
-    fn with(&self, f: impl FnOnce(&mut Encoder) -> Result<(), re_log_encoding::EncodeError>) {
-        let Ok(mut slot) = self.encoder.lock() else {
-            return;
-        };
-        if let Some(encoder) = slot.as_mut() {
-            if let Err(e) = f(encoder) {
-                self.written
-                    .keep(format!("writing {}: {}", self.target, cause(&e)));
-                // Dropped unfinished: `into_inner` keeps Drop from writing.
-                if let Some(encoder) = slot.take() {
-                    let _ = encoder.into_inner();
-                }
-            }
-        }
+    fn submit(&self, cmd: Write) -> bool {
+        let tx = self.tx.lock().ok().and_then(|tx| tx.clone());
+        tx.is_some_and(|tx| tx.send(cmd).is_ok())
     }
 }
 
@@ -261,12 +295,20 @@ fn cause(e: &(dyn std::error::Error + 'static)) -> String {
 
 impl LogSink for RrdWriter {
     fn send(&self, msg: rerun::log::LogMsg) {
-        self.with(|enc| enc.append(&msg).map(drop));
+        self.submit(Write::Message(Box::new(msg)));
     }
 
-    fn flush_blocking(&self, _timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
-        self.with(|enc| enc.flush_blocking());
-        match self.written.error() {
+    fn flush_blocking(&self, timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
+        let (done, answered) = std::sync::mpsc::channel();
+        if self.submit(Write::Flush(done)) {
+            match answered.recv_timeout(timeout) {
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    return Err(rerun::sink::SinkFlushError::Timeout)
+                }
+                Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {}
+            }
+        }
+        match self.writes.error() {
             Some(e) => Err(rerun::sink::SinkFlushError::failed(e)),
             None => Ok(()),
         }
@@ -278,12 +320,15 @@ impl LogSink for RrdWriter {
 }
 
 impl Drop for RrdWriter {
-    /// Ends the file: the footer, then a flush.
+    /// Ends the file (the writer thread writes the footer and flushes) and
+    /// waits for it.
     fn drop(&mut self) {
-        self.with(|enc| {
-            enc.finish()?;
-            enc.flush_blocking()
-        });
+        if let Ok(mut tx) = self.tx.lock() {
+            tx.take();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
