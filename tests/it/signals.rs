@@ -51,6 +51,34 @@ fn finish(child: Child, since: Instant) -> (i32, String, String, Duration) {
     )
 }
 
+/// Starts `rhplan args`, waits (at most 2 min) until `ready` holds, then
+/// `pause`, sends `sig`; returns the exit code, stdout and stderr.
+fn interrupt_when(
+    args: &[&std::ffi::OsStr],
+    what: &str,
+    ready: impl Fn() -> bool,
+    pause: Duration,
+    sig: &str,
+) -> (i32, String, String) {
+    let child = rhplan()
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for(Duration::from_secs(120), what, ready);
+    std::thread::sleep(pause);
+    let sent = Instant::now();
+    signal(&child, sig);
+    let (code, out, err, _) = finish(child, sent);
+    (code, out, err)
+}
+
+/// `OsStr`s of `parts`, for [`interrupt_when`].
+fn os<'a>(parts: &'a [&'a dyn AsRef<std::ffi::OsStr>]) -> Vec<&'a std::ffi::OsStr> {
+    parts.iter().map(|p| p.as_ref()).collect()
+}
+
 /// A complete rhplan recording (`rerun rrd verify` passes a file cut to
 /// 100 bytes, so it is no proof): every chunk decodes (the reader reports a
 /// broken or cut tail as truncated), the summary and the track are there,
@@ -199,22 +227,20 @@ fn an_interrupted_replay_completes_its_recording() {
         .unwrap();
     assert_eq!(status.code(), Some(130));
     let fork = dir.join("fork.rrd");
-    let child = rhplan()
-        .arg("replay")
-        .arg(&parent)
-        .args(["--set", "replanning.stall_steps=3", "--save"])
-        .arg(&fork)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for(Duration::from_secs(60), "the fork's partial file", || {
-        !files(&dir, ".partial").is_empty()
-    });
-    std::thread::sleep(Duration::from_millis(300));
-    let sent = Instant::now();
-    signal(&child, "INT");
-    let (code, out, err, _) = finish(child, sent);
+    let (code, out, err) = interrupt_when(
+        &os(&[
+            &"replay",
+            &parent,
+            &"--set",
+            &"replanning.stall_steps=3",
+            &"--save",
+            &fork,
+        ]),
+        "the fork's partial file",
+        || !files(&dir, ".partial").is_empty(),
+        Duration::from_millis(300),
+        "INT",
+    );
     assert_eq!(code, 130, "{out}{err}");
     assert!(out.contains("interrupted (SIGINT)"), "{out}");
     let s = complete(&fork);
@@ -229,22 +255,14 @@ fn an_interrupted_replay_completes_its_recording() {
 #[test]
 fn an_interrupted_compare_keeps_what_it_finished() {
     let dir = scratch("sig-compare");
-    let child = rhplan()
-        .args(["compare", "--out"])
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The first policy's recording in place: the second is under way.
-    wait_for(
-        Duration::from_secs(120),
+    // Once the first policy's recording is in place, the second is under way.
+    let (code, out, err) = interrupt_when(
+        &os(&[&"compare", &"--out", &dir]),
         "the first policy's recording",
         || !files(&dir, ".rrd").is_empty(),
+        Duration::ZERO,
+        "INT",
     );
-    let sent = Instant::now();
-    signal(&child, "INT");
-    let (code, out, err, _) = finish(child, sent);
     assert_eq!(code, 130, "{out}{err}");
     assert!(files(&dir, ".partial").is_empty());
     assert!(!dir.join("riverine-compare.rrd").exists());
@@ -263,28 +281,23 @@ fn an_interrupted_compare_keeps_what_it_finished() {
 fn an_interrupted_batch_keeps_the_finished_rows() {
     let dir = scratch("sig-batch");
     let csv = dir.join("rows.csv");
-    let child = rhplan()
-        .args([
-            "batch",
-            "--count",
-            "40",
-            "--jobs",
-            "2",
-            "--scenario",
-            SMALL,
-            "--csv",
-        ])
-        .arg(&csv)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for(Duration::from_secs(120), "two finished rows", || {
-        std::fs::read_to_string(&csv).is_ok_and(|t| t.lines().count() >= 3)
-    });
-    let sent = Instant::now();
-    signal(&child, "INT");
-    let (code, out, err, _) = finish(child, sent);
+    let (code, out, err) = interrupt_when(
+        &os(&[
+            &"batch",
+            &"--count",
+            &"40",
+            &"--jobs",
+            &"2",
+            &"--scenario",
+            &SMALL,
+            &"--csv",
+            &csv,
+        ]),
+        "two finished rows",
+        || std::fs::read_to_string(&csv).is_ok_and(|t| t.lines().count() >= 3),
+        Duration::ZERO,
+        "INT",
+    );
     assert_eq!(code, 130, "{out}{err}");
     assert!(out.contains("interrupted (SIGINT)"), "{out}");
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -304,22 +317,13 @@ fn an_interrupted_batch_keeps_the_finished_rows() {
 #[test]
 fn interrupted_figures_leave_nothing_half_written() {
     let dir = scratch("sig-figures");
-    let child = rhplan()
-        .args(["figures", "--out"])
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for(
-        Duration::from_secs(120),
+    let (code, out, err) = interrupt_when(
+        &os(&[&"figures", &"--out", &dir]),
         "the figures' partial files",
         || files(&dir, ".partial").len() == 5,
+        Duration::from_millis(300),
+        "INT",
     );
-    std::thread::sleep(Duration::from_millis(300));
-    let sent = Instant::now();
-    signal(&child, "INT");
-    let (code, out, err, _) = finish(child, sent);
     assert_eq!(code, 130, "{out}{err}");
     assert!(out.contains("no figures written"), "{out}");
     assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
