@@ -37,6 +37,31 @@ pub fn read_regular(path: &Path, what: &str, max: u64) -> anyhow::Result<Vec<u8>
     Ok(bytes)
 }
 
+/// A number a user gave, as an error message shows it: the shortest form
+/// that reads back as the same `f64`, in plain digits when that is short
+/// (`0.001`, `1000000`, `-6`) and in exponent form otherwise (`1e300`,
+/// `5e-324`, `1.2345678901234567e-10`), never the hundreds of digits that
+/// `{}` gives a huge or subnormal value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let plain = self.0.to_string();
+        if plain.len() <= 16 {
+            f.write_str(&plain)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
+/// `[a, b]` of [`Num`]s: a position or a pair of masses a user gave.
+pub fn nums(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|&x| Num(x).to_string()).collect();
+    format!("[{}]", parts.join(", "))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -53,5 +78,30 @@ mod tests {
         assert!(e.to_string().contains("is 100 bytes; at most 99"), "{e}");
         assert_eq!(read_regular(&p, "scenario", 100).unwrap().len(), 100);
         std::fs::remove_file(&p).ok();
+    }
+
+    #[test]
+    fn numbers_are_shown_compactly_and_read_back_exactly() {
+        for (v, want) in [
+            (0.001, "0.001"),
+            (1e6, "1000000"),
+            (-6.0, "-6"),
+            (1.44, "1.44"),
+            (1e300, "1e300"),
+            (-1e300, "-1e300"),
+            (5e-324, "5e-324"),
+            (f64::MIN_POSITIVE / 3.0, "7.41691286169067e-309"),
+            (f64::MAX, "1.7976931348623157e308"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            let shown = Num(v).to_string();
+            assert_eq!(shown, want);
+            assert!(shown.len() <= 24, "{shown}");
+            if v.is_finite() {
+                assert_eq!(shown.parse::<f64>().unwrap(), v, "{shown}");
+            }
+        }
+        assert_eq!(nums(&[150.0, 9e300]), "[150, 9e300]");
     }
 }

@@ -2,7 +2,7 @@
 //! interop), with the validation a command line needs: every problem is a
 //! one-line error naming the file and what is wrong.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use npyz::WriterBuilder;
@@ -23,8 +23,9 @@ pub fn read_grid(path: &Path, cell: f64) -> anyhow::Result<Grid<f64>> {
 
 /// [`read_grid`] on the bytes of a file named `name` (in the errors).
 pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Grid<f64>> {
-    check_header(name, bytes)?;
-    let file = npyz::NpyFile::new(bytes).with_context(|| format!("{}: not a .npy file", name))?;
+    let data_start = check_header(name, bytes)?;
+    let file = npyz::NpyFile::new(bytes)
+        .map_err(|e| anyhow::anyhow!("{name}: not a .npy file ({})", header_problem(&e)))?;
     let shape = file.shape().to_vec();
     if shape.len() != 2 {
         bail!(
@@ -55,19 +56,24 @@ pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Gr
     };
     // A header may claim any shape: check that the file can hold it
     // before the reader allocates for it.
-    if (bytes.len() as u64) < (rows * cols) as u64 * item {
+    let data_bytes = (bytes.len() - data_start) as u64;
+    if data_bytes < (rows * cols) as u64 * item {
         bail!(
-            "{name}: {} bytes cannot hold {rows} × {cols} values (truncated file?)",
-            bytes.len()
+            "{name}: its {data_bytes} bytes of data cannot hold {rows} × {cols} values of {item} bytes (truncated file?)"
         );
     }
     let fortran = file.order() == npyz::Order::Fortran;
-    let short = || format!("{name}: cannot read the {rows} × {cols} values (truncated file?)");
+    let short = |e: std::io::Error| {
+        anyhow::anyhow!(
+            "{name}: cannot read the {rows} × {cols} values ({})",
+            one_line(&e)
+        )
+    };
     let data: Vec<f64> = if item == 8 {
-        file.into_vec::<f64>().with_context(short)?
+        file.into_vec::<f64>().map_err(short)?
     } else {
         file.into_vec::<f32>()
-            .with_context(short)?
+            .map_err(short)?
             .into_iter()
             .map(f64::from)
             .collect()
@@ -95,8 +101,10 @@ pub fn read_grid_bytes(name: &str, bytes: &[u8], cell: f64) -> anyhow::Result<Gr
 /// reader's literal parser backtracks exponentially on some deeply nested
 /// inputs (the fuzzer found a 200-byte header it never finished), so a
 /// header nested more than 3 deep — which no plain 2-D float array has —
-/// is refused before it is parsed.
-fn check_header(name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+/// is refused before it is parsed. A blank header (all spaces, which the
+/// reader's parser reports in a multi-line diagram) is refused here too.
+/// Returns where the data starts.
+fn check_header(name: &str, bytes: &[u8]) -> anyhow::Result<usize> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         bail!("{name}: not a .npy file (no \\x93NUMPY magic)");
     }
@@ -106,6 +114,7 @@ fn check_header(name: &str, bytes: &[u8]) -> anyhow::Result<()> {
             u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
             12,
         ),
+        2 | 3 => bail!("{name}: not a .npy file (truncated header)"),
         v => bail!("{name}: not a .npy file (format version {v})"),
     };
     let header = bytes
@@ -123,7 +132,47 @@ fn check_header(name: &str, bytes: &[u8]) -> anyhow::Result<()> {
     if deepest > 3 {
         bail!("{name}: not a plain 2-D float array (its header is nested {deepest} deep)");
     }
-    Ok(())
+    if header.iter().all(u8::is_ascii_whitespace) {
+        bail!(
+            "{name}: not a .npy file (its {}-byte header is blank: no dict of descr, fortran_order and shape)",
+            header.len()
+        );
+    }
+    Ok(start + len)
+}
+
+/// What is wrong with a header the reader refused, on one line. The
+/// reader's parse errors are multi-line diagrams (`--> 1:59`, the line,
+/// a caret, `= expected value`); they become "the header is not a Python
+/// dict literal: expected value at column 59".
+fn header_problem(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    if !text.contains("could not parse") {
+        return one_line(&text);
+    }
+    let column = text
+        .lines()
+        .find_map(|l| l.split_once("--> "))
+        .and_then(|(_, at)| at.trim().rsplit(':').next())
+        .map(|c| format!(" at column {}", c.trim()))
+        .unwrap_or_default();
+    let expected = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("= "))
+        .map(|w| format!(": {}", w.trim()))
+        .unwrap_or_default();
+    format!("its header is not a Python dict literal{expected}{column}")
+}
+
+/// `e` on one line: its non-blank lines, trimmed, joined by "; ".
+fn one_line(e: &dyn std::fmt::Display) -> String {
+    let text = e.to_string();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join("; ")
 }
 
 /// Checks a slowness grid: every value > 0 (`inf` = obstacle), no NaN.
@@ -132,8 +181,9 @@ pub fn check_slowness(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
         if v.is_nan() || v <= 0.0 {
             let (r, c) = g.rc(k);
             bail!(
-                "{}: slowness at row {r}, column {c} is {v}; values must be > 0 (inf for obstacles), not NaN",
-                path.display()
+                "{}: slowness at row {r}, column {c} is {}; values must be > 0 (inf for obstacles), not NaN",
+                path.display(),
+                crate::input::Num(v)
             );
         }
     }
@@ -141,23 +191,60 @@ pub fn check_slowness(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
 }
 
 /// Writes a grid as a C-order f64 `.npy`; the file appears complete or
-/// not at all (written under a temporary name, then renamed).
+/// not at all. It is written beside its target (a symlink's, so that the
+/// link stays and its file is replaced) under a name of this process's
+/// alone, [`partial_path`], created exclusively and synced, then renamed
+/// into place atomically; on failure the partial file is removed.
 pub fn write_grid(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = std::path::PathBuf::from(tmp);
+    let target = link_target(path);
+    let tmp = partial_path(&target);
     let write = || -> std::io::Result<()> {
-        let file = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
         let mut w = npyz::WriteOptions::new()
             .default_dtype()
             .shape(&[g.rows() as u64, g.cols() as u64])
-            .writer(file)
+            .writer(std::io::BufWriter::new(&file))
             .begin_nd()?;
         w.extend(g.data().iter().copied())?;
-        w.finish()
+        w.finish()?;
+        file.sync_all()
     };
-    write().with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    if let Err(e) = write() {
+        // Created by this process alone (exclusively): ours to remove.
+        if e.kind() != std::io::ErrorKind::AlreadyExists {
+            std::fs::remove_file(&tmp).ok();
+        }
+        bail!("writing {}: {e}", tmp.display());
+    }
+    std::fs::rename(&tmp, &target).map_err(|e| {
+        std::fs::remove_file(&tmp).ok();
+        anyhow::anyhow!("writing {}: {e}", target.display())
+    })
+}
+
+/// The name `path`'s contents are written under until complete:
+/// `NAME.<pid>.partial` beside it, unique to this process, so two
+/// processes writing one file never write into the same partial file.
+pub fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_owned();
+    name.push(format!(".{}.partial", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// The file a write to `path` should replace: the end of its symlink chain
+/// (a dangling link's target included), else `path` itself.
+fn link_target(path: &Path) -> PathBuf {
+    let mut at = path.to_path_buf();
+    for _ in 0..32 {
+        match std::fs::read_link(&at) {
+            Ok(t) => at = at.parent().map_or(t.clone(), |d| d.join(&t)),
+            Err(_) => break,
+        }
+    }
+    at
 }
 
 #[cfg(test)]
@@ -228,5 +315,110 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("format version 9"), "{e}");
+    }
+
+    /// A `.npy` of version 1 with header text `hdr` and `data` after it.
+    fn npy_v1(hdr: &str, data: &[u8]) -> Vec<u8> {
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend((hdr.len() as u16).to_le_bytes());
+        b.extend(hdr.as_bytes());
+        b.extend(data);
+        b
+    }
+
+    #[test]
+    fn every_header_problem_is_one_line() {
+        let f8 = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }\n";
+        let v2_short = b"\x93NUMPY\x02\x00\x10\x00".to_vec();
+        let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+            (
+                "blank",
+                npy_v1(&format!("{}\n", " ".repeat(117)), &[]),
+                "its 118-byte header is blank",
+            ),
+            (
+                "words",
+                npy_v1("hello world\n", &[0; 48]),
+                "not a Python dict literal: expected value at column 1",
+            ),
+            (
+                "open",
+                npy_v1(
+                    "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), \n",
+                    &[0; 48],
+                ),
+                "not a Python dict literal: expected value at column 59",
+            ),
+            ("v2", v2_short, "truncated header"),
+            (
+                "i4",
+                npy_v1(
+                    "{'descr': '<i4', 'fortran_order': False, 'shape': (2, 3), }\n",
+                    &[0; 24],
+                ),
+                "dtype '<i4' is not supported",
+            ),
+            (
+                "cut",
+                npy_v1(f8, &[0; 47]),
+                "its 47 bytes of data cannot hold 2 × 3 values of 8 bytes",
+            ),
+            ("nodata", npy_v1(f8, &[]), "its 0 bytes of data"),
+            (
+                "neg",
+                npy_v1(
+                    "{'descr': '<f8', 'fortran_order': False, 'shape': (-2, 3), }\n",
+                    &[0; 48],
+                ),
+                "dimension cannot be negative",
+            ),
+        ];
+        for (name, bytes, needle) in cases {
+            let e = format!("{:#}", read_grid_bytes(name, &bytes, 1.0).unwrap_err());
+            assert!(
+                e.starts_with(&format!("{name}: ")) && e.contains(needle),
+                "{e}"
+            );
+            assert!(!e.contains('\n'), "{e}");
+        }
+        // A header that fits exactly, with its data, reads.
+        let mut data = vec![];
+        for v in [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0] {
+            data.extend(v.to_le_bytes());
+        }
+        let g = read_grid_bytes("ok", &npy_v1(f8, &data), 1.0).unwrap();
+        assert_eq!((g.rows(), g.cols(), *g.get(1, 2)), (2, 3, 6.0));
+    }
+
+    #[test]
+    fn writes_go_through_a_partial_file_and_follow_links() {
+        let dir = std::env::temp_dir().join(format!("rhplan-npy-w-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let g = Grid::from_vec(1, 2, 1.0, vec![0.0, 1.5]).unwrap();
+        let real = dir.join("real.npy");
+        let link = dir.join("link.npy");
+        std::fs::write(&real, b"old").unwrap();
+        std::os::unix::fs::symlink("real.npy", &link).unwrap();
+        write_grid(&link, &g).unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().is_symlink());
+        assert_eq!(read_grid(&real, 1.0).unwrap(), g);
+        assert_eq!(
+            partial_path(&real).file_name().unwrap().to_str().unwrap(),
+            format!("real.npy.{}.partial", std::process::id())
+        );
+        // A partial file that is not this write's (created exclusively)
+        // stops the write and is left alone; the target is untouched.
+        std::fs::write(partial_path(&real), b"another").unwrap();
+        let e = write_grid(&real, &g).unwrap_err().to_string();
+        assert!(e.contains(".partial") && e.contains("exists"), "{e}");
+        assert_eq!(std::fs::read(partial_path(&real)).unwrap(), b"another");
+        assert_eq!(read_grid(&real, 1.0).unwrap(), g);
+        std::fs::remove_file(partial_path(&real)).unwrap();
+        // Into a directory that is not there: an error, nothing left behind.
+        let gone = dir.join("no-such-dir").join("q.npy");
+        assert!(write_grid(&gone, &g).is_err());
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(left.len(), 2, "{left:?}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }
