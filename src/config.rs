@@ -12,6 +12,7 @@ use std::path::Path;
 
 use crate::generate::GeneratedRiver;
 use crate::grid::{Grid, Pos};
+use crate::input::{nums, Num};
 use crate::map::belief::{FusionParams, Mass};
 use crate::map::{Classifier, CostParams};
 use crate::planner::hooke_jeeves::HookeJeeves;
@@ -282,7 +283,10 @@ impl FusionSpec {
     pub fn params(&self) -> anyhow::Result<FusionParams> {
         let m = |name: &str, v: [f64; 2]| {
             Mass::new(v[0] as f32, v[1] as f32).with_context(|| {
-                format!("fusion.{name} = {v:?}: masses must be in [0, 1] and sum to at most 1")
+                format!(
+                    "fusion.{name} = {}: masses must be in [0, 1] and sum to at most 1",
+                    nums(&v)
+                )
             })
         };
         Ok(FusionParams {
@@ -512,7 +516,7 @@ impl Scenario {
     pub fn validate(&self) -> anyhow::Result<()> {
         let pos = |name: &str, v: f64| -> anyhow::Result<()> {
             if !(v.is_finite() && v > 0.0) {
-                bail!("{name} = {v} must be a positive number");
+                bail!("{name} = {} must be a positive number", Num(v));
             }
             Ok(())
         };
@@ -563,12 +567,7 @@ impl Scenario {
             ("mission.max_sim_time", self.mission.max_sim_time, 0.0, 1e6),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                let shown = if format!("{v}").len() > 16 {
-                    format!("{v:e}")
-                } else {
-                    format!("{v}")
-                };
-                bail!("{key} = {shown} is outside its range {lo}..={hi}");
+                bail!("{key} = {} is outside its range {lo}..={hi}", Num(v));
             }
         }
         if !(1..=64).contains(&self.optimizer.starts) {
@@ -580,23 +579,28 @@ impl Scenario {
         if !(self.cost.risk_scale.is_finite() && self.cost.risk_scale >= 1.0) {
             bail!(
                 "cost.risk_scale = {} must be ≥ 1 (below 1 the level set no longer dominates q near land, and (6) cannot hold there)",
-                self.cost.risk_scale
+                Num(self.cost.risk_scale)
             );
         }
+        self.check_level_set_step_cost()?;
         if !(self.cost.inflate.is_finite() && self.cost.inflate >= 0.0) {
-            bail!("cost.inflate = {} must be ≥ 0", self.cost.inflate);
+            bail!("cost.inflate = {} must be ≥ 0", Num(self.cost.inflate));
         }
         let h = &self.horizon;
         let segs = h.t / h.delta;
         if (segs - segs.round()).abs() > 1e-9 || segs < 1.0 {
             bail!(
                 "horizon.t = {} must be a whole number (≥ 1) of horizon.delta = {}",
-                h.t,
-                h.delta
+                Num(h.t),
+                Num(h.delta)
             );
         }
         if h.t_max < h.t {
-            bail!("horizon.t_max = {} must be ≥ horizon.t = {}", h.t_max, h.t);
+            bail!(
+                "horizon.t_max = {} must be ≥ horizon.t = {}",
+                Num(h.t_max),
+                Num(h.t)
+            );
         }
         if h.substeps == 0 || h.substeps > 1000 {
             bail!("horizon.substeps = {} must be in 1..=1000", h.substeps);
@@ -610,7 +614,7 @@ impl Scenario {
         if !self.mission.start_heading_deg.is_finite() {
             bail!(
                 "mission.start_heading_deg = {} must be finite",
-                self.mission.start_heading_deg
+                Num(self.mission.start_heading_deg)
             );
         }
         let cl = &self.map.classifier;
@@ -619,7 +623,7 @@ impl Scenario {
         }
         let o = &self.optimizer;
         if !(o.shrink > 0.0 && o.shrink < 1.0) {
-            bail!("optimizer.shrink = {} must be in (0, 1)", o.shrink);
+            bail!("optimizer.shrink = {} must be in (0, 1)", Num(o.shrink));
         }
         if o.starts == 0 || o.max_evals == 0 {
             bail!("optimizer.starts and optimizer.max_evals must be ≥ 1");
@@ -629,7 +633,7 @@ impl Scenario {
         if !(r.stall_fraction.is_finite() && (0.0..=1.0).contains(&r.stall_fraction)) {
             bail!(
                 "replanning.stall_fraction = {} must be in [0, 1]",
-                r.stall_fraction
+                Num(r.stall_fraction)
             );
         }
         if r.stall_steps > 1000 {
@@ -643,8 +647,50 @@ impl Scenario {
             ("mission.goal", self.mission.goal),
         ] {
             if !p.iter().all(|x| x.is_finite()) {
-                bail!("{n} = {p:?} must be finite");
+                bail!("{n} = {} must be finite", nums(&p));
             }
+        }
+        Ok(())
+    }
+
+    /// Refuses costs the level set cannot price: its costliest slowness,
+    /// F = 1 + κ·q/ν on land (and the inflation ring) or in the near-land
+    /// band, times the cell size must stay within
+    /// [`crate::levelset::STEP_COST_RANGE`], or Q overflows and reachable
+    /// cells come out wrong or unreachable. The lower end needs no check:
+    /// F ≥ 1 and `map.cell_size` ≥ 0.05. The running costs themselves are
+    /// kept as f32 ([`crate::map::Layers`]), so each is at most
+    /// `f32::MAX`, past which it would turn into +∞ (and the near-land
+    /// band into an obstacle).
+    fn check_level_set_step_cost(&self) -> anyhow::Result<()> {
+        let c = &self.cost;
+        for (key, q) in [("cost.land", c.land), ("cost.near_land", c.near_land)] {
+            if q > f64::from(f32::MAX) {
+                bail!(
+                    "{key} = {} is above 3.4e38, the largest running cost (it is kept as a 32-bit float)",
+                    Num(q)
+                );
+            }
+        }
+        let (key, q) = if c.land >= c.near_land {
+            ("cost.land", c.land)
+        } else {
+            ("cost.near_land", c.near_land)
+        };
+        let f = 1.0 + c.risk_scale * q / self.vehicle.speed;
+        let step = f * self.map.cell_size;
+        let max = *crate::levelset::STEP_COST_RANGE.end();
+        if !(step <= max) {
+            bail!(
+                "{key} = {}, cost.risk_scale = {} and vehicle.speed = {} give the level set a slowness of 1 + risk_scale × q / speed = {} s/m; times map.cell_size = {} m, a step cost of {} per cell, above {}, where Q would overflow",
+                Num(q),
+                Num(c.risk_scale),
+                Num(self.vehicle.speed),
+                Num(f),
+                Num(self.map.cell_size),
+                Num(step),
+                Num(max)
+            );
         }
         Ok(())
     }
@@ -724,7 +770,7 @@ impl Scenario {
             bail!(
                 "map.imagery = {:?}: the prior map has no water (no pixel's blurred blue minus green exceeds map.classifier.threshold = {}): is the picture in colour?",
                 self.map.imagery,
-                self.map.classifier.threshold
+                Num(self.map.classifier.threshold)
             );
         }
         for (n, p) in [
@@ -811,8 +857,8 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("horizon.delta", "implementation horizon delta = length of one control segment, s"),
     ("horizon.t_max", "T is lengthened by delta up to this when matching fails on a current level set, s"),
     ("horizon.substeps", "integration sub-steps per segment; cost and matching are sampled there"),
-    ("cost.land", "running cost q on land (fused map), per second"),
-    ("cost.near_land", "running cost q within near_land_distance of land, per second"),
+    ("cost.land", "running cost q on land (fused map), per second (at most 3.4e38; and the level set's step cost (1 + risk_scale * land / speed) * cell_size at most 1e150)"),
+    ("cost.near_land", "running cost q within near_land_distance of land, per second (at most 3.4e38, and as cost.land for the step cost)"),
     ("cost.near_land_distance", "width of the near-land band, m (at most 200)"),
     ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 3 leaves (6) an angle slack of 70.5 degrees in the near-land band (kappa = 1: 3.1 degrees), and covers the grid cells at the band's edge, where |grad W| is only about half of the slowness (kappa >= 2.1 needed)"),
     ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m (0 to 50)"),

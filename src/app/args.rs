@@ -9,6 +9,7 @@ use anyhow::{bail, Context};
 use super::cli::{BatchArgs, CompareArgs, LevelsetArgs, RunArgs, ScenarioArgs, SinkArgs};
 use crate::config::{Policy, Scenario};
 use crate::grid::Grid;
+use crate::input::Num;
 use crate::viz::sinks::{proxy_uri, Sinks};
 
 /// The scenario the flags name, with `--set`, `--seed`, `--policy` and
@@ -120,12 +121,10 @@ impl RunConfig {
         let (scenario, assets) = scenario_and_assets(&args.scenario)?;
         if let Some(p) = args.pace {
             if !(p.is_finite() && (1e-3..=1e6).contains(&p)) {
-                let shown = if format!("{p}").len() > 16 {
-                    format!("{p:e}")
-                } else {
-                    format!("{p}")
-                };
-                bail!("--pace {shown}: must be a number of times real time between 0.001 and 1e6");
+                bail!(
+                    "--pace {}: must be a number of times real time between 0.001 and 1e6",
+                    Num(p)
+                );
             }
         }
         if let Some(url) = &args.sink.connect {
@@ -322,7 +321,7 @@ impl LevelsetConfig {
         if !(a.cell_size.is_finite() && a.cell_size > 0.0) {
             bail!(
                 "--cell-size {}: must be a positive number of meters",
-                a.cell_size
+                Num(a.cell_size)
             );
         }
         let (r, c) = a
@@ -347,6 +346,7 @@ impl LevelsetConfig {
         if g.get(r, c).is_infinite() {
             bail!("--goal {r},{c}: the source is on an obstacle (inf slowness)");
         }
+        check_step_cost(&a.slowness, &g)?;
         check_output_file("--out", &a.out)?;
         Ok(Self {
             slowness: g,
@@ -355,4 +355,31 @@ impl LevelsetConfig {
             order: a.order,
         })
     }
+}
+
+/// Refuses a slowness grid whose step cost `F·h` lies outside
+/// [`crate::levelset::STEP_COST_RANGE`], where Q would overflow (and
+/// reachable cells be written as unreachable) or underflow.
+fn check_step_cost(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
+    let range = crate::levelset::STEP_COST_RANGE;
+    let Some(f) = crate::levelset::max_passable_slowness(g) else {
+        return Ok(());
+    };
+    let fh = f * g.cell();
+    if range.contains(&fh) {
+        return Ok(());
+    }
+    let (side, limit, what, fix) = if fh > *range.end() {
+        ("above", *range.end(), "overflow", "down")
+    } else {
+        ("below", *range.start(), "underflow", "up")
+    };
+    bail!(
+        "{}: its largest finite slowness {} × --cell-size {} is a step cost of {} per cell, {side} {}, where Q would {what}; scale the slowness or the cell size {fix}",
+        path.display(),
+        Num(f),
+        Num(g.cell()),
+        Num(fh),
+        Num(limit)
+    )
 }

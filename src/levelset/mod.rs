@@ -47,6 +47,30 @@ pub enum Order {
     Second,
 }
 
+/// The range of the step cost `F·h` (slowness × cell size) of the grid's
+/// costliest passable cell within which [`fast_marching`] is exact to
+/// rounding. Its update squares `F·h` (and the gap between two upwind
+/// neighbours, which is below `F·h` there) with coefficients up to
+/// `1.5² + 1.5² = 4.5`: from `F·h ≈ 6e153` the square overflows to `+∞`
+/// and reachable cells come out wrong or unreachable; below `≈ 1e-154`
+/// it underflows and Q loses its digits. The limits leave a margin of a
+/// thousand on either side. Q itself stays far from `f64::MAX`: it is at
+/// most about `F·h` × the number of cells on the cheapest path, and with
+/// `F·h ≤ 1e150` even `2^64` cells give `2e169`.
+pub const STEP_COST_RANGE: std::ops::RangeInclusive<f64> = 1e-150..=1e150;
+
+/// The largest slowness of a passable cell of `slowness` (`None` when no
+/// cell is passable): times the cell size, the step cost to check against
+/// [`STEP_COST_RANGE`].
+pub fn max_passable_slowness(slowness: &Grid<f64>) -> Option<f64> {
+    slowness
+        .data()
+        .iter()
+        .copied()
+        .filter(|&f| passable(f))
+        .reduce(f64::max)
+}
+
 /// True when a cell of slowness `f` can be traversed.
 #[inline]
 fn passable(f: f64) -> bool {

@@ -737,3 +737,42 @@ fn updates_chain() {
     let first = LevelSet::compute(&uniform(70, 80, 0.5, 1.0), goal);
     assert!(same_bits(ls.q(), first.q()));
 }
+
+/// Q scales with the slowness: at both ends of [`STEP_COST_RANGE`] the
+/// march gives the unit-slowness Q times the scale (to rounding), around
+/// an obstacle wall, in both orders; a step cost a little past the upper
+/// end (where the stencil's squares overflow) does not, which is why the
+/// command line refuses it.
+#[test]
+fn q_scales_exactly_across_the_step_cost_range() {
+    let wall = |s: f64| {
+        let mut g = uniform(24, 36, 1.0, s);
+        for r in 4..20 {
+            g.set(r, 18, f64::INFINITY);
+        }
+        g
+    };
+    let agrees = |s: f64, order: Order| {
+        let unit = fast_marching(&wall(1.0), (0, 0), order);
+        let scaled = fast_marching(&wall(s), (0, 0), order);
+        unit.data().iter().zip(scaled.data()).all(|(&u, &q)| {
+            if u.is_finite() {
+                (q / s - u).abs() <= 1e-12 * u.max(1.0)
+            } else {
+                q == f64::INFINITY
+            }
+        })
+    };
+    for order in [Order::First, Order::Second] {
+        assert!(agrees(*STEP_COST_RANGE.start(), order), "{order:?}");
+        assert!(agrees(*STEP_COST_RANGE.end(), order), "{order:?}");
+        assert!(!agrees(1e155, order), "{order:?}");
+    }
+    let mut g = wall(2.0);
+    g.set(0, 1, 7.0);
+    assert_eq!(max_passable_slowness(&g), Some(7.0));
+    assert_eq!(
+        max_passable_slowness(&uniform(2, 2, 1.0, f64::INFINITY)),
+        None
+    );
+}
