@@ -773,22 +773,16 @@ impl Scenario {
                 Num(self.map.classifier.threshold)
             );
         }
+        let truth_name = if self.map.truth == "prior" {
+            "map.truth (= the prior map)"
+        } else {
+            "map.truth"
+        };
         for (n, p) in [
             ("mission.start", self.start()),
             ("mission.goal", self.goal()),
         ] {
-            let Some((r, c)) = truth.cell_of(p) else {
-                bail!(
-                    "{n} = [{}, {}] lies outside the map (0..{} north, 0..{} east)",
-                    p.x,
-                    p.y,
-                    truth.extent().x,
-                    truth.extent().y
-                );
-            };
-            if *truth.get(r, c) {
-                bail!("{n} = [{}, {}] is on land in map.truth", p.x, p.y);
-            }
+            check_position(n, p, &truth, truth_name)?;
         }
         Ok(Assets {
             imagery,
@@ -796,6 +790,59 @@ impl Scenario {
             truth,
         })
     }
+}
+
+/// Checks that the position `p` given as `key` lies on water in `truth`
+/// (named `truth_name`). The error says, on its one line, what most likely
+/// went wrong: a mask that is mostly land (inverted: land is luma ≥ 128),
+/// or positions given in pixels rather than meters (pixels ×
+/// `cell_size` would put them on the map, on water).
+fn check_position(key: &str, p: Pos, truth: &Grid<bool>, truth_name: &str) -> anyhow::Result<()> {
+    let h = truth.cell();
+    let ext = truth.extent();
+    let at = nums(&[p.x, p.y]);
+    // Read as pixel indices [row, column], p would be at p × h meters.
+    let as_pixels = Pos::new(p.x * h, p.y * h);
+    let pixel_cell = (h != 1.0).then(|| truth.cell_of(as_pixels)).flatten();
+    let in_pixels = |on: &str| {
+        format!(
+            "; read as pixels it would be {} m, {on}: positions are meters [north, east], pixels × map.cell_size ({})",
+            nums(&[as_pixels.x, as_pixels.y]),
+            Num(h)
+        )
+    };
+    let Some((r, c)) = truth.cell_of(p) else {
+        let hint = match pixel_cell {
+            Some((r, c)) if !*truth.get(r, c) => in_pixels("on water"),
+            Some(_) => in_pixels("on the map"),
+            None => String::new(),
+        };
+        bail!(
+            "{key} = {at} lies outside the map (0..{} north, 0..{} east){hint}",
+            Num(ext.x),
+            Num(ext.y)
+        );
+    };
+    if !*truth.get(r, c) {
+        return Ok(());
+    }
+    let mut hint = String::new();
+    if pixel_cell.is_some_and(|(r, c)| !*truth.get(r, c)) {
+        hint += &in_pixels("on water");
+    }
+    let land = truth.data().iter().filter(|&&l| l).count();
+    let percent = 100.0 * land as f64 / truth.data().len() as f64;
+    if percent > 90.0 {
+        let percent = percent.floor();
+        hint += &if truth_name == "map.truth" {
+            format!("; most of map.truth is land ({percent}%): is the mask inverted? land is luma >= 128")
+        } else {
+            format!(
+                "; most of the prior map is land ({percent}%): it is water only where map.imagery is blue enough (map.classifier.threshold)"
+            )
+        };
+    }
+    bail!("{key} = {at} is on land in {truth_name}{hint}");
 }
 
 /// A scenario name becomes a file name (`recordings/<name>.rrd`,
@@ -1217,5 +1264,61 @@ mod tests {
         assert!(err.contains("horizon.t"), "{err}");
         let err = Scenario::builtin("nope").unwrap_err().to_string();
         assert!(err.contains("riverine"), "{err}");
+    }
+
+    #[test]
+    fn position_errors_hint_at_pixels_and_inverted_masks() {
+        // 20 × 40 cells of 0.5 m (10 m north, 20 m east): land in the
+        // north half, water in the south half.
+        let cells: Vec<bool> = (0..20 * 40).map(|k| k / 40 >= 10).collect();
+        let truth = Grid::from_vec(20, 40, 0.5, cells).unwrap();
+        let err = |p: Pos, g: &Grid<bool>| {
+            check_position("mission.start", p, g, "map.truth")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(check_position("mission.start", Pos::new(2.0, 3.0), &truth, "map.truth").is_ok());
+        // On land at [8, 3] m; as pixels it is [4, 1.5] m, on water.
+        let e = err(Pos::new(8.0, 3.0), &truth);
+        assert_eq!(
+            e,
+            "mission.start = [8, 3] is on land in map.truth; read as pixels it would be [4, 1.5] m, on water: positions are meters [north, east], pixels × map.cell_size (0.5)"
+        );
+        // Outside at [15, 30] m; as pixels it is on the map, on land.
+        let e = err(Pos::new(15.0, 30.0), &truth);
+        assert!(e.starts_with("mission.start = [15, 30] lies outside the map (0..10 north, 0..20 east); read as pixels it would be [7.5, 15] m, on the map:"), "{e}");
+        // Outside in pixels too: no hint.
+        let e = err(Pos::new(150.0, 30.0), &truth);
+        assert_eq!(
+            e,
+            "mission.start = [150, 30] lies outside the map (0..10 north, 0..20 east)"
+        );
+        // A mask that is nearly all land (inverted): 95% land.
+        let cells: Vec<bool> = (0..20 * 40).map(|k| k % 20 != 0).collect();
+        let inverted = Grid::from_vec(20, 40, 1.0, cells).unwrap();
+        let e = err(Pos::new(5.5, 3.5), &inverted);
+        assert_eq!(
+            e,
+            "mission.start = [5.5, 3.5] is on land in map.truth; most of map.truth is land (95%): is the mask inverted? land is luma >= 128"
+        );
+        let e = check_position(
+            "mission.goal",
+            Pos::new(5.5, 3.5),
+            &inverted,
+            "map.truth (= the prior map)",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("most of the prior map is land (95%)")
+                && e.contains("map.classifier.threshold"),
+            "{e}"
+        );
+        // Half land: no hint (cell size 1: no pixel reading either).
+        let half = Grid::from_vec(2, 2, 1.0, vec![true, true, false, false]).unwrap();
+        assert_eq!(
+            err(Pos::new(0.5, 0.5), &half),
+            "mission.start = [0.5, 0.5] is on land in map.truth"
+        );
     }
 }
