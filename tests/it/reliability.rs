@@ -960,3 +960,391 @@ fn a_killed_batch_keeps_the_rows_it_finished() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A version-1 `.npy` with header text `hdr` (padded to 64 bytes with a
+/// final newline, as numpy writes it) and `data` after it.
+fn npy_file(dir: &Path, name: &str, hdr: &str, data: &[u8]) -> String {
+    let mut hdr = hdr.to_owned();
+    while (10 + hdr.len() + 1) % 64 != 0 {
+        hdr.push(' ');
+    }
+    hdr.push('\n');
+    let mut b = b"\x93NUMPY\x01\x00".to_vec();
+    b.extend((hdr.len() as u16).to_le_bytes());
+    b.extend(hdr.as_bytes());
+    b.extend(data);
+    write(dir, name, &b)
+}
+
+/// `n` little-endian f64s of value `v`.
+fn f8s(v: f64, n: usize) -> Vec<u8> {
+    std::iter::repeat_n(v.to_le_bytes(), n).flatten().collect()
+}
+
+/// `rhplan levelset` on `slowness` with `cell` and `--out out`.
+fn levelset_args<'a>(slowness: &'a str, cell: &'a str, out: &'a str) -> [&'a str; 9] {
+    [
+        "levelset",
+        "--slowness",
+        slowness,
+        "--cell-size",
+        cell,
+        "--goal",
+        "0,0",
+        "--out",
+        out,
+    ]
+}
+
+/// Issue 14, item 9: every problem with a `.npy` is one line naming the
+/// file (an all-spaces header gave the parser's 6-line diagram), exit 2,
+/// no panic, no output.
+#[test]
+fn npy_errors_are_one_line() {
+    let dir = scratch("npylines");
+    let out = dir.join("q.npy");
+    let out = out.to_str().unwrap();
+    let f8 =
+        |shape: &str| format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({shape}), }}");
+    let blank = {
+        let mut b = b"\x93NUMPY\x01\x00\x76\x00".to_vec();
+        b.extend([b' '; 117]);
+        b.push(b'\n');
+        write(&dir, "blank.npy", &b)
+    };
+    let cases = [
+        (blank, "blank.npy: not a .npy file (its 118-byte header is blank"),
+        (
+            npy_file(&dir, "words.npy", "hello world", &f8s(1.0, 6)),
+            "words.npy: not a .npy file (its header is not a Python dict literal: expected value at column 1)",
+        ),
+        (
+            npy_file(
+                &dir,
+                "open.npy",
+                "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), ",
+                &f8s(1.0, 6),
+            ),
+            "open.npy: not a .npy file (its header is not a Python dict literal",
+        ),
+        (
+            write(&dir, "v2cut.npy", b"\x93NUMPY\x02\x00\x10\x00"),
+            "v2cut.npy: not a .npy file (truncated header)",
+        ),
+        (
+            npy_file(
+                &dir,
+                "int.npy",
+                "{'descr': '<i4', 'fortran_order': False, 'shape': (2, 3), }",
+                &[0; 24],
+            ),
+            "int.npy: dtype '<i4' is not supported",
+        ),
+        (
+            npy_file(
+                &dir,
+                "big-endian.npy",
+                "{'descr': '>f8', 'fortran_order': False, 'shape': (2, 3), }",
+                &f8s(1.0, 6),
+            ),
+            "big-endian.npy: dtype '>f8' is not supported",
+        ),
+        (
+            npy_file(&dir, "cube.npy", &f8("2, 2, 2"), &f8s(1.0, 8)),
+            "cube.npy: expected a 2-D array, found 3 dimension(s)",
+        ),
+        (
+            npy_file(&dir, "claims.npy", &f8("16000, 16000"), &f8s(1.0, 6)),
+            "claims.npy: its 48 bytes of data cannot hold 16000 × 16000 values of 8 bytes",
+        ),
+        (
+            npy_file(&dir, "cut.npy", &f8("3, 4"), &f8s(1.0, 11)),
+            "cut.npy: its 88 bytes of data cannot hold 3 × 4 values",
+        ),
+        (
+            npy_file(&dir, "negative.npy", &f8("-3, 4"), &f8s(1.0, 12)),
+            "negative.npy: not a .npy file (dimension cannot be negative)",
+        ),
+        (
+            npy_file(&dir, "nan.npy", &f8("1, 2"), &[f8s(1.0, 1), f8s(f64::NAN, 1)].concat()),
+            "nan.npy: slowness at row 0, column 1 is NaN",
+        ),
+        (
+            npy_file(&dir, "tiny.npy", &f8("1, 2"), &[f8s(1.0, 1), f8s(-5e-324, 1)].concat()),
+            "tiny.npy: slowness at row 0, column 1 is -5e-324; values must be > 0",
+        ),
+    ];
+    for (file, needle) in &cases {
+        rejects(&levelset_args(file, "1", out), needle);
+    }
+    // A whole file cut anywhere is refused on one line, never a panic.
+    let whole = std::fs::read(npy_file(&dir, "whole.npy", &f8("3, 4"), &f8s(2.0, 12))).unwrap();
+    for cut in [0, 5, 9, 10, 40, 63, 64, 65, whole.len() - 1] {
+        let f = write(&dir, &format!("cut{cut}.npy"), &whole[..cut]);
+        rejects(&levelset_args(&f, "1", out), &format!("cut{cut}.npy: "));
+    }
+    assert!(!Path::new(out).exists());
+    // Fortran order is read as such: the same Q as the C-order file.
+    let c_order = npy_file(
+        &dir,
+        "c.npy",
+        &f8("2, 3"),
+        &[1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0]
+            .map(f64::to_le_bytes)
+            .concat(),
+    );
+    let f_order = npy_file(
+        &dir,
+        "f.npy",
+        "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 3), }",
+        &[1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0]
+            .map(f64::to_le_bytes)
+            .concat(),
+    );
+    let (qc, qf) = (dir.join("qc.npy"), dir.join("qf.npy"));
+    for (input, q) in [(&c_order, &qc), (&f_order, &qf)] {
+        let (code, _, err) = call(&levelset_args(input, "1", q.to_str().unwrap()));
+        assert_eq!(code, 0, "{err}");
+    }
+    assert_eq!(std::fs::read(&qc).unwrap(), std::fs::read(&qf).unwrap());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Issue 14, item 9: a slowness or cell size whose step cost F·h would
+/// overflow Q (1e308 wrote reachable cells as unreachable, exit 0), or
+/// underflow it, is refused on one line naming the figures; at the limits
+/// Q is written, finite, through a symlink, with no partial file left.
+#[test]
+fn levelset_inputs_that_would_overflow_are_refused() {
+    let dir = scratch("npyovf");
+    let d = dir.to_str().unwrap();
+    let out = format!("{d}/q.npy");
+    let grid = |name: &str, v: f64| {
+        npy_file(
+            &dir,
+            name,
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3, 4), }",
+            &f8s(v, 12),
+        )
+    };
+    let huge = grid("huge.npy", 1e308);
+    let one = grid("one.npy", 1.0);
+    let tiny = grid("tiny.npy", 1e-300);
+    for (args, needle) in [
+        (
+            levelset_args(&huge, "1", &out),
+            "huge.npy: its largest finite slowness 1e308 × --cell-size 1 is a step cost of 1e308 per cell, above 1e150, where Q would overflow",
+        ),
+        (
+            levelset_args(&one, "1e308", &out),
+            "its largest finite slowness 1 × --cell-size 1e308 is a step cost of 1e308 per cell, above 1e150",
+        ),
+        (levelset_args(&huge, "1e10", &out), "step cost of inf per cell, above 1e150"),
+        (levelset_args(&one, "2e150", &out), "above 1e150, where Q would overflow"),
+        (
+            levelset_args(&tiny, "1", &out),
+            "step cost of 1e-300 per cell, below 1e-150, where Q would underflow",
+        ),
+        (
+            levelset_args(&one, "5e-324", &out),
+            "1 × --cell-size 5e-324 is a step cost of 5e-324 per cell, below 1e-150",
+        ),
+    ] {
+        rejects(&args, needle);
+    }
+    let mut negative = levelset_args(&one, "", &out);
+    negative[3] = "--cell-size=-5e-324";
+    negative[4] = "--order=2";
+    rejects(&negative, "--cell-size -5e-324: must be a positive number");
+    no_partials(&dir);
+    assert!(!Path::new(&out).exists());
+    // At the limits, through a symlink: the link stays, its file is Q.
+    let real = dir.join("real.npy");
+    std::fs::write(&real, b"old").unwrap();
+    std::os::unix::fs::symlink("real.npy", dir.join("link.npy")).unwrap();
+    let link = format!("{d}/link.npy");
+    for (slowness, cell) in [
+        (&one, "1e150"),
+        (&one, "1e-150"),
+        (&grid("edge.npy", 1e150), "1"),
+    ] {
+        let (code, _, err) = call(&levelset_args(slowness, cell, &link));
+        assert_eq!(code, 0, "{slowness} {cell}: {err}");
+        assert!(std::fs::symlink_metadata(&link).unwrap().is_symlink());
+        let q = std::fs::read(&real).unwrap();
+        let values: Vec<f64> = q[q.len() - 96..]
+            .chunks(8)
+            .map(|b| f64::from_le_bytes(b.try_into().unwrap()))
+            .collect();
+        let scale = cell.parse::<f64>().unwrap()
+            * if slowness.ends_with("edge.npy") {
+                1e150
+            } else {
+                1.0
+            };
+        // Q of the far corner (row 2, column 3) from (0, 0) is about
+        // √(2² + 3²) = 3.6 cells: finite, and scaled exactly.
+        let corner = values[11] / scale;
+        assert!(
+            (3.0..4.5).contains(&corner),
+            "{slowness} {cell}: {values:?}"
+        );
+        assert!(values.iter().all(|v| v.is_finite()), "{values:?}");
+    }
+    no_partials(&dir);
+    // A scenario's level set: the same bound on 1 + κ·q/ν times the cell.
+    for (set, needle) in [
+        (
+            "cost.risk_scale=1e300",
+            "cost.land = 1000000, cost.risk_scale = 1e300 and vehicle.speed = 1.5 give the level set a slowness of 1 + risk_scale × q / speed = 6.666666666666667e305 s/m; times map.cell_size = 1 m, a step cost of 6.666666666666667e305 per cell, above 1e150, where Q would overflow",
+        ),
+
+        (
+            "cost.land=1e200",
+            "cost.land = 1e200 is above 3.4e38, the largest running cost",
+        ),
+        ("cost.near_land=1e39", "cost.near_land = 1e39 is above 3.4e38"),
+    ] {
+        rejects(&["run", "--scenario", SMALL, "--set", set], needle);
+    }
+    // With q at most 3.4e38, a huge risk_scale is what overflows; the
+    // larger of the two costs is named.
+    rejects(
+        &[
+            "run",
+            "--scenario",
+            SMALL,
+            "--set",
+            "cost.near_land=2e6",
+            "--set",
+            "cost.risk_scale=1e146",
+        ],
+        "cost.near_land = 2000000, cost.risk_scale = 1e146 and vehicle.speed = 1.5 give the level set a slowness of",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Issue 14, item 10 (in part): numbers a user gave are shown compactly
+/// (a subnormal `cell_size` printed hundreds of digits), and a start or
+/// goal on land or outside the map says what likely went wrong.
+#[test]
+fn messages_give_hints() {
+    let dir = scratch("hints");
+    // Compact numbers, whatever the key.
+    for (set, needle) in [
+        (
+            "map.cell_size=5e-324",
+            "map.cell_size = 5e-324 is outside its range 0.05..=100",
+        ),
+        (
+            "map.cell_size=1e300",
+            "map.cell_size = 1e300 is outside its range",
+        ),
+        (
+            "horizon.t=1e-300",
+            "horizon.t = 1e-300 must be a whole number (≥ 1) of horizon.delta = 6",
+        ),
+        (
+            "vehicle.k_r=-5e-324",
+            "vehicle.k_r = -5e-324 must be a positive number",
+        ),
+        (
+            "cost.risk_scale=1e-300",
+            "cost.risk_scale = 1e-300 must be ≥ 1",
+        ),
+        (
+            "optimizer.shrink=1e300",
+            "optimizer.shrink = 1e300 must be in (0, 1)",
+        ),
+        (
+            "mission.start=[1e300, 5e-324]",
+            "mission.start = [1e300, 5e-324] lies outside the map (0..300 north, 0..480 east)",
+        ),
+        (
+            "fusion.hit=[1e300, 0]",
+            "fusion.hit = [1e300, 0]: masses must be in [0, 1]",
+        ),
+    ] {
+        rejects(&["run", "--scenario", SMALL, "--set", set], needle);
+        let (_, _, err) = call(&["run", "--scenario", SMALL, "--set", set]);
+        assert!(err.len() < 300, "{set}: {err}");
+    }
+    rejects(&["run", "--pace", "1e-320"], "--pace 1e-320: must be");
+    // Positions in pixels: with 0.5 m pixels, the small scenario's start
+    // [150, 30] lies outside its 150 m × 240 m map, but on water as pixels.
+    let half = small_with(&dir, "half.toml", |t| {
+        t.replace("cell_size = 1.0", "cell_size = 0.5")
+    });
+    rejects(
+        &["run", "--scenario", &half],
+        "mission.start = [150, 30] lies outside the map (0..150 north, 0..240 east); read as pixels it would be [75, 15] m, on water: positions are meters [north, east], pixels × map.cell_size (0.5)",
+    );
+    // A truth mask that is nearly all land (a river drawn white on black,
+    // the colours swapped): the start is on land, and so is 99% of it.
+    let mut inv = image::GrayImage::from_pixel(480, 300, image::Luma([255]));
+    for (x, y, p) in inv.enumerate_pixels_mut() {
+        if x >= 400 && y < 40 {
+            *p = image::Luma([0]);
+        }
+    }
+    inv.save(dir.join("inverted.png")).unwrap();
+    let land = inv.pixels().filter(|p| p.0[0] >= 128).count() as f64 / inv.len() as f64;
+    assert!(land > 0.9, "{land}");
+    let inverted = small_with(&dir, "inverted.toml", |t| {
+        t.replace("truth = \"truth.png\"", "truth = \"inverted.png\"")
+    });
+    rejects(
+        &["run", "--scenario", &inverted],
+        &format!(
+            "mission.start = [150, 30] is on land in map.truth; most of map.truth is land ({}%): is the mask inverted? land is luma >= 128",
+            (100.0 * land).floor()
+        ),
+    );
+    // The plain cases keep their plain messages (no hint to give).
+    let (_, _, err) = call(&["run", "--scenario", SMALL, "--set", "mission.goal=[5, 440]"]);
+    assert!(
+        err.trim_end()
+            .ends_with("mission.goal = [5, 440] is on land in map.truth"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Issue 14, item 9 (the output): racing `levelset`s onto one `--out`
+/// each write their own partial file and rename it into place, so every
+/// one succeeds and what is left is one complete Q (a shared
+/// `q.npy.partial` was truncated under a writer, or renamed away from it).
+#[test]
+fn racing_levelsets_never_leave_a_torn_file() {
+    let dir = scratch("npyrace");
+    let (rows, cols) = (600, 700);
+    let input = npy_file(
+        &dir,
+        "s.npy",
+        &format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}"),
+        &f8s(1.0, rows * cols),
+    );
+    let out = dir.join("q.npy");
+    let children: Vec<_> = (0..4)
+        .map(|_| {
+            rhplan()
+                .args(levelset_args(&input, "1", out.to_str().unwrap()))
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for child in children {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    no_partials(&dir);
+    let q = std::fs::read(&out).unwrap();
+    let header = 128;
+    assert_eq!(q.len(), header + rows * cols * 8);
+    let last = f64::from_le_bytes(q[q.len() - 8..].try_into().unwrap());
+    let want = (((rows - 1).pow(2) + (cols - 1).pow(2)) as f64).sqrt();
+    assert!((last - want).abs() < 0.02 * want, "{last} vs {want}");
+    std::fs::remove_dir_all(&dir).ok();
+}
