@@ -680,7 +680,9 @@ impl Scenario {
         let f = 1.0 + c.risk_scale * q / self.vehicle.speed;
         let step = f * self.map.cell_size;
         let max = *crate::levelset::STEP_COST_RANGE.end();
-        if !(step <= max) {
+        // Every term is positive and finite (validated above), so `step` is
+        // a positive number or +∞ (κ·q overflowing), never NaN.
+        if step > max {
             bail!(
                 "{key} = {}, cost.risk_scale = {} and vehicle.speed = {} give the level set a slowness of 1 + risk_scale × q / speed = {} s/m; times map.cell_size = {} m, a step cost of {} per cell, above {}, where Q would overflow",
                 Num(q),

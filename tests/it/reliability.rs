@@ -965,7 +965,7 @@ fn a_killed_batch_keeps_the_rows_it_finished() {
 /// final newline, as numpy writes it) and `data` after it.
 fn npy_file(dir: &Path, name: &str, hdr: &str, data: &[u8]) -> String {
     let mut hdr = hdr.to_owned();
-    while (10 + hdr.len() + 1) % 64 != 0 {
+    while !(10 + hdr.len() + 1).is_multiple_of(64) {
         hdr.push(' ');
     }
     hdr.push('\n');
