@@ -421,4 +421,36 @@ mod tests {
         assert_eq!(left.len(), 2, "{left:?}");
         std::fs::remove_dir_all(&dir).ok();
     }
+
+    /// Every one-byte change of a valid file's header (to a space, a
+    /// bracket, a quote, a digit, a newline, a non-ASCII byte...) reads, or
+    /// fails on one line naming the file: the reader's multi-line parse
+    /// errors never get through.
+    #[test]
+    fn every_mangled_header_reads_or_fails_on_one_line() {
+        let hdr = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }          \n";
+        let mut data = vec![];
+        for v in [1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0] {
+            data.extend(v.to_le_bytes());
+        }
+        let good = npy_v1(hdr, &data);
+        let mut failures = 0;
+        for at in 0..10 + hdr.len() {
+            for b in [
+                b' ', b'(', b')', b'{', b'\'', b',', b':', b'9', b'\n', b'\0', 0xff,
+            ] {
+                let mut bytes = good.clone();
+                bytes[at] = b;
+                if let Err(e) = read_grid_bytes("m.npy", &bytes, 1.0) {
+                    let e = format!("{e:#}");
+                    assert!(
+                        e.starts_with("m.npy: ") && !e.contains('\n'),
+                        "byte {at} = {b}: {e}"
+                    );
+                    failures += 1;
+                }
+            }
+        }
+        assert!(failures > 500, "{failures}");
+    }
 }
