@@ -12,6 +12,7 @@ use std::path::Path;
 
 use crate::generate::GeneratedRiver;
 use crate::grid::{Grid, Pos};
+use crate::input::{nums, Num};
 use crate::map::belief::{FusionParams, Mass};
 use crate::map::{Classifier, CostParams};
 use crate::planner::hooke_jeeves::HookeJeeves;
@@ -282,7 +283,10 @@ impl FusionSpec {
     pub fn params(&self) -> anyhow::Result<FusionParams> {
         let m = |name: &str, v: [f64; 2]| {
             Mass::new(v[0] as f32, v[1] as f32).with_context(|| {
-                format!("fusion.{name} = {v:?}: masses must be in [0, 1] and sum to at most 1")
+                format!(
+                    "fusion.{name} = {}: masses must be in [0, 1] and sum to at most 1",
+                    nums(&v)
+                )
             })
         };
         Ok(FusionParams {
@@ -512,7 +516,7 @@ impl Scenario {
     pub fn validate(&self) -> anyhow::Result<()> {
         let pos = |name: &str, v: f64| -> anyhow::Result<()> {
             if !(v.is_finite() && v > 0.0) {
-                bail!("{name} = {v} must be a positive number");
+                bail!("{name} = {} must be a positive number", Num(v));
             }
             Ok(())
         };
@@ -563,12 +567,7 @@ impl Scenario {
             ("mission.max_sim_time", self.mission.max_sim_time, 0.0, 1e6),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                let shown = if format!("{v}").len() > 16 {
-                    format!("{v:e}")
-                } else {
-                    format!("{v}")
-                };
-                bail!("{key} = {shown} is outside its range {lo}..={hi}");
+                bail!("{key} = {} is outside its range {lo}..={hi}", Num(v));
             }
         }
         if !(1..=64).contains(&self.optimizer.starts) {
@@ -580,23 +579,28 @@ impl Scenario {
         if !(self.cost.risk_scale.is_finite() && self.cost.risk_scale >= 1.0) {
             bail!(
                 "cost.risk_scale = {} must be ≥ 1 (below 1 the level set no longer dominates q near land, and (6) cannot hold there)",
-                self.cost.risk_scale
+                Num(self.cost.risk_scale)
             );
         }
+        self.check_level_set_step_cost()?;
         if !(self.cost.inflate.is_finite() && self.cost.inflate >= 0.0) {
-            bail!("cost.inflate = {} must be ≥ 0", self.cost.inflate);
+            bail!("cost.inflate = {} must be ≥ 0", Num(self.cost.inflate));
         }
         let h = &self.horizon;
         let segs = h.t / h.delta;
         if (segs - segs.round()).abs() > 1e-9 || segs < 1.0 {
             bail!(
                 "horizon.t = {} must be a whole number (≥ 1) of horizon.delta = {}",
-                h.t,
-                h.delta
+                Num(h.t),
+                Num(h.delta)
             );
         }
         if h.t_max < h.t {
-            bail!("horizon.t_max = {} must be ≥ horizon.t = {}", h.t_max, h.t);
+            bail!(
+                "horizon.t_max = {} must be ≥ horizon.t = {}",
+                Num(h.t_max),
+                Num(h.t)
+            );
         }
         if h.substeps == 0 || h.substeps > 1000 {
             bail!("horizon.substeps = {} must be in 1..=1000", h.substeps);
@@ -610,7 +614,7 @@ impl Scenario {
         if !self.mission.start_heading_deg.is_finite() {
             bail!(
                 "mission.start_heading_deg = {} must be finite",
-                self.mission.start_heading_deg
+                Num(self.mission.start_heading_deg)
             );
         }
         let cl = &self.map.classifier;
@@ -619,7 +623,7 @@ impl Scenario {
         }
         let o = &self.optimizer;
         if !(o.shrink > 0.0 && o.shrink < 1.0) {
-            bail!("optimizer.shrink = {} must be in (0, 1)", o.shrink);
+            bail!("optimizer.shrink = {} must be in (0, 1)", Num(o.shrink));
         }
         if o.starts == 0 || o.max_evals == 0 {
             bail!("optimizer.starts and optimizer.max_evals must be ≥ 1");
@@ -629,7 +633,7 @@ impl Scenario {
         if !(r.stall_fraction.is_finite() && (0.0..=1.0).contains(&r.stall_fraction)) {
             bail!(
                 "replanning.stall_fraction = {} must be in [0, 1]",
-                r.stall_fraction
+                Num(r.stall_fraction)
             );
         }
         if r.stall_steps > 1000 {
@@ -643,8 +647,52 @@ impl Scenario {
             ("mission.goal", self.mission.goal),
         ] {
             if !p.iter().all(|x| x.is_finite()) {
-                bail!("{n} = {p:?} must be finite");
+                bail!("{n} = {} must be finite", nums(&p));
             }
+        }
+        Ok(())
+    }
+
+    /// Refuses costs the level set cannot price: its costliest slowness,
+    /// F = 1 + κ·q/ν on land (and the inflation ring) or in the near-land
+    /// band, times the cell size must stay within
+    /// [`crate::levelset::STEP_COST_RANGE`], or Q overflows and reachable
+    /// cells come out wrong or unreachable. The lower end needs no check:
+    /// F ≥ 1 and `map.cell_size` ≥ 0.05. The running costs themselves are
+    /// kept as f32 ([`crate::map::Layers`]), so each is at most
+    /// `f32::MAX`, past which it would turn into +∞ (and the near-land
+    /// band into an obstacle).
+    fn check_level_set_step_cost(&self) -> anyhow::Result<()> {
+        let c = &self.cost;
+        for (key, q) in [("cost.land", c.land), ("cost.near_land", c.near_land)] {
+            if q > f64::from(f32::MAX) {
+                bail!(
+                    "{key} = {} is above 3.4e38, the largest running cost (it is kept as a 32-bit float)",
+                    Num(q)
+                );
+            }
+        }
+        let (key, q) = if c.land >= c.near_land {
+            ("cost.land", c.land)
+        } else {
+            ("cost.near_land", c.near_land)
+        };
+        let f = 1.0 + c.risk_scale * q / self.vehicle.speed;
+        let step = f * self.map.cell_size;
+        let max = *crate::levelset::STEP_COST_RANGE.end();
+        // Every term is positive and finite (validated above), so `step` is
+        // a positive number or +∞ (κ·q overflowing), never NaN.
+        if step > max {
+            bail!(
+                "{key} = {}, cost.risk_scale = {} and vehicle.speed = {} give the level set a slowness of 1 + risk_scale × q / speed = {} s/m; times map.cell_size = {} m, a step cost of {} per cell, above {}, where Q would overflow",
+                Num(q),
+                Num(c.risk_scale),
+                Num(self.vehicle.speed),
+                Num(f),
+                Num(self.map.cell_size),
+                Num(step),
+                Num(max)
+            );
         }
         Ok(())
     }
@@ -724,25 +772,19 @@ impl Scenario {
             bail!(
                 "map.imagery = {:?}: the prior map has no water (no pixel's blurred blue minus green exceeds map.classifier.threshold = {}): is the picture in colour?",
                 self.map.imagery,
-                self.map.classifier.threshold
+                Num(self.map.classifier.threshold)
             );
         }
+        let truth_name = if self.map.truth == "prior" {
+            "map.truth (= the prior map)"
+        } else {
+            "map.truth"
+        };
         for (n, p) in [
             ("mission.start", self.start()),
             ("mission.goal", self.goal()),
         ] {
-            let Some((r, c)) = truth.cell_of(p) else {
-                bail!(
-                    "{n} = [{}, {}] lies outside the map (0..{} north, 0..{} east)",
-                    p.x,
-                    p.y,
-                    truth.extent().x,
-                    truth.extent().y
-                );
-            };
-            if *truth.get(r, c) {
-                bail!("{n} = [{}, {}] is on land in map.truth", p.x, p.y);
-            }
+            check_position(n, p, &truth, truth_name)?;
         }
         Ok(Assets {
             imagery,
@@ -750,6 +792,59 @@ impl Scenario {
             truth,
         })
     }
+}
+
+/// Checks that the position `p` given as `key` lies on water in `truth`
+/// (named `truth_name`). The error says, on its one line, what most likely
+/// went wrong: a mask that is mostly land (inverted: land is luma ≥ 128),
+/// or positions given in pixels rather than meters (pixels ×
+/// `cell_size` would put them on the map, on water).
+fn check_position(key: &str, p: Pos, truth: &Grid<bool>, truth_name: &str) -> anyhow::Result<()> {
+    let h = truth.cell();
+    let ext = truth.extent();
+    let at = nums(&[p.x, p.y]);
+    // Read as pixel indices [row, column], p would be at p × h meters.
+    let as_pixels = Pos::new(p.x * h, p.y * h);
+    let pixel_cell = (h != 1.0).then(|| truth.cell_of(as_pixels)).flatten();
+    let in_pixels = |on: &str| {
+        format!(
+            "; read as pixels it would be {} m, {on}: positions are meters [north, east], pixels × map.cell_size ({})",
+            nums(&[as_pixels.x, as_pixels.y]),
+            Num(h)
+        )
+    };
+    let Some((r, c)) = truth.cell_of(p) else {
+        let hint = match pixel_cell {
+            Some((r, c)) if !*truth.get(r, c) => in_pixels("on water"),
+            Some(_) => in_pixels("on the map"),
+            None => String::new(),
+        };
+        bail!(
+            "{key} = {at} lies outside the map (0..{} north, 0..{} east){hint}",
+            Num(ext.x),
+            Num(ext.y)
+        );
+    };
+    if !*truth.get(r, c) {
+        return Ok(());
+    }
+    let mut hint = String::new();
+    if pixel_cell.is_some_and(|(r, c)| !*truth.get(r, c)) {
+        hint += &in_pixels("on water");
+    }
+    let land = truth.data().iter().filter(|&&l| l).count();
+    let percent = 100.0 * land as f64 / truth.data().len() as f64;
+    if percent > 90.0 {
+        let percent = percent.floor();
+        hint += &if truth_name == "map.truth" {
+            format!("; most of map.truth is land ({percent}%): is the mask inverted? land is luma >= 128")
+        } else {
+            format!(
+                "; most of the prior map is land ({percent}%): it is water only where map.imagery is blue enough (map.classifier.threshold)"
+            )
+        };
+    }
+    bail!("{key} = {at} is on land in {truth_name}{hint}");
 }
 
 /// A scenario name becomes a file name (`recordings/<name>.rrd`,
@@ -811,8 +906,8 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("horizon.delta", "implementation horizon delta = length of one control segment, s"),
     ("horizon.t_max", "T is lengthened by delta up to this when matching fails on a current level set, s"),
     ("horizon.substeps", "integration sub-steps per segment; cost and matching are sampled there"),
-    ("cost.land", "running cost q on land (fused map), per second"),
-    ("cost.near_land", "running cost q within near_land_distance of land, per second"),
+    ("cost.land", "running cost q on land (fused map), per second (at most 3.4e38; and the level set's step cost (1 + risk_scale * land / speed) * cell_size at most 1e150)"),
+    ("cost.near_land", "running cost q within near_land_distance of land, per second (at most 3.4e38, and as cost.land for the step cost)"),
     ("cost.near_land_distance", "width of the near-land band, m (at most 200)"),
     ("cost.risk_scale", "kappa >= 1: the level set's slowness is 1 + kappa * q / speed, so along -grad Q the right-hand side of (6) is speed + kappa * q >= q + speed; kappa = 3 leaves (6) an angle slack of 70.5 degrees in the near-land band (kappa = 1: 3.1 degrees), and covers the grid cells at the band's edge, where |grad W| is only about half of the slowness (kappa >= 2.1 needed)"),
     ("cost.inflate", "water within this of land costs the level set the land price (closes gaps narrower than twice this in sensed shore), m (0 to 50)"),
@@ -1171,5 +1266,61 @@ mod tests {
         assert!(err.contains("horizon.t"), "{err}");
         let err = Scenario::builtin("nope").unwrap_err().to_string();
         assert!(err.contains("riverine"), "{err}");
+    }
+
+    #[test]
+    fn position_errors_hint_at_pixels_and_inverted_masks() {
+        // 20 × 40 cells of 0.5 m (10 m north, 20 m east): land in the
+        // north half, water in the south half.
+        let cells: Vec<bool> = (0..20 * 40).map(|k| k / 40 >= 10).collect();
+        let truth = Grid::from_vec(20, 40, 0.5, cells).unwrap();
+        let err = |p: Pos, g: &Grid<bool>| {
+            check_position("mission.start", p, g, "map.truth")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(check_position("mission.start", Pos::new(2.0, 3.0), &truth, "map.truth").is_ok());
+        // On land at [8, 3] m; as pixels it is [4, 1.5] m, on water.
+        let e = err(Pos::new(8.0, 3.0), &truth);
+        assert_eq!(
+            e,
+            "mission.start = [8, 3] is on land in map.truth; read as pixels it would be [4, 1.5] m, on water: positions are meters [north, east], pixels × map.cell_size (0.5)"
+        );
+        // Outside at [15, 30] m; as pixels it is on the map, on land.
+        let e = err(Pos::new(15.0, 30.0), &truth);
+        assert!(e.starts_with("mission.start = [15, 30] lies outside the map (0..10 north, 0..20 east); read as pixels it would be [7.5, 15] m, on the map:"), "{e}");
+        // Outside in pixels too: no hint.
+        let e = err(Pos::new(150.0, 30.0), &truth);
+        assert_eq!(
+            e,
+            "mission.start = [150, 30] lies outside the map (0..10 north, 0..20 east)"
+        );
+        // A mask that is nearly all land (inverted): 95% land.
+        let cells: Vec<bool> = (0..20 * 40).map(|k| k % 20 != 0).collect();
+        let inverted = Grid::from_vec(20, 40, 1.0, cells).unwrap();
+        let e = err(Pos::new(5.5, 3.5), &inverted);
+        assert_eq!(
+            e,
+            "mission.start = [5.5, 3.5] is on land in map.truth; most of map.truth is land (95%): is the mask inverted? land is luma >= 128"
+        );
+        let e = check_position(
+            "mission.goal",
+            Pos::new(5.5, 3.5),
+            &inverted,
+            "map.truth (= the prior map)",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("most of the prior map is land (95%)")
+                && e.contains("map.classifier.threshold"),
+            "{e}"
+        );
+        // Half land: no hint (cell size 1: no pixel reading either).
+        let half = Grid::from_vec(2, 2, 1.0, vec![true, true, false, false]).unwrap();
+        assert_eq!(
+            err(Pos::new(0.5, 0.5), &half),
+            "mission.start = [0.5, 0.5] is on land in map.truth"
+        );
     }
 }
