@@ -10,8 +10,9 @@
 //! 1. the core — [`grid`], [`rng`], [`vehicle`], [`sensor`], [`map`],
 //!    [`levelset`], [`planner`], [`sim`] — is pure: no files, no Rerun; a
 //!    run is a [`sim::Simulation`] of a [`sim::Setup`] and [`sim::Maps`];
-//! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`] —
-//!    reads scenario files and pictures into a setup and maps;
+//! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`],
+//!    [`input`], [`output`] — reads scenario files and pictures into a setup
+//!    and maps, and writes files whole;
 //! 3. the recording layer — [`paths`] (the contract), [`viz`] (writing) and
 //!    [`rrd`] (reading) — is the only Rerun code;
 //! 4. [`app`] is the command line's application layer (one function per
@@ -27,6 +28,7 @@ pub mod input;
 pub mod levelset;
 pub mod map;
 pub mod npy;
+pub mod output;
 pub mod paths;
 pub mod planner;
 pub mod rng;

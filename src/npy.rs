@@ -2,7 +2,7 @@
 //! interop), with the validation a command line needs: every problem is a
 //! one-line error naming the file and what is wrong.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{bail, Context};
 use npyz::WriterBuilder;
@@ -193,11 +193,11 @@ pub fn check_slowness(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
 /// Writes a grid as a C-order f64 `.npy`; the file appears complete or
 /// not at all. It is written beside its target (a symlink's, so that the
 /// link stays and its file is replaced) under a name of this process's
-/// alone, [`partial_path`], created exclusively and synced, then renamed
+/// alone, [`crate::output::partial_path`], created exclusively and synced, then renamed
 /// into place atomically; on failure the partial file is removed.
 pub fn write_grid(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
-    let target = link_target(path);
-    let tmp = partial_path(&target);
+    let target = crate::output::resolved(path);
+    let tmp = crate::output::partial_path(&target);
     let write = || -> std::io::Result<()> {
         let file = std::fs::OpenOptions::new()
             .write(true)
@@ -225,31 +225,10 @@ pub fn write_grid(path: &Path, g: &Grid<f64>) -> anyhow::Result<()> {
     })
 }
 
-/// The name `path`'s contents are written under until complete:
-/// `NAME.<pid>.partial` beside it, unique to this process, so two
-/// processes writing one file never write into the same partial file.
-pub fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_owned();
-    name.push(format!(".{}.partial", std::process::id()));
-    path.with_file_name(name)
-}
-
-/// The file a write to `path` should replace: the end of its symlink chain
-/// (a dangling link's target included), else `path` itself.
-fn link_target(path: &Path) -> PathBuf {
-    let mut at = path.to_path_buf();
-    for _ in 0..32 {
-        match std::fs::read_link(&at) {
-            Ok(t) => at = at.parent().map_or(t.clone(), |d| d.join(&t)),
-            Err(_) => break,
-        }
-    }
-    at
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::output::partial_path;
 
     #[test]
     fn round_trip_and_fortran_order() {

@@ -22,6 +22,8 @@ pub fn levelset(a: LevelsetArgs) -> Result<ExitCode, Failure> {
     let t0 = Instant::now();
     let q = fast_marching(&a.slowness, a.source, order);
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    // Written whole: a signal lets it finish (see main).
+    let _writing = super::signals::writing();
     crate::npy::write_grid(&a.out, &q).map_err(Failure::Runtime)?;
     outln!("solve_ms={solve_ms:.3}");
     Ok(ExitCode::SUCCESS)

@@ -22,6 +22,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("batch", 1),
     ("npy", 1),
     ("input", 1),
+    ("output", 1),
     ("paths", 2),
     ("viz", 2),
     ("rrd", 2),
