@@ -1039,6 +1039,67 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
     decode_picture(src, &bytes)
 }
 
+/// The map's size before anything is decoded, for the memory estimate
+/// ([`crate::budget`]).
+impl Scenario {
+    /// The imagery's width and height in pixels (= grid columns and rows),
+    /// read from the picture's header alone (PNG IHDR, JPEG SOF); a
+    /// generated river's from its spec. A picture over
+    /// [`MAX_PICTURE_PIXELS`] is an error here already, with the message
+    /// decoding gives. `None` when the header cannot be read: then
+    /// [`Scenario::load_assets`] refuses the picture, with the reason,
+    /// before it decodes anything.
+    pub fn map_dimensions(&self) -> anyhow::Result<Option<(u32, u32)>> {
+        let src = &self.map.imagery;
+        if let Some(rest) = src.strip_prefix("generated:") {
+            let name = rest.split_once('/').map_or(rest, |(n, _)| n);
+            return Ok(random_river_seed(name).map(|seed| {
+                let spec = crate::generate::RiverSpec::random(seed);
+                (spec.cols as u32, spec.rows as u32)
+            }));
+        }
+        let bytes: Vec<u8> = if let Some(rest) = src.strip_prefix("builtin:") {
+            let scen = rest.split_once('/').map_or(rest, |(s, _)| s);
+            match BUILTIN.iter().find(|b| b.0 == scen) {
+                Some(b) => b.2.to_vec(),
+                None => return Ok(None),
+            }
+        } else {
+            // The header, not the picture: PNG's is in the first 33 bytes,
+            // a JPEG's frame header after its APP segments (EXIF thumbnails
+            // included), well within 1 MiB. Regular files only (a FIFO
+            // would block).
+            let path = self.asset_path(src);
+            let p = std::path::Path::new(&path);
+            if !std::fs::metadata(p).is_ok_and(|m| m.is_file()) {
+                return Ok(None);
+            }
+            let mut head = Vec::new();
+            let read = std::fs::File::open(p).and_then(|f| {
+                std::io::Read::read_to_end(&mut std::io::Read::take(f, 1 << 20), &mut head)
+            });
+            if read.is_err() {
+                return Ok(None);
+            }
+            head
+        };
+        let Ok(format) = image::guess_format(&bytes) else {
+            return Ok(None);
+        };
+        let reader = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format);
+        let Ok((w, h)) = reader.into_dimensions() else {
+            return Ok(None);
+        };
+        if u64::from(w) * u64::from(h) > MAX_PICTURE_PIXELS {
+            bail!(
+                "map.imagery = {src:?}: {}: the picture is {w}×{h} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported",
+                self.asset_path(src)
+            );
+        }
+        Ok(Some((w, h)))
+    }
+}
+
 /// The largest map picture, in pixels (a 1 m grid of 8 × 8 km).
 pub const MAX_PICTURE_PIXELS: u64 = 64_000_000;
 /// The largest picture file read: an uncompressed RGBA PNG of

@@ -10,8 +10,9 @@
 //! 1. the core — [`grid`], [`rng`], [`vehicle`], [`sensor`], [`map`],
 //!    [`levelset`], [`planner`], [`sim`] — is pure: no files, no Rerun; a
 //!    run is a [`sim::Simulation`] of a [`sim::Setup`] and [`sim::Maps`];
-//! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`] —
-//!    reads scenario files and pictures into a setup and maps;
+//! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`],
+//!    [`budget`] — reads scenario files and pictures into a setup and maps,
+//!    and estimates what a run of them will cost;
 //! 3. the recording layer — [`paths`] (the contract), [`viz`] (writing) and
 //!    [`rrd`] (reading) — is the only Rerun code;
 //! 4. [`app`] is the command line's application layer (one function per
@@ -20,6 +21,7 @@
 
 pub mod app;
 pub mod batch;
+pub mod budget;
 pub mod config;
 pub mod generate;
 pub mod grid;

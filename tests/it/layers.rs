@@ -20,6 +20,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("config", 1),
     ("generate", 1),
     ("batch", 1),
+    ("budget", 1),
     ("npy", 1),
     ("input", 1),
     ("paths", 2),

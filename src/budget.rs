@@ -1,0 +1,536 @@
+//! What a run will cost, estimated before anything is allocated (issue 14,
+//! item 7): the peak memory from the map size and the parameters, checked
+//! against a limit, and the work, warned about when it is absurd.
+//!
+//! **Memory.** Every per-cell layer the code allocates is counted below with
+//! the size of its element type ([`LAYERS`]); the estimate is the cells times
+//! the bytes a cell holds at the run's peak, plus the optimizer's per-start
+//! buffers and a fixed overhead (the binary, Rerun's SDK, thread stacks).
+//! The peak is the resident layers of a running simulation
+//! ([`crate::sim::Simulation::new`]) plus the largest transient on top of
+//! them: a level-set recomputation that falls back to a full march holds a
+//! new slowness grid and a whole new level set next to the old ones (the
+//! initial classification and march peak lower; see [`Estimate::of`]). A
+//! recorded run adds the imagery the recording shows, the value layers'
+//! last-logged copies (`viz::grids::Values`) and Rerun's queue of the first,
+//! full logging of those layers. BENCHMARKS.md compares the estimate with the
+//! measured peak RSS.
+//!
+//! **The limit** is by default half of the machine's physical memory
+//! (`MemTotal` in `/proc/meminfo`, not `MemAvailable`: the answer must not
+//! depend on what else happens to run or on the page cache), overridable with
+//! `--memory-limit SIZE` or the environment variable `RHPLAN_MEMORY_LIMIT`
+//! (`8G`, `512M`, `75%` of the RAM). `batch` runs `--jobs` runs at once, so
+//! it checks `jobs × estimate` against the limit.
+//!
+//! **Work.** The initial layers cost the cells times the near-land window
+//! (the distance transform looks `2R + 1` cells along each row, `R` the
+//! near-land / inflation cap in cells) and one march; each step at most
+//! `starts × max_evals` trajectory evaluations of `segments × substeps`
+//! samples, for at most `max_sim_time / delta` steps. From rates measured on
+//! a 2-core machine this gives an estimated wall time; above an hour rhplan
+//! warns (one line on stderr) and runs anyway: a long run is slow, not
+//! dangerous, and the first Ctrl-C ends it with a complete recording,
+//! whereas a run past the memory limit would be killed by the system with
+//! nothing saved, so that one is refused.
+
+use anyhow::{bail, Context};
+
+use crate::config::Scenario;
+use crate::map::belief::Mass;
+
+/// One per-cell layer of a run: what holds it, its bytes per cell, and
+/// when it is alive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layer {
+    /// Where the code allocates it.
+    pub name: &'static str,
+    /// Bytes per cell.
+    pub bytes: u64,
+    /// When it is alive.
+    pub phase: Phase,
+}
+
+/// When a layer is alive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// While the prior is classified from the imagery (`map::classify`),
+    /// before the simulation exists.
+    Classify,
+    /// For the whole run (the simulation's state).
+    Resident,
+    /// While the level set is recomputed in full (`update_level_set`, or an
+    /// incremental update that falls back), on top of the resident layers.
+    Recompute,
+    /// For the whole run, when it is recorded.
+    Recorded,
+    /// Rerun's queue of the first logging of every value layer, when
+    /// recorded.
+    RecordedQueue,
+}
+
+const F64: u64 = std::mem::size_of::<f64>() as u64;
+const F32: u64 = std::mem::size_of::<f32>() as u64;
+const BOOL: u64 = std::mem::size_of::<bool>() as u64;
+const U8: u64 = std::mem::size_of::<u8>() as u64;
+const MASS: u64 = std::mem::size_of::<Mass>() as u64;
+const RGB: u64 = 3 * U8;
+/// The value layers a recording logs (`viz::grids::Values`): Q and the
+/// three masses as f16, the risk q as f32.
+const VALUES: u64 = 4 * 2 + F32;
+
+/// Every per-cell layer, from the code that allocates it.
+pub const LAYERS: &[Layer] = &[
+    // config::Scenario::load_assets and map::classify, at its peak (the
+    // second blur pass; decoding the pictures holds less).
+    layer(
+        "imagery picture, RGB (Assets::imagery)",
+        RGB,
+        Phase::Classify,
+    ),
+    layer("classify: blue minus green, f64", F64, Phase::Classify),
+    layer("classify: box blur along rows, f64", F64, Phase::Classify),
+    layer("classify: box blur result, f64", F64, Phase::Classify),
+    // sim::Simulation::new: what a running simulation holds.
+    layer("prior map (Maps::prior)", BOOL, Phase::Resident),
+    layer("truth map (Maps::truth)", BOOL, Phase::Resident),
+    layer("belief masses (Belief::masses)", MASS, Phase::Resident),
+    layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
+    layer("distance to land, f32 (Layers::near)", F32, Phase::Resident),
+    layer("running cost q, f32 (Layers::q)", F32, Phase::Resident),
+    layer(
+        "slowness of the current Q, f64 (level_set_slowness)",
+        F64,
+        Phase::Resident,
+    ),
+    layer("level set Q, f64", F64, Phase::Resident),
+    layer("upwind gradient dQ/ds, f64", F64, Phase::Resident),
+    layer("upwind gradient dQ/de, f64", F64, Phase::Resident),
+    layer(
+        "the level set's f32 copy of its slowness",
+        F32,
+        Phase::Resident,
+    ),
+    // Simulation::update_level_set: the new slowness, and a full march's
+    // new level set next to the old one (the march's own padded f64 value
+    // and u8 state arrays, 9 bytes, are reused for Q or freed before the
+    // gradients are made, so they stay below this).
+    layer(
+        "new slowness, f64 (Layers::slowness)",
+        F64,
+        Phase::Recompute,
+    ),
+    layer("new level set Q, f64", F64, Phase::Recompute),
+    layer("new gradient dQ/ds, f64", F64, Phase::Recompute),
+    layer("new gradient dQ/de, f64", F64, Phase::Recompute),
+    layer("new f32 slowness copy", F32, Phase::Recompute),
+    // viz: the imagery the recording shows (Scenery::imagery) and each
+    // value layer's last-logged values (grids::Tracker).
+    layer(
+        "imagery picture, RGB (Scenery::imagery)",
+        RGB,
+        Phase::Recorded,
+    ),
+    layer(
+        "value layers' last-logged copies (Q, q, masses)",
+        VALUES,
+        Phase::Recorded,
+    ),
+    layer(
+        "Rerun's queue of the first logging of the value layers",
+        VALUES,
+        Phase::RecordedQueue,
+    ),
+];
+
+const fn layer(name: &'static str, bytes: u64, phase: Phase) -> Layer {
+    Layer { name, bytes, phase }
+}
+
+/// Bytes per cell of the layers of `phase`.
+pub fn bytes_per_cell(phase: Phase) -> u64 {
+    LAYERS
+        .iter()
+        .filter(|l| l.phase == phase)
+        .map(|l| l.bytes)
+        .sum()
+}
+
+/// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
+/// its threads, the thread pool's stacks. Measured: a recorded run of the
+/// 480 × 300 test scenario peaks at 64 MB, of which its 144,000 cells
+/// account for about 18 MB (BENCHMARKS.md).
+pub const FIXED_BYTES: u64 = 64 << 20;
+
+/// The optimizer's memory per start: its controls, its trajectory samples
+/// and its candidate (each a few copies of `segments × (substeps + 1)`
+/// samples of 7 f64), with room for the search's own vectors.
+fn bytes_per_start(segments: u64, substeps: u64) -> u64 {
+    const SAMPLE: u64 = 7 * F64;
+    4 * segments * (substeps + 1) * SAMPLE + 64 * segments * F64
+}
+
+/// Measured throughputs on 2 cores (BENCHMARKS.md), for the work estimate.
+mod rate {
+    /// Near-land distance transform: window cells looked at per second.
+    pub const WINDOW_CELLS_PER_S: f64 = 1.0e9;
+    /// Fast marching, cells per second (with gradients).
+    pub const MARCH_CELLS_PER_S: f64 = 5.0e6;
+    /// Trajectory samples integrated and costed per second.
+    pub const SAMPLES_PER_S: f64 = 2.0e7;
+}
+
+/// Above this estimated wall time a run is warned about.
+pub const WARN_SECONDS: f64 = 3600.0;
+
+/// A run's estimated peak memory and work.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Grid cells (picture pixels).
+    pub cells: u64,
+    /// Bytes a cell holds at the peak.
+    pub bytes_per_cell: u64,
+    /// The optimizer's buffers, all starts.
+    pub optimizer_bytes: u64,
+    /// The peak: cells × bytes per cell + optimizer + fixed overhead.
+    pub bytes: u64,
+    /// Cells the initial near-land transform looks at (cells × (2R + 1)).
+    pub window_cells: u64,
+    /// Trajectory samples integrated in one step, at most
+    /// (starts × max_evals × segments × substeps).
+    pub step_samples: u64,
+    /// Steps, at most (max_sim_time / delta).
+    pub max_steps: u64,
+    /// Estimated wall time of the whole run, s (no level-set
+    /// recomputations counted: the initial one only).
+    pub seconds: f64,
+}
+
+impl Estimate {
+    /// The estimate for `scenario` on a map of `cells` cells; `recorded`
+    /// when the run is recorded.
+    ///
+    /// ```
+    /// use rhplan::budget::Estimate;
+    /// use rhplan::config::Scenario;
+    /// let s = Scenario::builtin("riverine").unwrap();
+    /// let small = Estimate::of(&s, 1_000_000, true);
+    /// let large = Estimate::of(&s, 4_000_000, true);
+    /// assert_eq!(large.bytes - small.bytes, 3_000_000 * small.bytes_per_cell);
+    /// ```
+    pub fn of(scenario: &Scenario, cells: u64, recorded: bool) -> Estimate {
+        let classify = bytes_per_cell(Phase::Classify);
+        let running = bytes_per_cell(Phase::Resident) + bytes_per_cell(Phase::Recompute);
+        let mut per_cell = classify.max(running);
+        if recorded {
+            per_cell += bytes_per_cell(Phase::Recorded) + bytes_per_cell(Phase::RecordedQueue);
+        }
+        let h = &scenario.horizon;
+        let segments = (h.t_max / h.delta).ceil().max(1.0) as u64;
+        let substeps = h.substeps as u64;
+        let starts = scenario.optimizer.starts as u64;
+        let optimizer_bytes = starts * bytes_per_start(segments, substeps);
+        let bytes = cells
+            .saturating_mul(per_cell)
+            .saturating_add(optimizer_bytes)
+            .saturating_add(FIXED_BYTES);
+        // The near-land cap of map::Layers::new, in cells, as
+        // near_land::radius_cells counts it.
+        let cell = scenario.map.cell_size;
+        let cap = scenario.cost.near_land_distance.max(scenario.cost.inflate) + 2.0 * cell;
+        let radius = ((cap / cell).floor() as u64).saturating_add(1);
+        let window_cells = cells.saturating_mul(2 * radius + 1);
+        let step_samples = starts
+            .saturating_mul(scenario.optimizer.max_evals as u64)
+            .saturating_mul(segments)
+            .saturating_mul(substeps);
+        let max_steps = (scenario.mission.max_sim_time / h.delta).ceil().max(1.0) as u64;
+        let seconds = window_cells as f64 / rate::WINDOW_CELLS_PER_S
+            + cells as f64 / rate::MARCH_CELLS_PER_S
+            + max_steps as f64 * step_samples as f64 / rate::SAMPLES_PER_S;
+        Estimate {
+            cells,
+            bytes_per_cell: per_cell,
+            optimizer_bytes,
+            bytes,
+            window_cells,
+            step_samples,
+            max_steps,
+            seconds,
+        }
+    }
+
+    /// The estimate of `scenario` on its map, whose size is read from the
+    /// picture headers (nothing is decoded), or from `assets` when they are
+    /// already loaded; `None` when the header cannot be read (loading the
+    /// picture then fails with the reason, before decoding it).
+    pub fn of_scenario(
+        scenario: &Scenario,
+        assets: Option<&crate::config::Assets>,
+        recorded: bool,
+    ) -> anyhow::Result<Option<Estimate>> {
+        let dims = match assets {
+            Some(a) => Some((a.truth.cols() as u64, a.truth.rows() as u64)),
+            None => scenario
+                .map_dimensions()?
+                .map(|(w, h)| (u64::from(w), u64::from(h))),
+        };
+        Ok(dims.map(|(w, h)| Estimate::of(scenario, w * h, recorded)))
+    }
+
+    /// The estimate when the loaded maps (imagery, prior, truth) are kept
+    /// while each run uses its own copy (`compare`, one run per policy).
+    pub fn holding_assets(mut self) -> Estimate {
+        let held = RGB + 2 * BOOL;
+        self.bytes_per_cell += held;
+        self.bytes = self.bytes.saturating_add(self.cells.saturating_mul(held));
+        self
+    }
+
+    /// Refuses the run when `parallel` runs of this estimate exceed `limit`.
+    pub fn check(&self, limit: &Limit, parallel: usize) -> anyhow::Result<()> {
+        let parallel = parallel.max(1) as u64;
+        let total = self.bytes.saturating_mul(parallel);
+        if total > limit.bytes {
+            let runs = if parallel > 1 {
+                format!(
+                    "{parallel} runs in parallel (--jobs) need {} × {} = {}",
+                    parallel,
+                    size(self.bytes),
+                    size(total)
+                )
+            } else {
+                format!("the run needs {}", size(total))
+            };
+            bail!(
+                "estimated memory: {runs} ({} cells × {} bytes + {} fixed), more than the memory \
+                 limit {} ({}); use a coarser map, {}or raise --memory-limit",
+                self.cells,
+                self.bytes_per_cell,
+                size(self.bytes - self.cells * self.bytes_per_cell),
+                size(limit.bytes),
+                limit.source,
+                if parallel > 1 { "fewer --jobs, " } else { "" }
+            );
+        }
+        Ok(())
+    }
+
+    /// A one-line warning when the run is estimated to take longer than
+    /// [`WARN_SECONDS`].
+    pub fn warning(&self) -> Option<String> {
+        (self.seconds > WARN_SECONDS).then(|| {
+            format!(
+                "rhplan: warning: this run is estimated to take about {:.1} hours ({} cells, \
+                 up to {} steps of {:.2e} trajectory samples); Ctrl-C ends it with a complete recording",
+                self.seconds / 3600.0,
+                self.cells,
+                self.max_steps,
+                self.step_samples as f64
+            )
+        })
+    }
+}
+
+/// A memory limit and where it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limit {
+    /// Bytes.
+    pub bytes: u64,
+    /// How it was set, for the message (`--memory-limit 8G`, `50% of 23.4 GiB RAM`).
+    pub source: String,
+}
+
+/// The environment variable that sets the memory limit when no
+/// `--memory-limit` is given.
+pub const LIMIT_ENV: &str = "RHPLAN_MEMORY_LIMIT";
+
+/// The default limit's share of the machine's RAM, percent.
+pub const DEFAULT_PERCENT: u64 = 50;
+
+impl Limit {
+    /// The limit `--memory-limit` (`flag`), else `RHPLAN_MEMORY_LIMIT`,
+    /// else [`DEFAULT_PERCENT`] of the RAM.
+    pub fn resolve(flag: Option<&str>) -> anyhow::Result<Limit> {
+        let env = std::env::var(LIMIT_ENV)
+            .ok()
+            .filter(|v| !v.trim().is_empty());
+        let (text, name) = match (flag, &env) {
+            (Some(f), _) => (f.to_owned(), "--memory-limit".to_owned()),
+            (None, Some(e)) => (e.clone(), LIMIT_ENV.to_owned()),
+            (None, None) => {
+                let ram = ram_bytes()?;
+                return Ok(Limit {
+                    bytes: ram / 100 * DEFAULT_PERCENT,
+                    source: format!("the default, {DEFAULT_PERCENT}% of {} RAM", size(ram)),
+                });
+            }
+        };
+        let shown = text.trim();
+        let bytes =
+            parse_size(shown, || ram_bytes()).with_context(|| format!("{name} {shown:?}"))?;
+        Ok(Limit {
+            bytes,
+            source: format!("{name} {shown}"),
+        })
+    }
+}
+
+/// The machine's physical memory: `MemTotal` of `/proc/meminfo`.
+pub fn ram_bytes() -> anyhow::Result<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo")
+        .context("reading /proc/meminfo for the default memory limit (give --memory-limit)")?;
+    meminfo_total(&text).context("no MemTotal in /proc/meminfo (give --memory-limit)")
+}
+
+/// `MemTotal` of a `/proc/meminfo` text, bytes.
+fn meminfo_total(text: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let mut parts = line["MemTotal:".len()..].split_whitespace();
+    let kb: u64 = parts.next()?.parse().ok()?;
+    (parts.next() == Some("kB")).then_some(kb * 1024)
+}
+
+/// A size: bytes, or with a binary suffix `K`, `M`, `G`, `T` (optionally
+/// followed by `B` or `iB`: `8G` = `8GiB` = 8 × 2³⁰ bytes; fractions
+/// allowed, `1.5G`), or a percentage of the RAM (`75%`, `ram` giving it).
+pub fn parse_size(text: &str, ram: impl FnOnce() -> anyhow::Result<u64>) -> anyhow::Result<u64> {
+    let bad = || anyhow::anyhow!("expected a size like 8G, 512M, 2048K or 75% (of the RAM)");
+    let t = text.trim();
+    if let Some(p) = t.strip_suffix('%') {
+        let p: f64 = p.trim().parse().map_err(|_| bad())?;
+        if !(p > 0.0 && p <= 100.0) {
+            bail!("a percentage of the RAM must be in (0, 100]");
+        }
+        return Ok((ram()? as f64 * p / 100.0) as u64);
+    }
+    let upper = t.to_ascii_uppercase();
+    let num = upper
+        .trim_end_matches("IB")
+        .trim_end_matches('B')
+        .trim_end();
+    let (digits, shift) = match num.chars().last() {
+        Some('K') => (&num[..num.len() - 1], 10),
+        Some('M') => (&num[..num.len() - 1], 20),
+        Some('G') => (&num[..num.len() - 1], 30),
+        Some('T') => (&num[..num.len() - 1], 40),
+        _ => (num, 0),
+    };
+    if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit() || c == '.') {
+        return Err(bad());
+    }
+    let v: f64 = digits.parse().map_err(|_| bad())?;
+    let bytes = v * (1u64 << shift) as f64;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < 2f64.powi(63)) {
+        bail!("must be at least 1 byte and below 8 EiB");
+    }
+    Ok(bytes as u64)
+}
+
+/// `bytes` for a message: `1.2 GiB`, `340 MiB`.
+pub fn size(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= (1u64 << 30) as f64 {
+        format!("{:.1} GiB", b / (1u64 << 30) as f64)
+    } else if b >= (1u64 << 20) as f64 {
+        format!("{:.0} MiB", b / (1u64 << 20) as f64)
+    } else {
+        format!("{:.0} KiB", b / 1024.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn riverine() -> Scenario {
+        Scenario::builtin("riverine").unwrap()
+    }
+
+    #[test]
+    fn the_estimate_grows_linearly_with_the_cells() {
+        let s = riverine();
+        let e = |cells| Estimate::of(&s, cells, true).bytes;
+        let (a, b, c) = (e(1_000_000), e(2_000_000), e(3_000_000));
+        assert_eq!(b - a, c - b);
+        assert_eq!(b - a, 1_000_000 * Estimate::of(&s, 1, true).bytes_per_cell);
+        // No cells: the fixed overhead and the optimizer alone.
+        assert_eq!(
+            e(0),
+            FIXED_BYTES + Estimate::of(&s, 0, true).optimizer_bytes
+        );
+    }
+
+    #[test]
+    fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
+        // The counts, by hand from the types: prior, truth, belief land 1
+        // each; masses 12; near and q 4 each; slowness 8; Q and its two
+        // gradients 8 each; the f32 slowness copy 4.
+        assert_eq!(bytes_per_cell(Phase::Resident), 3 + 12 + 8 + 8 + 24 + 4);
+        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 24 + 4);
+        let s = riverine();
+        let plain = Estimate::of(&s, 1, false).bytes_per_cell;
+        assert_eq!(plain, 59 + 36);
+        // Recorded: the imagery (3), the value layers' copies (12) and
+        // Rerun's queue of their first logging (12).
+        assert_eq!(
+            Estimate::of(&s, 1, true).bytes_per_cell,
+            plain + 3 + 12 + 12
+        );
+    }
+
+    #[test]
+    fn the_optimizer_and_the_work_scale_with_their_parameters() {
+        let mut s = riverine();
+        let one = Estimate::of(&s, 1_000_000, false);
+        s.optimizer.starts *= 2;
+        let two = Estimate::of(&s, 1_000_000, false);
+        assert_eq!(two.optimizer_bytes, 2 * one.optimizer_bytes);
+        assert_eq!(two.step_samples, 2 * one.step_samples);
+        // The near-land window grows with the inflation, in cells.
+        let mut wide = riverine();
+        wide.cost.inflate = 50.0;
+        let w = Estimate::of(&wide, 1_000_000, false);
+        // cap = max(10, 50) + 2 = 52 m at 1 m: R = 53, 2R + 1 = 107 cells.
+        assert_eq!(w.window_cells, 107 * 1_000_000);
+        assert!(w.seconds > one.seconds);
+    }
+
+    #[test]
+    fn parallel_runs_multiply_the_estimate_against_the_limit() {
+        let e = Estimate::of(&riverine(), 1_000_000, false);
+        let limit = Limit {
+            bytes: 2 * e.bytes + 1,
+            source: "--memory-limit test".into(),
+        };
+        e.check(&limit, 1).unwrap();
+        e.check(&limit, 2).unwrap();
+        let err = e.check(&limit, 3).unwrap_err().to_string();
+        assert!(err.contains("3 runs in parallel"), "{err}");
+        assert!(err.contains("--memory-limit test"), "{err}");
+        assert!(!err.contains('\n'), "{err}");
+    }
+
+    #[test]
+    fn sizes_parse_with_binary_suffixes_and_percentages() {
+        let ram = || Ok(1000u64);
+        assert_eq!(parse_size("8G", ram).unwrap(), 8 << 30);
+        assert_eq!(parse_size("8GiB", ram).unwrap(), 8 << 30);
+        assert_eq!(parse_size("512m", ram).unwrap(), 512 << 20);
+        assert_eq!(parse_size("1.5K", ram).unwrap(), 1536);
+        assert_eq!(parse_size("4096", ram).unwrap(), 4096);
+        assert_eq!(parse_size("75%", ram).unwrap(), 750);
+        for bad in [
+            "", "G", "8X", "-1G", "1e3", "0", "0.1", "150%", "0%", "nan%", "1..2G",
+        ] {
+            assert!(parse_size(bad, ram).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn mem_total_is_read_in_kilobytes() {
+        let text = "MemTotal:       24523456 kB\nMemFree:  1000 kB\n";
+        assert_eq!(meminfo_total(text), Some(24_523_456 * 1024));
+        assert_eq!(meminfo_total("MemFree: 1 kB\n"), None);
+    }
+}
