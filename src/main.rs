@@ -41,7 +41,11 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode, Failure> {
     match cli.command {
         Command::Run(args) => app::run(args),
-        Command::Figures { out, scenario } => app::figures(&out, &scenario),
+        Command::Figures {
+            out,
+            scenario,
+            budget,
+        } => app::figures(&out, &scenario, budget.memory_limit.as_deref()),
         Command::Levelset(args) => app::levelset(args),
         Command::Compare(args) => app::compare(args),
         Command::Batch(args) => app::batch(args),
@@ -52,6 +56,7 @@ fn run(cli: Cli) -> Result<ExitCode, Failure> {
             policy: a.policy,
             max_steps: a.max_steps,
             save: a.save,
+            memory_limit: a.budget.memory_limit,
         }),
         Command::Inspect {
             recording,

@@ -51,6 +51,40 @@ pub fn scenario_and_assets(
     Ok((s, assets))
 }
 
+/// Refuses (as bad input) a run of `scenario` whose estimated peak memory
+/// ([`crate::budget::Estimate`]), `parallel` runs at once, exceeds the limit
+/// (`--memory-limit`, else `RHPLAN_MEMORY_LIMIT`, else half the RAM), before
+/// anything is allocated: the map's size comes from the picture headers, or
+/// from `assets` when a recording supplied them. Warns on stderr when the
+/// run is estimated to take more than an hour.
+pub fn check_budget(
+    memory_limit: Option<&str>,
+    scenario: &Scenario,
+    assets: Option<&crate::config::Assets>,
+    recorded: bool,
+    parallel: usize,
+) -> anyhow::Result<()> {
+    let limit = crate::budget::Limit::resolve(memory_limit)?;
+    let estimate = crate::budget::Estimate::of_scenario(scenario, assets, recorded)?;
+    check_estimate(estimate.as_ref(), &limit, parallel)
+}
+
+/// [`check_budget`] of an estimate already made (none: the picture is
+/// refused when it is loaded).
+fn check_estimate(
+    estimate: Option<&crate::budget::Estimate>,
+    limit: &crate::budget::Limit,
+    parallel: usize,
+) -> anyhow::Result<()> {
+    if let Some(e) = estimate {
+        e.check(limit, parallel)?;
+        if let Some(w) = e.warning() {
+            eprintln!("{w}");
+        }
+    }
+    Ok(())
+}
+
 /// An output file can be written: not a directory, in a directory that exists.
 pub fn check_output_file(flag: &str, path: &Path) -> anyhow::Result<()> {
     if path.is_dir() {
@@ -141,6 +175,13 @@ impl RunConfig {
             }
         }
         let sinks = resolve_sinks(&args.sink, &scenario.name);
+        check_budget(
+            args.budget.memory_limit.as_deref(),
+            &scenario,
+            assets.as_ref(),
+            true,
+            1,
+        )?;
         Ok(Self {
             scenario,
             assets,
@@ -217,6 +258,11 @@ impl CompareConfig {
         if let Some(path) = &a.summary_json {
             check_output_file("--summary-json", path)?;
         }
+        // One run at a time, each on a copy of the maps kept for the next.
+        let limit = crate::budget::Limit::resolve(a.budget.memory_limit.as_deref())?;
+        let estimate = crate::budget::Estimate::of_scenario(&base, assets.as_ref(), true)?
+            .map(crate::budget::Estimate::holding_assets);
+        check_estimate(estimate.as_ref(), &limit, 1)?;
         let mut policies: Vec<Policy> = Vec::new();
         for p in if a.policies.is_empty() {
             Policy::COMPARED.to_vec()
@@ -293,7 +339,31 @@ impl BatchConfig {
         };
         // Bad flags or a bad scenario file fail at once, not in every row.
         make(0)?;
-        let scenarios = (0..a.count as u64).map(make).collect();
+        let scenarios: Vec<anyhow::Result<Scenario>> = (0..a.count as u64).map(make).collect();
+        // `jobs` runs at once, each as large as the largest map (one
+        // scenario's seeds share a map; generated rivers differ in size).
+        let parallel = a
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+            .min(a.count);
+        let limit = crate::budget::Limit::resolve(a.budget.memory_limit.as_deref())?;
+        let recorded = a.save_failures.is_some();
+        let sample = if a.scenario.is_some() {
+            1
+        } else {
+            scenarios.len()
+        };
+        let largest = scenarios
+            .iter()
+            .take(sample)
+            .flatten()
+            .filter_map(|s| {
+                crate::budget::Estimate::of_scenario(s, None, recorded)
+                    .ok()
+                    .flatten()
+            })
+            .max_by_key(|e| e.bytes);
+        check_estimate(largest.as_ref(), &limit, parallel)?;
         Ok(Self {
             scenarios,
             jobs: a.jobs.unwrap_or(0),

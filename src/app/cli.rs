@@ -30,6 +30,9 @@ pub enum Command {
         /// (.rrd: its scenario and pictures).
         #[arg(long, default_value = "riverine")]
         scenario: String,
+        /// The memory limit.
+        #[command(flatten)]
+        budget: BudgetArgs,
     },
     /// Run the replanning policies (by default the five: matching,
     /// matching+stall, every-step, periodic=1, never) on one scenario: a
@@ -176,6 +179,17 @@ pub struct ScenarioArgs {
     pub level_set_update: Option<LevelSetUpdate>,
 }
 
+/// The memory limit a run's estimate is checked against before anything
+/// is allocated: shared by the commands that run the planner.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct BudgetArgs {
+    /// Refuse (exit 2) a run whose estimated peak memory exceeds SIZE
+    /// (`8G`, `512M`, `75%` of the RAM; `batch`: all --jobs runs together).
+    /// Default: $RHPLAN_MEMORY_LIMIT, else 50% of the RAM (MemTotal).
+    #[arg(long, value_name = "SIZE")]
+    pub memory_limit: Option<String>,
+}
+
 /// `rhplan replay`.
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
@@ -203,6 +217,9 @@ pub struct ReplayArgs {
     /// differs at events/fork.
     #[arg(long, value_name = "FILE")]
     pub save: Option<PathBuf>,
+    /// The memory limit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 /// `rhplan batch`.
@@ -242,6 +259,9 @@ pub struct BatchArgs {
     /// Also write the aggregate as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
+    /// The memory limit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 /// `rhplan compare`.
@@ -271,6 +291,9 @@ pub struct CompareArgs {
     /// Write the summaries as a JSON array to FILE.
     #[arg(long, value_name = "FILE")]
     pub summary_json: Option<PathBuf>,
+    /// The memory limit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 /// `rhplan run`.
@@ -300,6 +323,9 @@ pub struct RunArgs {
     /// Where the recording goes.
     #[command(flatten)]
     pub sink: SinkArgs,
+    /// The memory limit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 /// Rerun's own sink flags. (Ours, not `rerun::clap::RerunArgs`: that struct

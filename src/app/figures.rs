@@ -248,7 +248,7 @@ pub fn reached(report: &FiguresReport) -> bool {
 }
 
 /// `rhplan figures`: the paper's Figures 2–6 as recordings in `out`.
-pub fn figures(out: &Path, spec: &str) -> Result<ExitCode, Failure> {
+pub fn figures(out: &Path, spec: &str, memory_limit: Option<&str>) -> Result<ExitCode, Failure> {
     let args = super::cli::ScenarioArgs {
         scenario: spec.to_owned(),
         sets: Vec::new(),
@@ -257,6 +257,8 @@ pub fn figures(out: &Path, spec: &str) -> Result<ExitCode, Failure> {
         level_set_update: None,
     };
     let (scenario, assets) = super::args::scenario_and_assets(&args).map_err(Failure::Input)?;
+    super::args::check_budget(memory_limit, &scenario, assets.as_ref(), true, 1)
+        .map_err(Failure::Input)?;
     let assets = match assets {
         Some(a) => a,
         None => scenario.load_assets().map_err(Failure::Input)?,

@@ -39,6 +39,8 @@ pub struct ReplayRequest {
     pub max_steps: Option<u64>,
     /// Record the re-run.
     pub save: Option<PathBuf>,
+    /// `--memory-limit`.
+    pub memory_limit: Option<String>,
 }
 
 /// What reproduces a branched run (the JSON block of `meta/fork`).
@@ -202,6 +204,14 @@ pub fn replay(req: ReplayRequest) -> Result<ExitCode, Failure> {
     branches.extend(new_branch.clone());
     let (start, setups) = plan_branches(&base, &branches).map_err(Failure::Input)?;
     let assets = rec.assets(&start).map_err(ctx)?;
+    super::args::check_budget(
+        req.memory_limit.as_deref(),
+        &start,
+        Some(&assets),
+        req.save.is_some(),
+        1,
+    )
+    .map_err(Failure::Input)?;
     let last = match setups.last() {
         Some((_, s, _)) => s.clone(),
         None => start.clone(),
