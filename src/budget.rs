@@ -170,13 +170,16 @@ fn bytes_per_start(segments: u64, substeps: u64) -> u64 {
     4 * segments * (substeps + 1) * SAMPLE + 64 * segments * F64
 }
 
-/// Measured throughputs on 2 cores (BENCHMARKS.md), for the work estimate.
+/// Throughputs for the work estimate, set below what BENCHMARKS.md
+/// measures on the 2-core machine (so the time is an upper bound there).
 mod rate {
     /// Near-land distance transform: window cells looked at per second.
-    pub const WINDOW_CELLS_PER_S: f64 = 1.0e9;
-    /// Fast marching, cells per second (with gradients).
-    pub const MARCH_CELLS_PER_S: f64 = 5.0e6;
-    /// Trajectory samples integrated and costed per second.
+    pub const WINDOW_CELLS_PER_S: f64 = 2.0e8;
+    /// Fast marching with gradients, cells per second (measured 5–12 M/s).
+    pub const MARCH_CELLS_PER_S: f64 = 4.0e6;
+    /// Trajectory sub-steps integrated and costed per second, per core
+    /// (measured ≈ 2.5e7 in full rollouts: 3000 evaluations of 60
+    /// sub-steps in 4 ms at 54% of the sub-steps integrated).
     pub const SAMPLES_PER_S: f64 = 2.0e7;
 }
 
@@ -321,8 +324,8 @@ impl Estimate {
     pub fn warning(&self) -> Option<String> {
         (self.seconds > WARN_SECONDS).then(|| {
             format!(
-                "rhplan: warning: this run is estimated to take about {:.1} hours ({} cells, \
-                 up to {} steps of {:.2e} trajectory samples); Ctrl-C ends it with a complete recording",
+                "rhplan: warning: this run could take up to {:.1} hours by its estimate ({} cells, \
+                 up to {} steps of up to {:.2e} trajectory sub-steps each); Ctrl-C ends it at a step boundary",
                 self.seconds / 3600.0,
                 self.cells,
                 self.max_steps,

@@ -960,3 +960,175 @@ fn a_killed_batch_keeps_the_rows_it_finished() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A PNG that is a header only: `w` × `h` RGB pixels claimed, no pixel
+/// data (decoding it fails; its size is all there is to read).
+fn header_only_png(w: u32, h: u32) -> Vec<u8> {
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 2, 0, 0, 0]);
+    let mut b = b"\x89PNG\r\n\x1a\n".to_vec();
+    for chunk in [ihdr, b"IDAT".to_vec(), b"IEND".to_vec()] {
+        b.extend((chunk.len() as u32 - 4).to_be_bytes());
+        b.extend(&chunk);
+        b.extend(crc32(&chunk).to_be_bytes());
+    }
+    b
+}
+
+/// Issue 14, item 7: a run whose estimated memory exceeds the limit is
+/// refused with exit 2 and one line naming the estimate and the limit,
+/// before anything is allocated or written; the limit comes from
+/// `--memory-limit`, else `RHPLAN_MEMORY_LIMIT`; `batch` multiplies by its
+/// jobs; a malformed limit is bad input.
+#[test]
+fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
+    let dir = scratch("budget");
+    let d = dir.to_str().unwrap();
+    let save = format!("{d}/x.rrd");
+    // The built-in map: 1,020,000 cells, about 180 MiB recorded.
+    rejects(
+        &["run", "--memory-limit", "100M", "--save", &save],
+        "more than the memory limit 100 MiB (--memory-limit 100M)",
+    );
+    rejects(
+        &["run", "--memory-limit", "100M", "--save", &save],
+        "1020000 cells × ",
+    );
+    // The size comes from the header: this picture has no pixels at all,
+    // so decoding it would fail ("cannot decode"); 7000 × 7000 is under
+    // the 64 Mpixel cap but not under 1 GiB.
+    let fake = write(&dir, "fake.png", &header_only_png(7000, 7000));
+    let big = small_with(&dir, "big.toml", |t| {
+        t.replace("imagery = \"imagery.jpg\"", &format!("imagery = {fake:?}"))
+            .replace("truth = \"truth.png\"", "truth = \"prior\"")
+    });
+    rejects(
+        &[
+            "run",
+            "--scenario",
+            &big,
+            "--memory-limit",
+            "1G",
+            "--save",
+            &save,
+        ],
+        "estimated memory: the run needs",
+    );
+    rejects(
+        &[
+            "run",
+            "--scenario",
+            &big,
+            "--memory-limit",
+            "1G",
+            "--save",
+            &save,
+        ],
+        "49000000 cells",
+    );
+    // The environment variable, when there is no flag.
+    let out = rhplan()
+        .args(["run", "--save", &save])
+        .env("RHPLAN_MEMORY_LIMIT", "100M")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("(RHPLAN_MEMORY_LIMIT 100M)"), "{err}");
+    // One run fits in 250 MiB, two at once do not.
+    let csv = format!("{d}/b.csv");
+    rejects(
+        &[
+            "batch",
+            "--count",
+            "2",
+            "--jobs",
+            "2",
+            "--scenario",
+            "riverine",
+            "--csv",
+            &csv,
+            "--memory-limit",
+            "250M",
+        ],
+        "2 runs in parallel (--jobs) need 2 × ",
+    );
+    // The other commands that run the planner check it too.
+    let out_dir = format!("{d}/out");
+    rejects(
+        &["compare", "--out", &out_dir, "--memory-limit", "100M"],
+        "more than the memory limit",
+    );
+    rejects(
+        &["figures", "--out", &out_dir, "--memory-limit", "100M"],
+        "more than the memory limit",
+    );
+    for bad in ["8X", "0", "150%", "1e3", ""] {
+        rejects(
+            &["run", "--memory-limit", bad, "--save", &save],
+            "--memory-limit",
+        );
+    }
+    // Nothing was written: no recording, no partial file, no CSV, no
+    // output directory.
+    assert!(!dir.join("x.rrd").exists());
+    assert!(!dir.join("b.csv").exists());
+    assert!(!dir.join("out").exists());
+    no_partials(&dir);
+}
+
+/// The built-in scenario runs under the default limit (half the RAM).
+#[test]
+fn the_built_in_scenario_runs_under_the_default_memory_limit() {
+    let dir = scratch("budget-default");
+    let save = dir.join("x.rrd");
+    let out = rhplan()
+        .args(["run", "--max-steps", "1", "--save"])
+        .arg(&save)
+        .env_remove("RHPLAN_MEMORY_LIMIT")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(!err.contains("memory"), "{err}");
+    assert!(save.is_file());
+}
+
+/// Not a test: writes the built-in riverine scenario upscaled `k`× (nearest
+/// neighbour, cells of 1/k m, the same river in meters) as
+/// `$RHPLAN_UPSCALE_DIR/xK/scenario.toml` for each K in `$RHPLAN_UPSCALE`
+/// (e.g. `2,3,4`): the maps of BENCHMARKS.md's memory-estimate table.
+/// `RHPLAN_UPSCALE_DIR=/tmp/up RHPLAN_UPSCALE=2,3 cargo test --release
+/// --test it upscaled_riverine -- --ignored`
+#[test]
+#[ignore]
+fn upscaled_riverine() {
+    let root = std::path::PathBuf::from(std::env::var("RHPLAN_UPSCALE_DIR").unwrap());
+    let factors = std::env::var("RHPLAN_UPSCALE").unwrap_or_else(|_| "2".into());
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/riverine");
+    let imagery = image::open(assets.join("imagery.png")).unwrap().to_rgb8();
+    let truth = image::open(assets.join("truth.png")).unwrap().to_luma8();
+    let toml = std::fs::read_to_string(assets.join("scenario.toml")).unwrap();
+    for k in factors.split(',').map(|k| k.trim().parse::<u32>().unwrap()) {
+        let dir = root.join(format!("x{k}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (w, h) = imagery.dimensions();
+        image::RgbImage::from_fn(w * k, h * k, |x, y| *imagery.get_pixel(x / k, y / k))
+            .save(dir.join("imagery.png"))
+            .unwrap();
+        image::GrayImage::from_fn(w * k, h * k, |x, y| *truth.get_pixel(x / k, y / k))
+            .save(dir.join("truth.png"))
+            .unwrap();
+        let text = toml
+            .replace("builtin:riverine/imagery.png", "imagery.png")
+            .replace("builtin:riverine/truth.png", "truth.png")
+            .replace(
+                "cell_size = 1.0",
+                &format!("cell_size = {}", 1.0 / f64::from(k)),
+            )
+            .replace("name = \"riverine\"", &format!("name = \"riverine-x{k}\""));
+        std::fs::write(dir.join("scenario.toml"), text).unwrap();
+    }
+}
