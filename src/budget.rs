@@ -9,8 +9,9 @@
 //! The peak is the resident layers of a running simulation
 //! ([`crate::sim::Simulation::new`]) plus the largest transient on top of
 //! them: a level-set recomputation that falls back to a full march holds a
-//! new slowness grid and a whole new level set next to the old ones (the
-//! initial classification and march peak lower; see [`Estimate::of`]). A
+//! new slowness grid, a whole new level set next to the old one, and the
+//! march's narrow band (an allowance: the code does not bound it tightly)
+//! (the initial classification and march peak lower; see [`Estimate::of`]). A
 //! recorded run adds the imagery the recording shows, the value layers'
 //! last-logged copies (`viz::grids::Values`) and Rerun's queue of the first,
 //! full logging of those layers. BENCHMARKS.md compares the estimate with the
@@ -75,6 +76,8 @@ const BOOL: u64 = std::mem::size_of::<bool>() as u64;
 const U8: u64 = std::mem::size_of::<u8>() as u64;
 const MASS: u64 = std::mem::size_of::<Mass>() as u64;
 const RGB: u64 = 3 * U8;
+/// `levelset::band::BandKey`, a `u128`.
+const BAND_KEY: u64 = std::mem::size_of::<u128>() as u64;
 /// The value layers a recording logs (`viz::grids::Values`): Q and the
 /// three masses as f16, the risk q as f32.
 const VALUES: u64 = 4 * 2 + F32;
@@ -124,6 +127,17 @@ pub const LAYERS: &[Layer] = &[
     layer("new gradient dQ/ds, f64", F64, Phase::Recompute),
     layer("new gradient dQ/de, f64", F64, Phase::Recompute),
     layer("new f32 slowness copy", F32, Phase::Recompute),
+    // The march's narrow band (levelset::band) holds 16-byte BandKey
+    // entries for the cells queued and not yet accepted. The code does not
+    // bound it below 4 entries a cell; land is passable at a high
+    // slowness, so much of the grid can wait in its far list at once. One
+    // entry per cell is allowed: the riverine maps' measured peaks with
+    // full recomputations need more than the layers above (BENCHMARKS.md).
+    layer(
+        "fast march's narrow band, one BandKey per cell",
+        BAND_KEY,
+        Phase::Recompute,
+    ),
     // viz: the imagery the recording shows (Scenery::imagery) and each
     // value layer's last-logged values (grids::Tracker).
     layer(
@@ -158,9 +172,9 @@ pub fn bytes_per_cell(phase: Phase) -> u64 {
 
 /// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
 /// its threads, the thread pool's stacks. Measured: a recorded run of the
-/// 480 × 300 test scenario peaks at 64 MB, of which its 144,000 cells
-/// account for about 18 MB (BENCHMARKS.md).
-pub const FIXED_BYTES: u64 = 64 << 20;
+/// 480 × 300 test scenario peaks at 58 MB, of which its 144,000 cells
+/// account for about 15 MB (BENCHMARKS.md).
+pub const FIXED_BYTES: u64 = 56 << 20;
 
 /// The optimizer's memory per start: its controls, its trajectory samples
 /// and its candidate (each a few copies of `segments × (substeps + 1)`
@@ -470,10 +484,11 @@ mod tests {
         // each; masses 12; near and q 4 each; slowness 8; Q and its two
         // gradients 8 each; the f32 slowness copy 4.
         assert_eq!(bytes_per_cell(Phase::Resident), 3 + 12 + 8 + 8 + 24 + 4);
-        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 24 + 4);
+        // The new slowness, Q and gradients, f32 copy, and the band.
+        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 24 + 4 + 16);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, 59 + 36);
+        assert_eq!(plain, 59 + 52);
         // Recorded: the imagery (3), the value layers' copies (12) and
         // Rerun's queue of their first logging (12).
         assert_eq!(
