@@ -384,8 +384,7 @@ impl Limit {
             }
         };
         let shown = text.trim();
-        let bytes =
-            parse_size(shown, || ram_bytes()).with_context(|| format!("{name} {shown:?}"))?;
+        let bytes = parse_size(shown, ram_bytes).with_context(|| format!("{name} {shown:?}"))?;
         Ok(Limit {
             bytes,
             source: format!("{name} {shown}"),
