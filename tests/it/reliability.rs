@@ -1096,6 +1096,63 @@ fn the_built_in_scenario_runs_under_the_default_memory_limit() {
     assert!(save.is_file());
 }
 
+/// The estimate bounds what a run really uses: the built-in scenario with
+/// a full level-set recomputation every 30 s (the estimate's peak case),
+/// its peak resident memory read from `/proc/PID/status` (VmHWM) while it
+/// runs, is below the estimate, and not far below (BENCHMARKS.md measures
+/// 1.1–1.35× on 0.14–25 M cells; here at most 2× is asserted, for a
+/// loaded machine's variance).
+#[test]
+fn the_memory_estimate_bounds_the_measured_peak() {
+    let dir = scratch("budget-peak");
+    let save = dir.join("x.rrd");
+    let mut child = rhplan()
+        .args([
+            "run",
+            "--level-set-update",
+            "full",
+            "--policy",
+            "periodic=30",
+            "--max-steps",
+            "60",
+            "--save",
+        ])
+        .arg(&save)
+        .env_remove("RHPLAN_MEMORY_LIMIT")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let status = format!("/proc/{}/status", child.id());
+    let mut peak_kb = 0u64;
+    loop {
+        if let Ok(text) = std::fs::read_to_string(&status) {
+            let hwm = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok());
+            peak_kb = peak_kb.max(hwm.unwrap_or(0));
+        }
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+    let s = rhplan::config::Scenario::builtin("riverine").unwrap();
+    let estimate = rhplan::budget::Estimate::of(&s, 1700 * 600, true).bytes;
+    let peak = peak_kb * 1024;
+    assert!(peak > 0, "no VmHWM read");
+    assert!(
+        peak <= estimate,
+        "peak {peak} B above the estimate {estimate} B"
+    );
+    assert!(
+        estimate <= 2 * peak,
+        "estimate {estimate} B over 2× the peak {peak} B"
+    );
+}
+
 /// Not a test: writes the built-in riverine scenario upscaled `k`× (nearest
 /// neighbour, cells of 1/k m, the same river in meters) as
 /// `$RHPLAN_UPSCALE_DIR/xK/scenario.toml` for each K in `$RHPLAN_UPSCALE`
