@@ -5,7 +5,8 @@
 //! **Memory.** Every per-cell layer the code allocates is counted below with
 //! the size of its element type ([`LAYERS`]); the estimate is the cells times
 //! the bytes a cell holds at the run's peak, plus the optimizer's per-start
-//! buffers and a fixed overhead (the binary, Rerun's SDK, thread stacks).
+//! buffers and a fixed overhead (the binary, Rerun's SDK, and per core a
+//! thread's stack and allocator arena).
 //! The peak is the resident layers of a running simulation
 //! ([`crate::sim::Simulation::new`]) plus the largest transient on top of
 //! them: a level-set recomputation that falls back to a full march holds a
@@ -171,10 +172,19 @@ pub fn bytes_per_cell(phase: Phase) -> u64 {
 }
 
 /// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
-/// its threads, the thread pool's stacks. Measured: a recorded run of the
-/// 480 × 300 test scenario peaks at 58 MB, of which its 144,000 cells
-/// account for about 15 MB (BENCHMARKS.md).
-pub const FIXED_BYTES: u64 = 56 << 20;
+/// its threads ([`FIXED_BYTES`]), and per thread of the pool (one a core)
+/// its stack and its allocator arena ([`BYTES_PER_THREAD`]). Measured: a
+/// recorded run of the 480 × 300 test scenario peaks at 58 MB on 2 cores,
+/// of which its 144,000 cells account for about 15 MB (BENCHMARKS.md).
+pub fn fixed_bytes() -> u64 {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+    FIXED_BYTES + threads * BYTES_PER_THREAD
+}
+
+/// The part of [`fixed_bytes`] that does not depend on the cores.
+pub const FIXED_BYTES: u64 = 48 << 20;
+/// The part of [`fixed_bytes`] per thread of the pool.
+pub const BYTES_PER_THREAD: u64 = 4 << 20;
 
 /// The optimizer's memory per start: its controls, its trajectory samples
 /// and its candidate (each a few copies of `segments × (substeps + 1)`
@@ -250,7 +260,7 @@ impl Estimate {
         let bytes = cells
             .saturating_mul(per_cell)
             .saturating_add(optimizer_bytes)
-            .saturating_add(FIXED_BYTES);
+            .saturating_add(fixed_bytes());
         // The near-land cap of map::Layers::new, in cells, as
         // near_land::radius_cells counts it.
         let cell = scenario.map.cell_size;
@@ -473,7 +483,7 @@ mod tests {
         // No cells: the fixed overhead and the optimizer alone.
         assert_eq!(
             e(0),
-            FIXED_BYTES + Estimate::of(&s, 0, true).optimizer_bytes
+            fixed_bytes() + Estimate::of(&s, 0, true).optimizer_bytes
         );
     }
 
