@@ -1065,6 +1065,16 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
         &["figures", "--out", &out_dir, "--memory-limit", "100M"],
         "more than the memory limit",
     );
+    // replay re-runs a recording's scenario: checked on the pictures it
+    // holds.
+    let rec = format!("{d}/one.rrd");
+    let (code, _, err) = call(&["run", "--max-steps", "1", "--save", &rec]);
+    assert_eq!(code, 130, "{err}");
+    rejects(
+        &["replay", &rec, "--memory-limit", "100M"],
+        "more than the memory limit",
+    );
+    std::fs::remove_file(&rec).unwrap();
     for bad in ["8X", "0", "150%", "1e3", ""] {
         rejects(
             &["run", "--memory-limit", bad, "--save", &save],
@@ -1093,6 +1103,38 @@ fn the_built_in_scenario_runs_under_the_default_memory_limit() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(!err.contains("memory"), "{err}");
+    assert!(save.is_file());
+}
+
+/// A run whose work estimate is over an hour is warned about in one line,
+/// and runs (the search stops at its minimum step long before a huge
+/// evaluation budget).
+#[test]
+fn a_run_estimated_to_take_hours_is_warned_about_and_runs() {
+    let dir = scratch("budget-work");
+    let save = dir.join("x.rrd");
+    let out = rhplan()
+        .args([
+            "run",
+            "--set",
+            "optimizer.max_evals=100000000",
+            "--max-steps",
+            "1",
+            "--save",
+        ])
+        .arg(&save)
+        .env_remove("RHPLAN_MEMORY_LIMIT")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("could take up to"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "{err}");
+    assert!(warnings[0].starts_with("rhplan: warning:"), "{err}");
+    assert!(warnings[0].contains("hours"), "{err}");
     assert!(save.is_file());
 }
 
