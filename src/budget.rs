@@ -25,6 +25,10 @@
 //! (`8G`, `512M`, `75%` of the RAM). `batch` runs `--jobs` runs at once, so
 //! it checks `jobs × estimate` against the limit.
 //!
+//! The 64 Mpixel picture cap ([`crate::config::MAX_PICTURE_PIXELS`]) stays,
+//! checked first from the same header ([`Scenario::map_dimensions`]); the
+//! estimate is what can replace it as the map's limit (issue 15).
+//!
 //! **Work.** The initial layers cost the cells times the near-land window
 //! (the distance transform looks `2R + 1` cells along each row, `R` the
 //! near-land / inflation cap in cells) and one march; each step at most
