@@ -11,8 +11,9 @@
 //!    [`levelset`], [`planner`], [`sim`] — is pure: no files, no Rerun; a
 //!    run is a [`sim::Simulation`] of a [`sim::Setup`] and [`sim::Maps`];
 //! 2. the scenario layer — [`config`], [`generate`], [`batch`], [`npy`],
-//!    [`input`], [`output`] — reads scenario files and pictures into a setup
-//!    and maps, and writes files whole;
+//!    [`budget`], [`input`], [`output`] — reads scenario files and pictures
+//!    into a setup and maps, estimates what a run of them will cost, and
+//!    writes files whole;
 //! 3. the recording layer — [`paths`] (the contract), [`viz`] (writing) and
 //!    [`rrd`] (reading) — is the only Rerun code;
 //! 4. [`app`] is the command line's application layer (one function per
@@ -21,6 +22,7 @@
 
 pub mod app;
 pub mod batch;
+pub mod budget;
 pub mod config;
 pub mod generate;
 pub mod grid;
