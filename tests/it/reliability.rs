@@ -1392,30 +1392,18 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
         t.replace("imagery = \"imagery.jpg\"", &format!("imagery = {fake:?}"))
             .replace("truth = \"truth.png\"", "truth = \"prior\"")
     });
-    rejects(
-        &[
-            "run",
-            "--scenario",
-            &big,
-            "--memory-limit",
-            "1G",
-            "--save",
-            &save,
-        ],
-        "estimated memory: the run needs",
-    );
-    rejects(
-        &[
-            "run",
-            "--scenario",
-            &big,
-            "--memory-limit",
-            "1G",
-            "--save",
-            &save,
-        ],
-        "49000000 cells",
-    );
+    let args = [
+        "run",
+        "--scenario",
+        &big,
+        "--memory-limit",
+        "1G",
+        "--save",
+        &save,
+    ];
+    rejects(&args, "estimated memory: the run needs");
+    let (_, _, err) = call(&args);
+    assert!(err.contains("49000000 cells"), "{err}");
     // The environment variable, when there is no flag.
     let out = rhplan()
         .args(["run", "--save", &save])
