@@ -25,6 +25,7 @@ pub mod batch;
 pub mod budget;
 pub mod config;
 pub mod generate;
+pub mod geo;
 pub mod grid;
 pub mod input;
 pub mod levelset;

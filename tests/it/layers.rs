@@ -21,6 +21,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("generate", 1),
     ("batch", 1),
     ("budget", 1),
+    ("geo", 1),
     ("npy", 1),
     ("input", 1),
     ("output", 1),
