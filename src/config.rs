@@ -135,24 +135,115 @@ fn exact_pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Err
     })
 }
 
+/// `Some` pair, exactly two numbers.
+fn exact_pair_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    exact_pair(d).map(Some)
+}
+
 /// Start, goal and how a run ends.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "MissionToml", into = "MissionToml")]
 pub struct Mission {
-    /// Start (north, east), meters.
-    #[serde(deserialize_with = "exact_pair")]
+    /// Start (north, east), meters (from `start_latlon` when given so).
     pub start: [f64; 2],
     /// Initial heading ψ, degrees from north toward east.
     pub start_heading_deg: f64,
-    /// Goal ξ (north, east), meters.
-    #[serde(deserialize_with = "exact_pair")]
+    /// Goal ξ (north, east), meters (from `goal_latlon` when given so).
     pub goal: [f64; 2],
     /// The goal counts as reached within this distance, meters.
-    #[serde(default = "default_goal_radius")]
     pub goal_radius: f64,
     /// The run stops with `timeout` after this much simulated time, seconds.
-    #[serde(default = "default_max_sim_time")]
     pub max_sim_time: f64,
+    /// The start as `[latitude, longitude]`, degrees, as the scenario gave
+    /// it; `start` is then its position on the georeferenced map (resolved
+    /// when the scenario is read, and what the scenario is written with).
+    pub start_latlon: Option<[f64; 2]>,
+    /// The goal as `[latitude, longitude]`, degrees, as given.
+    pub goal_latlon: Option<[f64; 2]>,
+}
+
+/// [`Mission`] as a scenario file spells it: the start and the goal each
+/// in meters or as latitude/longitude, not both.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MissionToml {
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_pair_opt"
+    )]
+    start: Option<[f64; 2]>,
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_pair_opt"
+    )]
+    start_latlon: Option<[f64; 2]>,
+    start_heading_deg: f64,
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_pair_opt"
+    )]
+    goal: Option<[f64; 2]>,
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact_pair_opt"
+    )]
+    goal_latlon: Option<[f64; 2]>,
+    #[serde(default = "default_goal_radius")]
+    goal_radius: f64,
+    #[serde(default = "default_max_sim_time")]
+    max_sim_time: f64,
+}
+
+impl TryFrom<MissionToml> for Mission {
+    type Error = String;
+    fn try_from(m: MissionToml) -> Result<Self, String> {
+        let pick = |what: &str, meters: Option<[f64; 2]>, latlon: Option<[f64; 2]>| {
+            match (meters, latlon) {
+            (Some(_), Some(_)) => Err(format!(
+                "mission.{what} and mission.{what}_latlon are both given: give one (meters [north, east] or [latitude, longitude])"
+            )),
+            (None, None) => Err(format!("missing field `{what}` (or `{what}_latlon`)")),
+            (Some(p), None) => Ok(p),
+            // Resolved against the map's georeference: Scenario::resolve_latlon.
+            (None, Some(_)) => Ok([f64::NAN, f64::NAN]),
+        }
+        };
+        Ok(Mission {
+            start: pick("start", m.start, m.start_latlon)?,
+            goal: pick("goal", m.goal, m.goal_latlon)?,
+            start_heading_deg: m.start_heading_deg,
+            goal_radius: m.goal_radius,
+            max_sim_time: m.max_sim_time,
+            start_latlon: m.start_latlon,
+            goal_latlon: m.goal_latlon,
+        })
+    }
+}
+
+impl From<Mission> for MissionToml {
+    /// Meters, resolved: a recording's scenario replays without the
+    /// GeoTIFF (its maps come from the recording).
+    fn from(m: Mission) -> Self {
+        let resolved = |p: [f64; 2], ll: Option<[f64; 2]>| match ll {
+            Some(ll) if p.iter().any(|x| x.is_nan()) => (None, Some(ll)),
+            _ => (Some(p), None),
+        };
+        let (start, start_latlon) = resolved(m.start, m.start_latlon);
+        let (goal, goal_latlon) = resolved(m.goal, m.goal_latlon);
+        MissionToml {
+            start,
+            start_latlon,
+            start_heading_deg: m.start_heading_deg,
+            goal,
+            goal_latlon,
+            goal_radius: m.goal_radius,
+            max_sim_time: m.max_sim_time,
+        }
+    }
 }
 
 fn default_truth() -> String {
@@ -307,6 +398,8 @@ pub struct Assets {
     pub prior: Grid<bool>,
     /// The ground truth (true = land).
     pub truth: Grid<bool>,
+    /// Where the map is on the Earth (a GeoTIFF's georeference).
+    pub geo: Option<crate::geo::GeoRef>,
 }
 
 impl Assets {
@@ -316,6 +409,7 @@ impl Assets {
             imagery: river.imagery.clone(),
             prior: crate::map::classify(&river.imagery, river.cell_size, classifier),
             truth: crate::map::mask_from_image(&river.truth, river.cell_size),
+            geo: None,
         }
     }
 
@@ -351,6 +445,7 @@ impl Assets {
             imagery: self.imagery.clone(),
             prior: resample(&self.prior),
             truth: resample(&self.truth),
+            geo: None,
         }
     }
 }
@@ -437,6 +532,8 @@ impl Scenario {
                 .unwrap_or(std::path::Path::new("."))
                 .to_path_buf(),
         );
+        s.resolve_latlon()
+            .with_context(|| format!("scenario {shown}"))?;
         s.validate().with_context(|| format!("scenario {shown}"))?;
         Ok(s)
     }
@@ -470,10 +567,25 @@ impl Scenario {
                 _ => bail!("--set {set}: {part} is a value, not a section"),
             };
         }
+        // The start (goal) in meters or as latitude/longitude: setting one
+        // replaces the other.
+        if parts[0] == "mission" && parts.len() == 2 {
+            let other = match parts[1] {
+                "start" => Some("start_latlon"),
+                "start_latlon" => Some("start"),
+                "goal" => Some("goal_latlon"),
+                "goal_latlon" => Some("goal"),
+                _ => None,
+            };
+            if let Some(o) = other {
+                table.remove(o);
+            }
+        }
         table.insert(parts[parts.len() - 1].to_owned(), parsed);
         let text = toml::to_string(&root).with_context(ctx)?;
         let mut s = Self::parse_generated(&text).with_context(ctx)?;
         s.base_dir = self.base_dir.clone();
+        s.resolve_latlon().with_context(ctx)?;
         s.validate().with_context(ctx)?;
         Ok(s)
     }
@@ -502,7 +614,8 @@ impl Scenario {
 
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> anyhow::Result<Self> {
-        let s = Self::parse(text)?;
+        let mut s = Self::parse(text)?;
+        s.resolve_latlon()?;
         s.validate()?;
         Ok(s)
     }
@@ -647,6 +760,9 @@ impl Scenario {
             ("mission.goal", self.mission.goal),
         ] {
             if !p.iter().all(|x| x.is_finite()) {
+                if p.iter().all(|x| x.is_nan()) {
+                    bail!("{n}_latlon needs a georeferenced map.imagery (a GeoTIFF)");
+                }
                 bail!("{n} = {} must be finite", nums(&p));
             }
         }
@@ -786,10 +902,12 @@ impl Scenario {
         ] {
             check_position(n, p, &truth, truth_name)?;
         }
+        let geo = self.georef()?;
         Ok(Assets {
             imagery,
             prior,
             truth,
+            geo,
         })
     }
 }
@@ -886,14 +1004,16 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("name", "scenario name; recordings are named after it (letters, digits, . _ + -; at most 64; not starting with . or -)"),
     ("description", "one line on what the scenario shows"),
     ("seed", "seed of the optimizer's random restarts (same scenario and seed, same track)"),
-    ("map.imagery", "satellite-like picture, north up, PNG or JPEG: a path relative to this file, or builtin:NAME/imagery.png; the prior map is classified from it"),
-    ("map.truth", "ground-truth land mask the sensor sees (PNG or JPEG, north up, luma >= 128 = land, same size as the imagery), or \"prior\": the world is as the prior says"),
-    ("map.cell_size", "meters per pixel = grid cell size, m (0.05 to 100)"),
+    ("map.imagery", "satellite-like picture, north up, PNG, JPEG or 8-bit (Geo)TIFF: a path relative to this file, or builtin:NAME/imagery.png; the prior map is classified from it. A GeoTIFF in EPSG:4326 or a WGS84 UTM zone (EPSG:326zz/327zz) georeferences the map"),
+    ("map.truth", "ground-truth land mask the sensor sees (PNG, JPEG or TIFF, north up, luma >= 128 = land, same size as the imagery; a GeoTIFF must have the imagery's georeference), or \"prior\": the world is as the prior says"),
+    ("map.cell_size", "meters per pixel = grid cell size, m (0.05 to 100); for a GeoTIFF, its pixel size (UTM: exactly; EPSG:4326: within 1% of the center pixel's mean side in meters)"),
     ("map.classifier.threshold", "water classifier: a pixel is water when its box-blurred blue minus green (0-255 scale) exceeds this"),
     ("map.classifier.blur_radius", "water classifier: box-blur radius in pixels applied to blue minus green before thresholding (0 = none)"),
     ("mission.start", "start position [north, east], m (row 0 / north 0 is the picture's bottom edge)"),
     ("mission.start_heading_deg", "initial heading psi, degrees clockwise from north (90 = east; -360 to 360)"),
     ("mission.goal", "goal xi [north, east], m"),
+    ("mission.start_latlon", "the start as [latitude, longitude], degrees, on a georeferenced map (a GeoTIFF); instead of mission.start, not with it"),
+    ("mission.goal_latlon", "the goal as [latitude, longitude], degrees, on a georeferenced map; instead of mission.goal, not with it"),
     ("mission.goal_radius", "the goal counts as reached within this distance, m"),
     ("mission.max_sim_time", "the run ends as `timeout` after this much simulated time, s (at most 1e6)"),
     ("vehicle.k_beta", "side-slip gain K_beta of eq. (7), rad per unit control"),
@@ -1169,6 +1289,23 @@ impl Scenario {
             if !std::fs::metadata(p).is_ok_and(|m| m.is_file()) {
                 return Ok(None);
             }
+            if let Ok(Some(g)) = crate::geo::read_georef_file("map.imagery", p) {
+                return self.checked_dimensions(g.width, g.height).map(Some);
+            }
+            let mut magic = [0u8; 4];
+            let tiff = std::fs::File::open(p)
+                .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+                .is_ok()
+                && crate::geo::is_tiff(&magic);
+            if tiff {
+                let dims = std::fs::File::open(p)
+                    .ok()
+                    .and_then(|f| crate::geo::tiff_dimensions(std::io::BufReader::new(f)));
+                return match dims {
+                    Some((w, h)) => self.checked_dimensions(w, h).map(Some),
+                    None => Ok(None),
+                };
+            }
             let mut head = Vec::new();
             let read = std::fs::File::open(p).and_then(|f| {
                 std::io::Read::read_to_end(&mut std::io::Read::take(f, 1 << 20), &mut head)
@@ -1185,13 +1322,121 @@ impl Scenario {
         let Ok((w, h)) = reader.into_dimensions() else {
             return Ok(None);
         };
+        self.checked_dimensions(w, h).map(Some)
+    }
+
+    /// `(w, h)`, or the error for a picture over [`MAX_PICTURE_PIXELS`].
+    fn checked_dimensions(&self, w: u32, h: u32) -> anyhow::Result<(u32, u32)> {
+        let src = &self.map.imagery;
         if u64::from(w) * u64::from(h) > MAX_PICTURE_PIXELS {
             bail!(
                 "map.imagery = {src:?}: {}: the picture is {w}×{h} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported",
                 self.asset_path(src)
             );
         }
-        Ok(Some((w, h)))
+        Ok((w, h))
+    }
+
+    /// The map's georeference: `map.imagery`'s GeoTIFF tags (read alone,
+    /// not the picture), `None` for a picture without them. A georeferenced
+    /// `map.truth` must place its pixels where the imagery does, a truth
+    /// GeoTIFF needs a georeferenced imagery, and `map.cell_size` must be
+    /// the GeoTIFF's pixel size (UTM: within 1e-6; EPSG:4326: within
+    /// [`crate::geo::SQUARE_TOLERANCE`] of the center pixel's mean side,
+    /// which then is the grid's scale).
+    pub fn georef(&self) -> anyhow::Result<Option<crate::geo::GeoRef>> {
+        let file = |src: &str| {
+            (!src.starts_with("builtin:") && !src.starts_with("generated:") && src != "prior")
+                .then(|| self.asset_path(src))
+        };
+        let read = |key: &str, src: &str| -> anyhow::Result<Option<crate::geo::GeoRef>> {
+            match file(src) {
+                Some(path) if std::path::Path::new(&path).is_file() => {
+                    crate::geo::read_georef_file(&format!("{key} = {src:?}"), path.as_ref())
+                }
+                _ => Ok(None),
+            }
+        };
+        let imagery = read("map.imagery", &self.map.imagery)?;
+        let truth = read("map.truth", &self.map.truth)?;
+        match (&imagery, &truth) {
+            (None, Some(_)) => bail!(
+                "map.truth = {:?} is a georeferenced GeoTIFF but map.imagery = {:?} has no georeference: give both in the same place",
+                self.map.truth,
+                self.map.imagery
+            ),
+            (Some(i), Some(t)) if !i.same_place(t) => bail!(
+                "map.truth = {:?} and map.imagery = {:?} differ in georeference ({} against {}): they must cover the same place pixel for pixel",
+                self.map.truth,
+                self.map.imagery,
+                t.describe(),
+                i.describe()
+            ),
+            _ => {}
+        }
+        let Some(mut g) = imagery else {
+            return Ok(None);
+        };
+        let h = self.map.cell_size;
+        let tol = match g.crs {
+            crate::geo::Crs::Utm { .. } => 1e-6,
+            crate::geo::Crs::LonLat => crate::geo::SQUARE_TOLERANCE,
+        };
+        if ((h - g.cell) / g.cell).abs() > tol {
+            bail!(
+                "map.cell_size = {} but map.imagery = {:?} has pixels of {} m (EPSG:{}): set map.cell_size = {}",
+                Num(h),
+                self.map.imagery,
+                g.cell,
+                g.crs.epsg(),
+                g.cell
+            );
+        }
+        g.cell = h;
+        Ok(Some(g))
+    }
+
+    /// Fills `mission.start` (`goal`) from `mission.start_latlon`
+    /// (`goal_latlon`) on the map's georeference; refuses a point off the
+    /// map and lat/lon on a map without georeference.
+    pub fn resolve_latlon(&mut self) -> anyhow::Result<()> {
+        let wanted = [
+            ("mission.start_latlon", self.mission.start_latlon),
+            ("mission.goal_latlon", self.mission.goal_latlon),
+        ];
+        if wanted.iter().all(|w| w.1.is_none()) {
+            return Ok(());
+        }
+        let geo = self.georef()?;
+        let mut out = [self.mission.start, self.mission.goal];
+        for (k, (key, ll)) in wanted.into_iter().enumerate() {
+            let Some(ll) = ll else { continue };
+            let at = format!("[{}, {}]", Num(ll[0]), Num(ll[1]));
+            if !(ll[0].is_finite()
+                && ll[1].is_finite()
+                && ll[0].abs() <= 90.0
+                && ll[1].abs() <= 180.0)
+            {
+                bail!(
+                    "{key} = {at}: latitude must be within ±90 and longitude within ±180 degrees"
+                );
+            }
+            let Some(g) = &geo else {
+                bail!(
+                    "{key} = {at} needs a georeferenced map, but map.imagery = {:?} has no georeference (a GeoTIFF in EPSG:4326 or a UTM zone): give mission.{} in meters",
+                    self.map.imagery,
+                    &key["mission.".len()..key.len() - "_latlon".len()]
+                );
+            };
+            let p = g.position(ll);
+            let ext = g.extent();
+            if !(p.x >= 0.0 && p.y >= 0.0 && p.x < ext.x && p.y < ext.y) {
+                bail!("{key} = {at} is off the map ({})", g.describe());
+            }
+            out[k] = [p.x, p.y];
+        }
+        [self.mission.start, self.mission.goal] = out;
+        Ok(())
     }
 }
 
@@ -1209,10 +1454,13 @@ pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicI
     if bytes.is_empty() {
         bail!("{src} is an empty file, not a picture");
     }
+    if crate::geo::is_tiff(bytes) {
+        return Ok(crate::geo::decode_tiff(src, bytes, MAX_PICTURE_PIXELS)?.0);
+    }
     let format = image::guess_format(bytes)
-        .map_err(|_| anyhow::anyhow!("{src} is not a PNG or JPEG picture"))?;
+        .map_err(|_| anyhow::anyhow!("{src} is not a PNG, JPEG or TIFF picture"))?;
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
-        bail!("{src} is a {format:?} picture; use PNG or JPEG");
+        bail!("{src} is a {format:?} picture; use PNG, JPEG or (Geo)TIFF");
     }
     // The JPEG decoder fills a truncated file's missing rows in silence: a
     // JPEG must end with its end-of-image marker (trailing padding aside).

@@ -611,6 +611,31 @@ pub fn write_geotiff(
     Ok(())
 }
 
+/// The executed track as a GeoJSON (RFC 7946) Feature: a LineString of
+/// `[longitude, latitude]` in degrees (WGS84), one position per track
+/// sample `(t, position)`, with the sample times (`t_s`), the scenario
+/// name and the map's EPSG code as properties. Written by the `geojson`
+/// crate (georust).
+pub fn track_geojson(geo: &GeoRef, name: &str, track: &[(f64, Pos)]) -> String {
+    let coords: Vec<[f64; 2]> = track
+        .iter()
+        .map(|&(_, p)| {
+            let [lat, lon] = geo.latlon(p);
+            [lon, lat]
+        })
+        .collect();
+    let mut feature = geojson::Feature::from(geojson::GeometryValue::new_line_string(coords));
+    let mut props = geojson::JsonObject::new();
+    props.insert("scenario".into(), name.into());
+    props.insert("map_epsg".into(), geo.crs.epsg().into());
+    props.insert(
+        "t_s".into(),
+        track.iter().map(|s| s.0).collect::<Vec<f64>>().into(),
+    );
+    feature.properties = Some(props);
+    geojson::GeoJson::Feature(feature).to_string() + "\n"
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -62,6 +62,19 @@ pub const LEVEL_SET_UPDATES: &str = "world/events/level_set_updates";
 pub const START: &str = "world/start";
 /// Goal circle.
 pub const GOAL: &str = "world/goal";
+/// A georeferenced run on the Earth (latitude/longitude, the Map view);
+/// only for maps with a georeference (a GeoTIFF).
+pub const GEO: &str = "geo";
+/// Start and goal (static `GeoPoints`).
+pub const GEO_START_GOAL: &str = "geo/start_goal";
+/// Vehicle position (`GeoPoints`).
+pub const GEO_VEHICLE: &str = "geo/vehicle";
+/// Executed path (`GeoLineStrings`).
+pub const GEO_TRACK: &str = "geo/track";
+/// The applied local trajectory (`GeoLineStrings`).
+pub const GEO_PLAN_LOCAL: &str = "geo/plan/local";
+/// A trajectory that failed the matching condition (`GeoLineStrings`).
+pub const GEO_PLAN_REJECTED: &str = "geo/plan/rejected";
 /// One TextLog per matching check.
 pub const EVENTS_MATCHING: &str = "events/matching";
 /// The end of the run (outcome and counts).

@@ -436,10 +436,12 @@ impl Recording {
             truth.set(hgt - 1 - py as usize, x as usize, p[3] > 0);
         }
         let prior = crate::map::classify(&imagery, h, &scenario.map.classifier);
+        // A recording keeps no georeference: a replay logs no geo/ view.
         Ok(Assets {
             imagery,
             prior,
             truth,
+            geo: None,
         })
     }
 

@@ -145,6 +145,8 @@ pub struct RunConfig {
     pub summary_json: Option<PathBuf>,
     /// `--track-csv`.
     pub track_csv: Option<PathBuf>,
+    /// `--track-geojson`.
+    pub track_geojson: Option<PathBuf>,
     /// Where the recording goes.
     pub sinks: Sinks,
 }
@@ -168,9 +170,24 @@ impl RunConfig {
             ("--save", &args.sink.save),
             ("--summary-json", &args.summary_json),
             ("--track-csv", &args.track_csv),
+            ("--track-geojson", &args.track_geojson),
         ] {
             if let Some(path) = path {
                 check_output_file(flag, path)?;
+            }
+        }
+        if let Some(path) = &args.track_geojson {
+            let geo = match &assets {
+                Some(a) => a.geo.is_some(),
+                None => scenario.georef()?.is_some(),
+            };
+            if !geo {
+                bail!(
+                    "--track-geojson {}: the scenario's map has no georeference (map.imagery = {:?}; a GeoTIFF in EPSG:4326 or a UTM zone has one{})",
+                    path.display(),
+                    scenario.map.imagery,
+                    if assets.is_some() { "; a recording keeps none" } else { "" }
+                );
             }
         }
         let sinks = resolve_sinks(&args.sink, &scenario.name);
@@ -189,6 +206,7 @@ impl RunConfig {
             debug_optimizer: args.debug_optimizer,
             summary_json: args.summary_json,
             track_csv: args.track_csv,
+            track_geojson: args.track_geojson,
             sinks,
         })
     }

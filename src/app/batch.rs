@@ -54,6 +54,7 @@ impl batch::Recorder for SaveFailures {
             scenario: scenario.clone(),
             imagery: assets.imagery.clone(),
             fork: None,
+            geo: assets.geo.clone(),
         });
         let streams = sinks::open(&Sinks::file(Some(path.clone())), &scenery)?;
         let obs = streams.primary.context("the file stream did not open")?;

@@ -320,6 +320,11 @@ pub struct RunArgs {
     /// r, u, step; full precision).
     #[arg(long, value_name = "FILE")]
     pub track_csv: Option<PathBuf>,
+    /// Write the executed track as GeoJSON to FILE (a LineString Feature
+    /// in longitude/latitude, RFC 7946; the map must be a georeferenced
+    /// GeoTIFF).
+    #[arg(long, value_name = "FILE")]
+    pub track_geojson: Option<PathBuf>,
     /// Where the recording goes.
     #[command(flatten)]
     pub sink: SinkArgs,

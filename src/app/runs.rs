@@ -43,9 +43,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         }
     };
     let hooked = pace.is_some() || fault.is_some();
-    let summary = recorded_run(
-        cfg.scenario.clone(),
-        assets,
+    let name = cfg.scenario.name.clone();
+    let (sim, scenery) =
+        Scenery::simulation(cfg.scenario.clone(), assets).map_err(Failure::Input)?;
+    let geo = scenery.geo.clone();
+    let (summary, sim) = recorded_sim_run(
+        sim,
+        scenery,
         &cfg.sinks,
         RunOptions {
             after_step: hooked.then_some(&after_step as &dyn Fn(&Simulation)),
@@ -57,6 +61,11 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Failure> {
         console,
         cfg.track_csv.as_deref(),
     )?;
+    if let (Some(path), Some(geo)) = (&cfg.track_geojson, &geo) {
+        let track: Vec<(f64, crate::grid::Pos)> =
+            sim.track().iter().map(|s| (s.t, s.x.position())).collect();
+        write_text(path, &crate::geo::track_geojson(geo, &name, &track))?;
+    }
     if let Some(path) = &cfg.summary_json {
         write_json(path, &summary)?;
     }
@@ -89,6 +98,18 @@ pub(super) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(
     let json = serde_json::to_string_pretty(value).expect("summaries serialize");
     let tmp = partial_path(path);
     std::fs::write(&tmp, json + "\n")
+        .and_then(|()| sinks::publish(path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(Failure::Runtime)
+}
+
+/// Writes `text` whole: under a partial name renamed into place.
+fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
+    let tmp = partial_path(path);
+    std::fs::write(&tmp, text)
         .and_then(|()| sinks::publish(path))
         .inspect_err(|_| {
             let _ = std::fs::remove_file(&tmp);

@@ -13,6 +13,12 @@ use crate::paths;
 /// the matching event log; the ground truth and the scenario in tabs. It
 /// opens following the latest step: scrub the `step` timeline to replay.
 pub fn blueprint() -> Blueprint {
+    blueprint_for(false)
+}
+
+/// The run blueprint; `geo`: the map is georeferenced, and a Map view of
+/// `geo/**` on OpenStreetMap tiles follows the map view's tab.
+pub fn blueprint_for(geo: bool) -> Blueprint {
     // The value layers (`world/values/**`: Q, q, the belief masses) are in
     // the map view and visible, drawn under the imagery: the map looks as
     // the pictures draw it, and hovering lists the values under the pointer
@@ -89,7 +95,12 @@ pub fn blueprint() -> Blueprint {
     // The map is about 2.8:1 (east × north), so it gets the full width on
     // top, with the state lane, then the plots and the event log in a row
     // below it: the margin, the stall quantity and the cost side by side.
-    let top = Tabs::new([map.into(), truth.into(), scenario.into()]);
+    let mut tabs = vec![map.into()];
+    if geo {
+        tabs.push(super::geo::map_view().into());
+    }
+    tabs.extend([truth.into(), scenario.into()]);
+    let top = Tabs::new(tabs);
     let bottom = Horizontal::new([
         Tabs::new([margin.into(), raw_margin.into()]).into(),
         Tabs::new([watchdog.into(), stall.into(), path_band.into()]).into(),

@@ -13,6 +13,7 @@ pub mod blueprint;
 pub mod combined;
 pub mod cut;
 pub mod figures;
+mod geo;
 pub mod grids;
 pub mod layout;
 pub mod recover;
@@ -168,6 +169,8 @@ pub struct Scenery {
     pub imagery: RgbImage,
     /// A branched run's parent and changes.
     pub fork: Option<ForkMeta>,
+    /// Where the map is on the Earth: the run is also logged under `geo/`.
+    pub geo: Option<crate::geo::GeoRef>,
 }
 
 /// What a branched run's recording says of its origin, at
@@ -197,11 +200,13 @@ impl Scenery {
             imagery,
             prior,
             truth,
+            geo,
         } = assets;
         let scenery = Arc::new(Scenery {
             scenario,
             imagery,
             fork: None,
+            geo,
         });
         Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
     }
@@ -220,11 +225,13 @@ impl Scenery {
             imagery,
             prior,
             truth,
+            geo,
         } = assets;
         let scenery = Arc::new(Scenery {
             scenario: last,
             imagery,
             fork: Some(fork),
+            geo,
         });
         Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
     }
@@ -461,6 +468,7 @@ impl RerunObserver {
     }
 
     fn log_scenery(&mut self, sim: &Simulation) {
+        self.log_geo_scenery(sim);
         let scenery = std::sync::Arc::clone(&self.scenery);
         let a = sim.maps();
         let h = a.truth.cell();
@@ -742,6 +750,7 @@ impl RerunObserver {
 
 impl RerunObserver {
     fn log_vehicle(&mut self, sim: &Simulation) {
+        self.log_geo_vehicle(sim);
         let x = sim.state();
         let fwd = Pos::new(x.psi.cos(), x.psi.sin());
         let left = Pos::new(-fwd.y, fwd.x);
@@ -1191,6 +1200,7 @@ impl Observer for RerunObserver {
                 radius,
                 order::REJECTED,
             );
+            self.log_geo_plan(paths::GEO_PLAN_REJECTED, from, &ev.plan.samples, rgb);
             self.rejected_shown = true;
             self.rejected_this_step = true;
         }
@@ -1228,9 +1238,18 @@ impl Observer for RerunObserver {
             radius,
             order::LOCAL,
         );
+        self.log_geo_plan(
+            paths::GEO_PLAN_LOCAL,
+            rep.start.position(),
+            &rep.plan.samples,
+            color::LOCAL,
+        );
         // The rejected trajectory is shown at the step that rejected it only.
         if self.rejected_shown && !self.rejected_this_step {
             self.log(paths::PLAN_REJECTED, &rerun::Clear::flat());
+            if self.scenery.geo.is_some() {
+                self.log(paths::GEO_PLAN_REJECTED, &rerun::Clear::flat());
+            }
             self.rejected_shown = false;
         }
         self.rejected_this_step = false;

@@ -17,7 +17,7 @@ pub use rerun::RecordingStream;
 
 pub use crate::output::{create_exclusive, partial_path, publish, resolved, same_file};
 
-use super::blueprint::blueprint;
+use super::blueprint::{blueprint, blueprint_for};
 use super::{RerunObserver, Scenery};
 use std::sync::Arc;
 
@@ -312,7 +312,7 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     let builder = || {
         RecordingStreamBuilder::new(APP_ID)
             .recording_id(id.clone())
-            .with_blueprint(blueprint())
+            .with_blueprint(blueprint_for(scenery.geo.is_some()))
     };
     // A saved file or stdout: the batcher never flushes on its own clock
     // (only past 2 MiB of an entity's rows); the observer flushes at step
