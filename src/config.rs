@@ -858,6 +858,9 @@ impl Scenario {
     /// Loads the pictures (embedded `builtin:` ones or files), classifies the
     /// prior, and checks that start and goal lie on the maps.
     pub fn load_assets(&self) -> anyhow::Result<Assets> {
+        // The georeference first: a wrong map.cell_size or a mismatched
+        // truth is the reason, not where the positions fall.
+        let geo = self.georef()?;
         // A generated river's two pictures come from one drawing of it.
         let mut generated = self.generated_pair();
         let imagery = match &mut generated {
@@ -902,7 +905,6 @@ impl Scenario {
         ] {
             check_position(n, p, &truth, truth_name)?;
         }
-        let geo = self.georef()?;
         Ok(Assets {
             imagery,
             prior,

@@ -120,6 +120,9 @@ pub struct Recording {
     pub states: BTreeMap<String, Vec<(i64, String)>>,
     /// Every DepthImage per entity path, in log order.
     pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
+    /// The last row of `GeoPoints` positions, or the first line of the last
+    /// row of `GeoLineStrings`, per entity path: `[latitude, longitude]`.
+    pub geo: BTreeMap<String, Vec<[f64; 2]>>,
     /// The last Transform3D translation and scale per entity path.
     pub placements: BTreeMap<String, Placement>,
     /// Rerun's recording properties (the `__properties/…` entities): per
@@ -269,6 +272,26 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
         decode_depth_images(&chunk, step, depth_buffer, depth_format)
             .into_iter()
             .for_each(|img| r.depth_images.entry(path.clone()).or_default().push(img));
+        let lat_lon = rerun::GeoPoints::descriptor_positions().component;
+        let geo_lines = rerun::GeoLineStrings::descriptor_line_strings().component;
+        if let Some(row) = chunk
+            .iter_component::<rerun::components::LatLon>(lat_lon)
+            .map(|b| b.iter().map(|ll| (ll.0).0).collect::<Vec<_>>())
+            .last()
+        {
+            r.geo.insert(path.clone(), row);
+        }
+        if let Some(row) = chunk
+            .iter_component::<rerun::components::GeoLineString>(geo_lines)
+            .filter_map(|b| {
+                b.iter()
+                    .next()
+                    .map(|l| l.0.iter().map(|p| p.0).collect::<Vec<_>>())
+            })
+            .last()
+        {
+            r.geo.insert(path.clone(), row);
+        }
         let vec3 = |v: rerun::datatypes::Vec3D| v.0;
         if let Some(t) = chunk
             .iter_component::<rerun::components::Translation3D>(translation)

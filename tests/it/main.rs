@@ -8,6 +8,7 @@ mod diff;
 mod e2e;
 mod figures;
 mod fork;
+mod geo;
 mod grids;
 mod layers;
 mod levelset_incr;

@@ -44,6 +44,7 @@ fn channel_with(
         imagery: RgbImage::new(cols as u32, rows as u32),
         prior,
         truth,
+        geo: None,
     };
     s.simulation(assets).unwrap()
 }
