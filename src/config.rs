@@ -1014,8 +1014,6 @@ pub const FIELDS: &[(&str, &str)] = &[
     ("mission.start", "start position [north, east], m (row 0 / north 0 is the picture's bottom edge)"),
     ("mission.start_heading_deg", "initial heading psi, degrees clockwise from north (90 = east; -360 to 360)"),
     ("mission.goal", "goal xi [north, east], m"),
-    ("mission.start_latlon", "the start as [latitude, longitude], degrees, on a georeferenced map (a GeoTIFF); instead of mission.start, not with it"),
-    ("mission.goal_latlon", "the goal as [latitude, longitude], degrees, on a georeferenced map; instead of mission.goal, not with it"),
     ("mission.goal_radius", "the goal counts as reached within this distance, m"),
     ("mission.max_sim_time", "the run ends as `timeout` after this much simulated time, s (at most 1e6)"),
     ("vehicle.k_beta", "side-slip gain K_beta of eq. (7), rad per unit control"),
@@ -1066,10 +1064,17 @@ pub fn flat_keys(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Val
     }
 }
 
-/// What [`FIELDS`] says about `key`.
+/// Keys a scenario may give that the built-in one does not.
+pub const OPTIONAL_FIELDS: &[(&str, &str)] = &[
+    ("mission.start_latlon", "the start as [latitude, longitude], degrees, on a georeferenced map (a GeoTIFF); instead of mission.start, not with it; off the map is an error"),
+    ("mission.goal_latlon", "the goal as [latitude, longitude], degrees, on a georeferenced map; instead of mission.goal, not with it"),
+];
+
+/// What [`FIELDS`] (or [`OPTIONAL_FIELDS`]) says about `key`.
 fn field_doc(key: &str) -> &'static str {
     FIELDS
         .iter()
+        .chain(OPTIONAL_FIELDS)
         .find(|f| f.0 == key)
         .map_or("(undocumented)", |f| f.1)
 }
@@ -1124,6 +1129,10 @@ impl Scenario {
                 value.to_string().replace('|', "\\|"),
                 field_doc(&key)
             ));
+        }
+        out.push_str("\nKeys the riverine scenario does not set:\n\n| key | meaning |\n|---|---|\n");
+        for (key, doc) in OPTIONAL_FIELDS {
+            out.push_str(&format!("| `{key}` | {doc} |\n"));
         }
         out
     }

@@ -183,6 +183,7 @@ mod tests {
             prior: classify(&imagery, 1.0, &s.map.classifier),
             truth: mask_from_image(&truth, 1.0),
             imagery,
+            geo: None,
         }
     }
 
