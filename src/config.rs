@@ -1130,7 +1130,9 @@ impl Scenario {
                 field_doc(&key)
             ));
         }
-        out.push_str("\nKeys the riverine scenario does not set:\n\n| key | meaning |\n|---|---|\n");
+        out.push_str(
+            "\nKeys the riverine scenario does not set:\n\n| key | meaning |\n|---|---|\n",
+        );
         for (key, doc) in OPTIONAL_FIELDS {
             out.push_str(&format!("| `{key}` | {doc} |\n"));
         }

@@ -280,6 +280,70 @@ fn a_run_between_lat_lon_points_reaches_the_goal_and_is_logged_on_the_earth() {
     assert_eq!(track.len(), coords.len());
     assert!(near(track[0], start, 1e-9));
     assert!(near(*track.last().unwrap(), last, 1e-12));
+    // The blueprint has a Map view (its background: OpenStreetMap).
+    assert!(
+        blueprint_paths(&rrd)
+            .iter()
+            .any(|p| p.ends_with("/MapBackground")),
+        "{:?}",
+        blueprint_paths(&rrd)
+    );
+
+    // The same river as a PNG, start and goal in meters: no geo/ entity,
+    // no Map view, and the same track.
+    image::RgbImage::from_raw(150, 40, river(150, 40, 4))
+        .unwrap()
+        .save(dir.join("m.png"))
+        .unwrap();
+    let plain = dir.join("plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    std::fs::copy(dir.join("m.png"), plain.join("m.png")).unwrap();
+    let text = scenario_text(
+        "m.png",
+        "prior",
+        2.0,
+        "start = [40.0, 40.0]\ngoal = [40.0, 240.0]",
+    );
+    let sc = write_scenario(&plain, &text);
+    let (rrd2, csv2) = (plain.join("r.rrd"), plain.join("t.csv"));
+    let (code, out, err) = call(&[
+        "run",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--save",
+        rrd2.to_str().unwrap(),
+        "--track-csv",
+        csv2.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let rec2 = rhplan::rrd::read(&rrd2).unwrap();
+    assert!(
+        rec2.rows.keys().all(|k| !k.starts_with("geo")),
+        "{:?}",
+        rec2.rows.keys()
+    );
+    assert!(rec2.geo.is_empty());
+    assert!(!blueprint_paths(&rrd2)
+        .iter()
+        .any(|p| p.ends_with("/MapBackground")));
+    assert_eq!(std::fs::read(&csv2).unwrap(), std::fs::read(&csv).unwrap());
+}
+
+/// The entity paths of a recording's blueprint.
+fn blueprint_paths(rrd: &Path) -> Vec<String> {
+    let (msgs, _) = rhplan::rrd::messages(rrd).unwrap();
+    msgs.iter()
+        .filter_map(|m| match m {
+            rerun::log::LogMsg::ArrowMsg(store, arrow)
+                if store.kind() == rerun::StoreKind::Blueprint =>
+            {
+                rerun::log::Chunk::from_arrow_msg(arrow)
+                    .ok()
+                    .map(|c| c.entity_path().to_string())
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 /// Runs `rhplan args`; asserts exit 2 with one line on stderr holding `want`.
@@ -396,4 +460,39 @@ fn mismatched_unsupported_and_misplaced_georeferences_are_refused() {
         "has no georeference",
     );
     assert!(!gj.exists());
+}
+
+/// The memory estimate reads a GeoTIFF's size from its header, as it does
+/// a PNG's: the run is refused before the picture is decoded.
+#[test]
+fn a_geotiff_map_is_sized_from_its_header_for_the_memory_estimate() {
+    let dir = scratch("geo-budget");
+    write_geotiff(
+        &dir.join("m.tif"),
+        1000,
+        1000,
+        &river(1000, 1000, 100),
+        32633,
+        UTM_ORIGIN,
+        [1.0, 1.0],
+    );
+    let text = scenario_text(
+        "m.tif",
+        "prior",
+        1.0,
+        "start = [500.0, 20.0]\ngoal = [500.0, 900.0]",
+    );
+    let sc = write_scenario(&dir, &text);
+    let save = dir.join("x.rrd");
+    let args = [
+        "run",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--memory-limit",
+        "20M",
+        "--save",
+        save.to_str().unwrap(),
+    ];
+    refused(&args, "1000000 cells");
+    assert!(!save.exists());
 }
