@@ -598,6 +598,87 @@ mod tests {
         }
     }
 
+    /// A GeoTIFF with `tags` (and 4 × 2 gray pixels), read back.
+    fn georef_of(tags: &[(u16, Vec<f64>)], keys: &[u16]) -> anyhow::Result<Option<GeoRef>> {
+        use tiff::encoder::{colortype, TiffEncoder};
+        let mut buf = std::io::Cursor::new(Vec::new());
+        {
+            let mut enc = TiffEncoder::new(&mut buf).unwrap();
+            let mut img = enc.new_image::<colortype::Gray8>(4, 2).unwrap();
+            for (tag, v) in tags {
+                img.encoder()
+                    .write_tag(tiff::tags::Tag::Unknown(*tag), &v[..])
+                    .unwrap();
+            }
+            img.encoder()
+                .write_tag(tiff::tags::Tag::Unknown(GEO_KEY_DIRECTORY), keys)
+                .unwrap();
+            img.write_data(&[0u8; 8]).unwrap();
+        }
+        buf.set_position(0);
+        read_georef("t", &mut tiff::decoder::Decoder::new(buf).unwrap())
+    }
+
+    #[test]
+    fn transformation_tag_and_pixel_is_point_place_the_corner() {
+        let utm = [
+            1,
+            1,
+            0,
+            2,
+            KEY_MODEL_TYPE,
+            0,
+            1,
+            1,
+            KEY_PROJECTED_CS_TYPE,
+            0,
+            1,
+            32633,
+        ];
+        // A north-up ModelTransformationTag: 3 m pixels, corner at (500000, 100).
+        let mut t = vec![0.0; 16];
+        (t[0], t[3], t[5], t[7], t[15]) = (3.0, 500_000.0, -3.0, 100.0, 1.0);
+        let g = georef_of(&[(MODEL_TRANSFORMATION, t.clone())], &utm)
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (g.origin, g.scale, g.cell),
+            ([500_000.0, 100.0], [3.0, 3.0], 3.0)
+        );
+        // Rotated: refused.
+        t[1] = 0.1;
+        let e = georef_of(&[(MODEL_TRANSFORMATION, t)], &utm).unwrap_err();
+        assert!(e.to_string().contains("rotated"), "{e}");
+        // PixelIsPoint: the tiepoint is the first pixel's center.
+        let mut keys = vec![
+            1,
+            1,
+            0,
+            3,
+            KEY_MODEL_TYPE,
+            0,
+            1,
+            1,
+            KEY_RASTER_TYPE,
+            0,
+            1,
+            2,
+        ];
+        keys.extend([KEY_PROJECTED_CS_TYPE, 0, 1, 32633]);
+        let tags = [
+            (MODEL_TIEPOINT, vec![0.0, 0.0, 0.0, 500_001.0, 99.0, 0.0]),
+            (MODEL_PIXEL_SCALE, vec![2.0, 2.0, 0.0]),
+        ];
+        let g = georef_of(&tags, &keys).unwrap().unwrap();
+        assert_eq!(g.origin, [500_000.0, 100.0]);
+        // A GeoKeyDirectory that names no system: refused.
+        let e = georef_of(&tags, &[1, 1, 0, 0]).unwrap_err();
+        assert!(
+            e.to_string().contains("names no ProjectedCSTypeGeoKey"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn central_meridian_on_the_equator() {
         let [e, n] = latlon_to_utm(31, true, 0.0, 3.0);

@@ -128,6 +128,20 @@ fn utm_geotiff_corners_and_center_match_proj() {
         let back = g.position(ll);
         assert!((back - p).norm() < 1e-3, "{p:?} back as {back:?}");
     }
+    // `--set` in lat/lon replaces the meters, and back.
+    let ll = [52.340_744_195_9, 13.533_604_025_4];
+    let s2 = s
+        .with_set(&format!("mission.start_latlon=[{}, {}]", ll[0], ll[1]))
+        .unwrap();
+    assert!(
+        (Pos::new(s2.mission.start[0], s2.mission.start[1]) - Pos::new(50.0, 100.0)).norm() < 1e-3
+    );
+    assert_eq!(s2.mission.start_latlon, Some(ll));
+    let s3 = s2.with_set("mission.start=[50.0, 20.0]").unwrap();
+    assert_eq!(
+        (s3.mission.start, s3.mission.start_latlon),
+        ([50.0, 20.0], None)
+    );
 }
 
 #[test]
