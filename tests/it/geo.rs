@@ -466,6 +466,42 @@ fn mismatched_unsupported_and_misplaced_georeferences_are_refused() {
         &[],
         "is off the map",
     );
+    // EPSG:4326: degree-square pixels at 52.5° N are 1.64 times wider
+    // than high; 3000 rows of 1e-4° at 80° N span 0.3°, over which the
+    // meters per degree of longitude vary by 1.46%.
+    write_geotiff(
+        &dir.join("m.tif"),
+        100,
+        50,
+        &rgb,
+        4326,
+        LL_ORIGIN,
+        [1e-5, 1e-5],
+    );
+    case(
+        "ll-square",
+        scenario_text("m.tif", "prior", 1.1128, meters),
+        &[],
+        "square pixels",
+    );
+    let m = rhplan::geo::meters_per_degree(79.85);
+    let tall = river(20, 3000, 1);
+    write_geotiff(
+        &dir.join("m.tif"),
+        20,
+        3000,
+        &tall,
+        4326,
+        [10.0, 80.0],
+        [1e-4 * m[0] / m[1], 1e-4],
+    );
+    let text = scenario_text(
+        "m.tif",
+        "prior",
+        1e-4 * m[0],
+        "start = [100.0, 50.0]\ngoal = [200.0, 50.0]",
+    );
+    case("ll-distortion", text, &[], "vary by 1.46%");
     let gj = dir.join("t.geojson");
     case(
         "no-geo-geojson",
