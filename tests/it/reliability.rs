@@ -196,7 +196,7 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         ),
         (
             vec!["run".into(), "--scenario".into(), not_png],
-            "is not a PNG or JPEG picture",
+            "is not a PNG, JPEG or TIFF picture",
         ),
         (
             vec!["run".into(), "--scenario".into(), trunc],
