@@ -91,22 +91,15 @@ fn pace_until(start: Instant, seconds: f64, stop: &AtomicBool) {
     }
 }
 
-/// Writes `value` as pretty JSON, under a partial name renamed into place,
-/// so a signal (which ends the process at once outside a run) never
-/// leaves half a file.
+/// Writes `value` as pretty JSON, whole ([`write_text`]).
 pub(super) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Failure> {
     let json = serde_json::to_string_pretty(value).expect("summaries serialize");
-    let tmp = partial_path(path);
-    std::fs::write(&tmp, json + "\n")
-        .and_then(|()| sinks::publish(path))
-        .inspect_err(|_| {
-            let _ = std::fs::remove_file(&tmp);
-        })
-        .with_context(|| format!("writing {}", path.display()))
-        .map_err(Failure::Runtime)
+    write_text(path, &(json + "\n"))
 }
 
-/// Writes `text` whole: under a partial name renamed into place.
+/// Writes `text` whole: under a partial name renamed into place, so a
+/// signal (which ends the process at once outside a run) never leaves half
+/// a file.
 fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
     let tmp = partial_path(path);
     std::fs::write(&tmp, text)
