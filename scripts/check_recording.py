@@ -20,11 +20,6 @@ from collections import Counter
 # The recording contract (ARCHITECTURE.md), kept here on purpose rather than
 # read from the code: a renamed path in the code must fail this check.
 REQUIRED = [
-    "world/imagery",
-    "world/map/prior",
-    "world/map/belief",
-    "world/map/truth",
-    "world/level_set",
     "world/level_set/gradient",
     "world/plan/global",
     "world/plan/local",
@@ -65,6 +60,14 @@ REQUIRED = [
 REQUIRED_PREFIXES = [
     "plots/timing/",
     "plots/cost/",
+    # The picture layers: PNG tiles at LAYER/tile_R_C (≤ 2048 px a side),
+    # with LAYER/overview when the map needs more than one tile.
+    "world/imagery/tile_",
+    "world/map/prior/tile_",
+    "world/map/belief/tile_",
+    "world/map/truth/tile_",
+    "world/map/unseen/tile_",
+    "world/level_set/tile_",
     # The value layers: DepthImage tiles at LAYER/tile_R_C.
     "world/values/q_level_set/tile_",
     "world/values/risk/tile_",
@@ -113,9 +116,12 @@ def main() -> int:
             problems.append(
                 f"world/plan/local has {rows['world/plan/local']} rows for {s['steps']} steps"
             )
-        if rows["world/level_set"] != 1 + s["level_set_updates"]:
+        # Q's picture: each tile logged at the start and again only when
+        # it changed, so no tile more than once per computation.
+        ls = [n for p, n in rows.items() if re.fullmatch(r"world/level_set/tile_\d+_\d+", p)]
+        if ls and max(ls) > 1 + s["level_set_updates"]:
             problems.append(
-                f"world/level_set has {rows['world/level_set']} rows for "
+                f"a world/level_set tile has {max(ls)} rows for "
                 f"1 + {s['level_set_updates']} computations"
             )
     if problems:

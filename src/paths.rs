@@ -7,7 +7,15 @@ pub const STEP: &str = "step";
 /// Duration timeline: simulated seconds.
 pub const SIM_TIME: &str = "sim_time";
 
-/// The satellite-like picture (static).
+/// The satellite-like picture (static). Like every picture layer
+/// ([`PICTURES`]) it is logged as PNG tiles of at most 2048 px a side at
+/// `LAYER/tile_R_C` (R from the north edge, C from the west edge), each
+/// placed by a static `Transform3D` (none for `tile_0_0` on a 1 m map), and,
+/// when the picture needs more than one tile, a downsampled `LAYER/overview`
+/// (≤ 2048 px, scaled to the map's extent) drawn under all the tiles; an
+/// update re-logs only the tiles that changed (`viz::pictures`). The
+/// imagery and truth tiles are what `rhplan replay` rebuilds the run's
+/// pictures from.
 pub const IMAGERY: &str = "world/imagery";
 /// Prior map classified from the picture (static).
 pub const MAP_PRIOR: &str = "world/map/prior";
@@ -21,6 +29,10 @@ pub const MAP_UNSEEN: &str = "world/map/unseen";
 pub const LEVEL_SET: &str = "world/level_set";
 /// Sub-sampled −∇Q arrows, at each update.
 pub const LEVEL_SET_GRADIENT: &str = "world/level_set/gradient";
+/// The picture layers: tiles (and an overview) below each of these paths.
+pub const PICTURES: &[&str] = &[
+    IMAGERY, MAP_PRIOR, MAP_BELIEF, MAP_TRUTH, MAP_UNSEEN, LEVEL_SET,
+];
 /// The value layers, numbers the viewer shows on hover: each a grid of
 /// single-channel `DepthImage` tiles (`meter` = 1) at `LAYER/tile_R_C`
 /// (R from the north edge, C from the west edge, at most 256 px a side), each
@@ -199,11 +211,6 @@ pub const WATCHDOG_NEED: &str = "plots/watchdog/need";
 
 /// The paths every `rhplan run` recording must hold (CI checks these).
 pub const REQUIRED: &[&str] = &[
-    IMAGERY,
-    MAP_PRIOR,
-    MAP_BELIEF,
-    MAP_TRUTH,
-    LEVEL_SET,
     LEVEL_SET_GRADIENT,
     PLAN_GLOBAL,
     PLAN_LOCAL,
@@ -244,7 +251,8 @@ pub const REQUIRED: &[&str] = &[
 ];
 
 /// The layers every `rhplan run` recording must hold tiles of (at
-/// `LAYER/tile_R_C`).
+/// `LAYER/tile_R_C`) as `DepthImage`s; the picture layers ([`PICTURES`])
+/// hold PNG tiles there.
 pub const REQUIRED_TILED: &[&str] = &[
     VALUES_Q,
     VALUES_RISK,

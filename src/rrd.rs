@@ -5,7 +5,9 @@
 //! - `meta/scenario`: the fully resolved scenario as TOML (in a fenced
 //!   block of the markdown document), with the seed, version and commit;
 //! - `world/imagery` and `world/map/truth`: the pictures the run used, pixel
-//!   for pixel (the prior is classified again from the imagery);
+//!   for pixel, as PNG tiles at `LAYER/tile_R_C` ([`crate::viz::pictures`];
+//!   older recordings: one PNG at the layer's path), reassembled here (the
+//!   prior is classified again from the imagery);
 //! - `meta/summary` and `meta/track`, logged at the end: the summary as JSON
 //!   and the executed track as full-precision CSV.
 
@@ -73,6 +75,20 @@ impl LoggedImage {
     }
 }
 
+/// One `EncodedImage` logged at a path (a picture tile or overview): its
+/// size as its header gives it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoggedPicture {
+    /// The `step` timeline value (−1 for static data).
+    pub step: i64,
+    /// Width, px (0 when the header does not decode).
+    pub width: u32,
+    /// Height, px (0 when the header does not decode).
+    pub height: u32,
+    /// The encoded size, bytes.
+    pub bytes: usize,
+}
+
 /// A `Transform3D`'s translation and scale as last logged at a path.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Placement {
@@ -98,10 +114,14 @@ pub struct Recording {
     pub fork_doc: Option<String>,
     /// The recording's id.
     pub recording_id: Option<String>,
-    /// The `world/imagery` picture as logged (PNG).
+    /// The `world/imagery` picture (PNG): the single tile's bytes as logged,
+    /// or the tiles reassembled pixel for pixel and encoded again, or
+    /// (older recordings) the one picture logged at the layer's path.
     pub imagery: Option<Vec<u8>>,
-    /// The `world/map/truth` picture as logged (PNG, land opaque).
+    /// The `world/map/truth` picture (PNG, land opaque), the same way.
     pub truth: Option<Vec<u8>>,
+    /// Why a tiled picture could not be reassembled, by layer path.
+    pub picture_errors: BTreeMap<String, String>,
     /// TextLog texts at `events/*`, ordered by step then log order.
     pub events: Vec<Logged>,
     /// Rows per entity path (static rows included), without the leading `/`.
@@ -118,6 +138,8 @@ pub struct Recording {
     pub labels: BTreeMap<String, Vec<(i64, Vec<String>)>>,
     /// Every StateChange state per entity path with its `step`, in log order.
     pub states: BTreeMap<String, Vec<(i64, String)>>,
+    /// Every EncodedImage per entity path, in log order.
+    pub pictures: BTreeMap<String, Vec<LoggedPicture>>,
     /// Every DepthImage per entity path, in log order.
     pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
     /// The last Transform3D translation and scale per entity path.
@@ -188,6 +210,8 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let step = rerun::TimelineName::from_static_str(paths::STEP);
     let mut r = Recording::default();
     let mut events: Vec<(i64, usize, Logged)> = Vec::new();
+    // The last PNG of each tile of the imagery and of the truth.
+    let mut tiles: [BTreeMap<(usize, usize), Vec<u8>>; 2] = Default::default();
     for msg in msgs {
         let LogMsg::ArrowMsg(store, arrow) = msg else {
             continue;
@@ -266,6 +290,25 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             let out = r.states.entry(path.clone()).or_default();
             out.extend(batch.iter().map(|v| (s, v.to_string())));
         }
+        for (s, batch) in steps_of(&chunk, blob)
+            .into_iter()
+            .zip(chunk.iter_slices::<&[u8]>(blob))
+        {
+            for b in batch {
+                let (width, height) = image::ImageReader::new(std::io::Cursor::new(&b[..]))
+                    .with_guessed_format()
+                    .ok()
+                    .and_then(|r| r.into_dimensions().ok())
+                    .unwrap_or((0, 0));
+                let p = LoggedPicture {
+                    step: s,
+                    width,
+                    height,
+                    bytes: b.len(),
+                };
+                r.pictures.entry(path.clone()).or_default().push(p);
+            }
+        }
         decode_depth_images(&chunk, step, depth_buffer, depth_format)
             .into_iter()
             .for_each(|img| r.depth_images.entry(path.clone()).or_default().push(img));
@@ -310,6 +353,12 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             }
             paths::IMAGERY => r.imagery = last_blob(&chunk).or(r.imagery),
             paths::MAP_TRUTH => r.truth = last_blob(&chunk).or(r.truth),
+            p if tile_of(p).is_some() => {
+                let (layer, at) = tile_of(p).expect("matched");
+                if let Some(png) = last_blob(&chunk) {
+                    tiles[layer].insert(at, png);
+                }
+            }
             p if p.starts_with("events/") => {
                 let steps: Vec<i64> = chunk
                     .iter_component_indices(step, text_log)
@@ -334,6 +383,30 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
             _ => {}
         }
     }
+    for (layer, tiles) in tiles.into_iter().enumerate() {
+        let (path, out) = match layer {
+            0 => (paths::IMAGERY, &mut r.imagery),
+            _ => (paths::MAP_TRUTH, &mut r.truth),
+        };
+        if out.is_some() || tiles.is_empty() {
+            continue;
+        }
+        if tiles.len() == 1 && tiles.contains_key(&(0, 0)) {
+            *out = tiles.into_values().next();
+            continue;
+        }
+        let list: Vec<_> = tiles.into_iter().map(|((r, c), png)| (r, c, png)).collect();
+        match crate::viz::pictures::reassemble(&list, path) {
+            Ok(img) => {
+                let (w, h) = img.dimensions();
+                let color = image::ExtendedColorType::Rgba8;
+                *out = Some(crate::viz::pictures::png(img.as_raw(), w, h, color));
+            }
+            Err(e) => {
+                r.picture_errors.insert(path.to_owned(), format!("{e:#}"));
+            }
+        }
+    }
     r.track_rows.sort_by_key(|e| e.0);
     for v in r.scalars.values_mut() {
         v.sort_by_key(|e| e.0);
@@ -347,6 +420,17 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     events.sort_by_key(|e| (e.0, e.1));
     r.events = events.into_iter().map(|e| e.2).collect();
     r
+}
+
+/// A tile of the imagery (0) or of the truth (1): `LAYER/tile_R_C` → (layer, (R, C)).
+fn tile_of(path: &str) -> Option<(usize, (usize, usize))> {
+    [paths::IMAGERY, paths::MAP_TRUTH]
+        .iter()
+        .enumerate()
+        .find_map(|(k, layer)| {
+            let name = path.strip_prefix(layer)?.strip_prefix('/')?;
+            Some((k, crate::viz::pictures::parse_tile(name)?))
+        })
 }
 
 /// The DepthImages of a chunk, row by row.
@@ -383,7 +467,14 @@ fn decode_depth_images(
 
 /// A picture the recording holds at `path`, decoded as scenario pictures
 /// are ([`crate::config::decode_picture`]: PNG or JPEG, size-limited).
-fn recorded_picture(png: &Option<Vec<u8>>, path: &str) -> anyhow::Result<image::DynamicImage> {
+fn recorded_picture(
+    png: &Option<Vec<u8>>,
+    errors: &BTreeMap<String, String>,
+    path: &str,
+) -> anyhow::Result<image::DynamicImage> {
+    if let Some(e) = errors.get(path) {
+        bail!("the recorded {path} tiles do not make a picture: {e}");
+    }
     let png = png
         .as_deref()
         .with_context(|| format!("the recording has no {path} picture"))?;
@@ -391,6 +482,19 @@ fn recorded_picture(png: &Option<Vec<u8>>, path: &str) -> anyhow::Result<image::
 }
 
 impl Recording {
+    /// How often the picture layer at `layer` was logged: the most rows of
+    /// any of its tiles (`LAYER/tile_R_C`; an update logs the changed tiles
+    /// only), or the rows at `layer` itself in an older recording.
+    pub fn picture_logs(&self, layer: &str) -> usize {
+        let tiles = self.rows.iter().filter(|(p, _)| {
+            p.strip_prefix(layer)
+                .and_then(|t| t.strip_prefix('/'))
+                .and_then(crate::viz::pictures::parse_tile)
+                .is_some()
+        });
+        tiles.map(|(_, n)| *n).max().unwrap_or(self.rows(layer))
+    }
+
     /// Rows logged at `path` (0 when none).
     pub fn rows(&self, path: &str) -> usize {
         self.rows.get(path).copied().unwrap_or(0)
@@ -425,8 +529,10 @@ impl Recording {
     /// classifier) and the truth mask (opaque = land).
     pub fn assets(&self, scenario: &Scenario) -> anyhow::Result<Assets> {
         let h = scenario.map.cell_size;
-        let imagery = recorded_picture(&self.imagery, paths::IMAGERY)?.to_rgb8();
-        let truth_img = recorded_picture(&self.truth, paths::MAP_TRUTH)?.to_rgba8();
+        let imagery =
+            recorded_picture(&self.imagery, &self.picture_errors, paths::IMAGERY)?.to_rgb8();
+        let truth_img =
+            recorded_picture(&self.truth, &self.picture_errors, paths::MAP_TRUTH)?.to_rgba8();
         if truth_img.dimensions() != imagery.dimensions() {
             bail!("the recorded imagery and truth pictures differ in size");
         }

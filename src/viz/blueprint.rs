@@ -16,22 +16,23 @@ pub fn blueprint() -> Blueprint {
     // The value layers (`world/values/**`: Q, q, the belief masses) are in
     // the map view and visible, drawn under the imagery: the map looks as
     // the pictures draw it, and hovering lists the values under the pointer
-    // (hide `world/imagery` to see them colormapped).
+    // (hide `world/imagery` to see them colormapped). The picture layers
+    // are tiles with an overview under them (`viz::pictures`).
     let map = Spatial2DView::new("Map: level set, plans, sensed shore")
         .with_origin("/")
         .with_contents([
             "+ /world/**",
-            &format!("- /{}", paths::MAP_TRUTH),
-            &format!("- /{}", paths::MAP_UNSEEN),
-            &format!("- /{}", paths::MAP_PRIOR),
+            &format!("- /{}/**", paths::MAP_TRUTH),
+            &format!("- /{}/**", paths::MAP_UNSEEN),
+            &format!("- /{}/**", paths::MAP_PRIOR),
         ]);
     let truth = Spatial2DView::new("Truth vs prior")
         .with_origin("/")
         .with_contents([
-            format!("+ /{}", paths::IMAGERY),
-            format!("+ /{}", paths::MAP_PRIOR),
-            format!("+ /{}", paths::MAP_TRUTH),
-            format!("+ /{}", paths::MAP_UNSEEN),
+            format!("+ /{}/**", paths::IMAGERY),
+            format!("+ /{}/**", paths::MAP_PRIOR),
+            format!("+ /{}/**", paths::MAP_TRUTH),
+            format!("+ /{}/**", paths::MAP_UNSEEN),
             format!("+ /{}", paths::VEHICLE_TRACK),
             format!("+ /{}", paths::START),
             format!("+ /{}", paths::GOAL),

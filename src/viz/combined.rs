@@ -293,9 +293,9 @@ pub fn blueprint(parts: &[Part]) -> Blueprint {
                 .with_origin(format!("/{}", p.prefix))
                 .with_contents([
                     format!("+ /{}/world/**", p.prefix),
-                    format!("- /{}/{}", p.prefix, paths::MAP_TRUTH),
-                    format!("- /{}/{}", p.prefix, paths::MAP_UNSEEN),
-                    format!("- /{}/{}", p.prefix, paths::MAP_PRIOR),
+                    format!("- /{}/{}/**", p.prefix, paths::MAP_TRUTH),
+                    format!("- /{}/{}/**", p.prefix, paths::MAP_UNSEEN),
+                    format!("- /{}/{}/**", p.prefix, paths::MAP_PRIOR),
                 ])
                 .into()
         })

@@ -86,7 +86,20 @@ impl Figure {
 
     /// Entities shown in the figure's map view.
     fn contents(self) -> Vec<String> {
-        let on = |ps: &[&str]| ps.iter().map(|p| format!("+ /{p}")).collect::<Vec<_>>();
+        // The picture layers are tiles (and an overview) below their paths.
+        let on = |ps: &[&str]| {
+            let mut out: Vec<String> = ps
+                .iter()
+                .map(|p| match paths::PICTURES.contains(p) {
+                    true => format!("+ /{p}/**"),
+                    false => format!("+ /{p}"),
+                })
+                .collect();
+            if ps.contains(&paths::LEVEL_SET) && !ps.contains(&paths::LEVEL_SET_GRADIENT) {
+                out.push(format!("- /{}", paths::LEVEL_SET_GRADIENT));
+            }
+            out
+        };
         use paths::*;
         match self {
             Figure::Fig2 => on(&[

@@ -15,6 +15,7 @@ pub mod cut;
 pub mod figures;
 pub mod grids;
 pub mod layout;
+pub mod pictures;
 pub mod recover;
 pub mod sinks;
 
@@ -349,6 +350,8 @@ pub struct RerunObserver {
     belief_logged: Option<u64>,
     /// Q, q and the belief masses as numbers (set up at the start).
     values: Option<grids::Values>,
+    /// The picture layers' tiles as last logged, by path.
+    pictures: std::collections::HashMap<&'static str, pictures::Picture>,
     /// Track samples logged at [`paths::META_TRACK_ROWS`] so far.
     track_rows: usize,
     /// Logging failures are reported once, not per call.
@@ -382,6 +385,7 @@ impl RerunObserver {
             belief_dirty: false,
             belief_logged: None,
             values: None,
+            pictures: std::collections::HashMap::new(),
             error: None,
             flush_timeout: None,
             step_flushes: None,
@@ -438,26 +442,46 @@ impl RerunObserver {
         self.ok(r);
     }
 
-    /// A north-up picture of the grid, placed in meters.
-    fn log_grid_image(&mut self, path: &str, png: Vec<u8>, draw: f32, cell: f64, static_: bool) {
-        // Opaque as drawn: the viewer's default opacity for colour images is
-        // ½ in a view that also shows depth images (the value layers).
-        let img = rerun::EncodedImage::from_file_contents(png)
-            .with_media_type(rerun::MediaType::PNG)
-            .with_opacity(1.0)
-            .with_draw_order(draw);
-        if static_ {
-            self.log_static(path, &img);
-        } else {
-            self.log(path, &img);
-        }
-        if cell != 1.0 {
-            // One pixel per cell: scale to meters. (The viewer sizes its
-            // default 2-D bounds from the untransformed PNG, so with cells
-            // other than 1 m the view opens slightly off; reset it with a
-            // double-click.)
-            self.log_static(path, &rerun::Transform3D::from_scale(cell as f32));
-        }
+    /// A north-up picture of the grid (RGB or RGBA by `color`, `w` × `h`
+    /// px of `cell` m), logged as tiles placed in meters, each only when it
+    /// changed ([`pictures`]).
+    #[allow(clippy::too_many_arguments)]
+    fn log_grid_image(
+        &mut self,
+        path: &'static str,
+        raw: &[u8],
+        [w, h]: [u32; 2],
+        color: image::ExtendedColorType,
+        draw: f32,
+        cell: f64,
+        static_: bool,
+    ) {
+        let mut pic = self
+            .pictures
+            .remove(path)
+            .unwrap_or_else(|| pictures::Picture::new(path, w as usize, h as usize, cell, draw));
+        let r = pic.log(&self.rec, raw, color, static_).map(|_| ());
+        self.pictures.insert(path, pic);
+        self.ok(r);
+    }
+
+    fn log_rgb(&mut self, path: &'static str, img: &RgbImage, draw: f32, cell: f64, static_: bool) {
+        let size = [img.width(), img.height()];
+        let color = image::ExtendedColorType::Rgb8;
+        self.log_grid_image(path, img.as_raw(), size, color, draw, cell, static_);
+    }
+
+    fn log_rgba(
+        &mut self,
+        path: &'static str,
+        img: &RgbaImage,
+        draw: f32,
+        cell: f64,
+        static_: bool,
+    ) {
+        let size = [img.width(), img.height()];
+        let color = image::ExtendedColorType::Rgba8;
+        self.log_grid_image(path, img.as_raw(), size, color, draw, cell, static_);
     }
 
     fn log_scenery(&mut self, sim: &Simulation) {
@@ -468,31 +492,25 @@ impl RerunObserver {
             north: a.truth.extent().x,
         };
         let f = self.f;
-        self.log_grid_image(
-            paths::IMAGERY,
-            png_rgb(&scenery.imagery),
-            order::IMAGERY,
-            h,
-            true,
-        );
-        self.log_grid_image(
+        self.log_rgb(paths::IMAGERY, &scenery.imagery, order::IMAGERY, h, true);
+        self.log_rgba(
             paths::MAP_PRIOR,
-            png_rgba(&mask_picture(&a.prior, [70, 50, 30, 150])),
+            &mask_picture(&a.prior, [70, 50, 30, 150]),
             order::PRIOR,
             h,
             true,
         );
-        self.log_grid_image(
+        self.log_rgba(
             paths::MAP_TRUTH,
-            png_rgba(&mask_picture(&a.truth, [120, 120, 120, 255])),
+            &mask_picture(&a.truth, [120, 120, 120, 255]),
             order::TRUTH,
             h,
             true,
         );
         let unseen = crate::map::unseen_land(&a.prior, &a.truth, 3.0);
-        self.log_grid_image(
+        self.log_rgba(
             paths::MAP_UNSEEN,
-            png_rgba(&mask_picture(&unseen, [125, 125, 125, 255])),
+            &mask_picture(&unseen, [125, 125, 125, 255]),
             order::TRUTH,
             h,
             true,
@@ -648,13 +666,7 @@ impl RerunObserver {
                 Rgba([0, 0, 0, 0])
             }
         });
-        self.log_grid_image(
-            paths::MAP_BELIEF,
-            png_rgba(&img),
-            order::BELIEF,
-            b.cell(),
-            false,
-        );
+        self.log_rgba(paths::MAP_BELIEF, &img, order::BELIEF, b.cell(), false);
     }
 
     /// Logs into the value layers, if set up.
@@ -676,18 +688,13 @@ impl RerunObserver {
         let water = |r: usize, c: usize| layers.is_level_set_water(r, c);
         let qmax = water_qmax(q, &water);
         self.log_values(|v, rec| v.level_set(rec, sim, qmax));
-        self.log_grid_image(
+        self.log_rgba(
             paths::LEVEL_SET,
-            png_rgba(&level_set_picture(q, &water, qmax)),
+            &level_set_picture(q, &water, qmax),
             order::LEVEL_SET,
             q.cell(),
             false,
         );
-        if q.cell() != 1.0 {
-            // Arrows are in meters: undo the picture's scale.
-            let inv = rerun::Transform3D::from_scale((1.0 / q.cell()) as f32);
-            self.log_static(paths::LEVEL_SET_GRADIENT, &inv);
-        }
         let spacing = 40.0;
         let step = (spacing / q.cell()).round().max(1.0) as usize;
         let mut origins = Vec::new();
@@ -1445,35 +1452,4 @@ fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: 
         }
         Rgba(c)
     })
-}
-
-fn png_rgb(img: &RgbImage) -> Vec<u8> {
-    png(
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgb8,
-    )
-}
-
-fn png_rgba(img: &RgbaImage) -> Vec<u8> {
-    png(
-        img.as_raw(),
-        img.width(),
-        img.height(),
-        image::ExtendedColorType::Rgba8,
-    )
-}
-
-/// PNG with fast compression: the maps are mostly flat colour, so this
-/// costs little size and a fraction of the default encoder's time (the
-/// belief map is re-encoded whenever sensed shore changes it).
-fn png(raw: &[u8], w: u32, h: u32, color: image::ExtendedColorType) -> Vec<u8> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut out = Vec::new();
-    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(raw, w, h, color)
-        .expect("PNG encoding into memory cannot fail");
-    out
 }

@@ -48,7 +48,16 @@ fn riverine_reaches_the_goal_and_the_recording_holds_the_contract() {
     assert_eq!(rec.rows(paths::PLAN_LOCAL), s.steps as usize);
     assert_eq!(rec.rows(paths::SENSOR_SCAN), s.steps as usize);
     // Q logged at the start and at each update, one marker set per update.
-    assert_eq!(rec.rows(paths::LEVEL_SET), 1 + s.level_set_updates as usize);
+    // (The riverine map is one picture tile; each computation changes it.)
+    let q_tile = format!("{}/tile_0_0", paths::LEVEL_SET);
+    assert_eq!(rec.rows(&q_tile), 1 + s.level_set_updates as usize);
+    assert_eq!(rec.picture_logs(paths::LEVEL_SET), rec.rows(&q_tile));
+    for layer in paths::PICTURES {
+        assert!(
+            present.contains(format!("{layer}/tile_0_0").as_str()),
+            "{layer}"
+        );
+    }
     assert_eq!(
         rec.rows(paths::LEVEL_SET_UPDATES),
         s.level_set_updates as usize

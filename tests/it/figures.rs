@@ -51,7 +51,7 @@ fn matching(d: &Decoded) -> &[String] {
 #[test]
 fn fig2_is_the_prior_level_set_with_its_global_path_and_arrows() {
     let d = figures().get(Figure::Fig2);
-    assert_eq!(d.rows(paths::LEVEL_SET), 1);
+    assert_eq!(d.picture_logs(paths::LEVEL_SET), 1);
     assert_eq!(d.rows(paths::LEVEL_SET_GRADIENT), 1);
     assert_eq!(d.rows(paths::PLAN_GLOBAL), 1);
     assert_eq!(d.rows(paths::PLAN_LOCAL), 0);
@@ -72,11 +72,11 @@ fn fig3_ends_on_a_failed_check_at_new_shore_on_the_old_level_set() {
     assert!(margin < 0.0, "{last}");
     assert!(max_angle > 90.0 || q_max > 0.0, "{last}");
     // Only the prior's level set: the update comes after the figure.
-    assert_eq!(d.rows(paths::LEVEL_SET), 1);
+    assert_eq!(d.picture_logs(paths::LEVEL_SET), 1);
     assert_eq!(d.rows(paths::LEVEL_SET_UPDATES), 0);
     // The trajectory shown is the rejected one; the shore was sensed.
     assert_eq!(d.rows(paths::PLAN_REJECTED), 1);
-    assert!(d.rows(paths::MAP_BELIEF) >= 2);
+    assert!(d.picture_logs(paths::MAP_BELIEF) >= 2);
     // Every earlier check passed (this is the first failure).
     let fails = matching(d).iter().filter(|t| t.starts_with("FAIL")).count();
     assert_eq!(fails, 1);
@@ -99,7 +99,7 @@ fn fig4_is_the_same_step_passing_after_exactly_one_more_update() {
     );
     assert!(number_after(pass, "margin=").unwrap() >= 0.0);
     // The level set of fig 3 plus exactly one update, marked once.
-    assert_eq!(d.rows(paths::LEVEL_SET), 2);
+    assert_eq!(d.picture_logs(paths::LEVEL_SET), 2);
     assert_eq!(d.boxes[paths::LEVEL_SET_UPDATES], vec![1]);
     // It ends at that step: one applied trajectory per step 0..=k.
     assert_eq!(d.rows(paths::PLAN_LOCAL), k as usize + 1);
@@ -131,9 +131,9 @@ fn fig5_passes_with_new_shore_in_range_and_no_update() {
         "{:?}",
         matching(d)
     );
-    assert_eq!(d.rows(paths::LEVEL_SET), 1);
+    assert_eq!(d.picture_logs(paths::LEVEL_SET), 1);
     assert_eq!(d.rows(paths::LEVEL_SET_UPDATES), 0);
-    assert!(d.rows(paths::MAP_BELIEF) >= 2);
+    assert!(d.picture_logs(paths::MAP_BELIEF) >= 2);
     assert_eq!(d.rows(paths::PLAN_LOCAL), m.circumvent_step as usize + 1);
 }
 
@@ -146,7 +146,10 @@ fn fig6_reaches_the_goal_without_collision_with_one_marker_per_update() {
     assert_eq!(s.collisions, 0);
     // The paper reports 2 updates; between 1 and 3 here.
     assert!((1..=3).contains(&s.level_set_updates), "{s:?}");
-    assert_eq!(d.rows(paths::LEVEL_SET), 1 + s.level_set_updates as usize);
+    assert_eq!(
+        d.picture_logs(paths::LEVEL_SET),
+        1 + s.level_set_updates as usize
+    );
     let markers = &d.boxes[paths::LEVEL_SET_UPDATES];
     assert_eq!(markers.len(), s.level_set_updates as usize);
     assert_eq!(*markers.last().unwrap(), s.level_set_updates as usize);

@@ -1,0 +1,486 @@
+//! Picture layers (the imagery, the prior, the truth, the unseen land, the
+//! belief, the level set) logged as tiles the viewer can show on a map of
+//! any size.
+//!
+//! The viewer uploads each image as one GPU texture and rejects one wider
+//! or taller than the GPU's limit ([`MAX_TEXTURE_PX`], 4096 here; rerun
+//! does no tiling or mipmaps), so a picture is cut into tiles of at most
+//! [`PICTURE_TILE_PX`] a side, each a PNG `EncodedImage` at `PATH/tile_R_C`
+//! (R from the north edge, C from the west edge), placed by a static
+//! `Transform3D` in the map view's frame exactly as the value tiles are
+//! ([`super::grids`]): tile (R, C) starts at picture column `x0`, row `y0`
+//! and is drawn at `cell · (x0, y0)`, scaled by `cell`. The tile at the
+//! north-west corner of a 1 m map needs no transform and gets none.
+//!
+//! A picture wider or taller than one tile also gets a downsampled
+//! **overview** at `PATH/overview`: at most [`OVERVIEW_PX`] on its long
+//! side, a box average (alpha-weighted, so a translucent mask keeps its
+//! colour), scaled by a static `Transform3D` so that it covers the map's
+//! extent exactly. It is drawn at [`OVERVIEW_DRAW_BELOW`] under its layer's
+//! tiles and under the value layers, so wherever the tiles load they cover
+//! it (the imagery tiles are opaque), and it is what remains when they do
+//! not. A picture that fits one tile (the built-in maps) is one tile and no
+//! overview: the same single PNG as before, at `PATH/tile_0_0`.
+//!
+//! An update (the belief, the level set) re-encodes every tile, compares
+//! the PNG bytes with the ones last logged (the encoder is deterministic
+//! and lossless, so equal bytes are equal pixels), and logs only the tiles
+//! that differ, and the overview only when some tile did.
+
+use image::ExtendedColorType;
+
+use super::grids::{tiles, Tile, MAX_TEXTURE_PX};
+
+/// The side of a picture tile, px. Half the viewer's texture limit, not the
+/// limit itself: a 2048² RGBA tile is 16 MB of texture, a 4096² one 64 MB, and
+/// an update re-logs a changed tile whole, so smaller tiles keep a local
+/// change (newly sensed shore) from re-sending a sixteenth of a 50 M-cell
+/// map; and the built-in maps (1700 × 600 px) still fit in one tile.
+pub const PICTURE_TILE_PX: usize = 2048;
+
+/// The overview's long side is at most this, px.
+pub const OVERVIEW_PX: usize = 2048;
+
+/// An overview is drawn this much below its layer's draw order: under
+/// every tile of every picture layer (at 0–4) and under the value layers
+/// (−5 to −1).
+pub const OVERVIEW_DRAW_BELOW: f32 = 20.0;
+
+/// The entity name of a picture's overview below its layer.
+pub const OVERVIEW: &str = "overview";
+
+const _: () = assert!(PICTURE_TILE_PX <= MAX_TEXTURE_PX && OVERVIEW_PX <= MAX_TEXTURE_PX);
+
+/// The overview of a `width` × `height` picture: every `factor` × `factor`
+/// block of pixels (clipped at the east and south edges) averaged into one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Overview {
+    /// Width, px.
+    pub width: usize,
+    /// Height, px.
+    pub height: usize,
+    /// Picture pixels per overview pixel along each axis.
+    pub factor: usize,
+}
+
+impl Overview {
+    /// The overview of a `width` × `height` picture, `None` when it fits in
+    /// one tile (it is then logged whole and needs none).
+    pub fn of(width: usize, height: usize) -> Option<Self> {
+        if width <= PICTURE_TILE_PX && height <= PICTURE_TILE_PX {
+            return None;
+        }
+        let factor = width.max(height).div_ceil(OVERVIEW_PX);
+        Some(Self {
+            width: width.div_ceil(factor),
+            height: height.div_ceil(factor),
+            factor,
+        })
+    }
+
+    /// The scale along x and y that makes the overview cover the
+    /// `width` × `height` picture of `cell`-meter pixels: its extent, m,
+    /// divided by the overview's pixels (the last block may be clipped, so
+    /// this is not quite `factor · cell`).
+    pub fn scale(&self, width: usize, height: usize, cell: f64) -> [f64; 2] {
+        [
+            width as f64 * cell / self.width as f64,
+            height as f64 * cell / self.height as f64,
+        ]
+    }
+
+    /// The overview of `raw` (`channels` bytes a pixel, row by row from the
+    /// north edge): a box average; with 4 channels the colour is weighted
+    /// by alpha, so transparent pixels do not darken a translucent mask.
+    pub fn downsample(&self, raw: &[u8], width: usize, height: usize, channels: usize) -> Vec<u8> {
+        let k = self.factor;
+        let mut out = Vec::with_capacity(self.width * self.height * channels);
+        for oy in 0..self.height {
+            for ox in 0..self.width {
+                let (xs, ys) = (
+                    ox * k..((ox + 1) * k).min(width),
+                    oy * k..((oy + 1) * k).min(height),
+                );
+                let mut sum = [0u64; 4];
+                let mut n = 0u64;
+                for y in ys {
+                    for x in xs.clone() {
+                        let p = &raw[(y * width + x) * channels..][..channels];
+                        n += 1;
+                        if channels == 4 {
+                            let a = p[3] as u64;
+                            for c in 0..3 {
+                                sum[c] += p[c] as u64 * a;
+                            }
+                            sum[3] += a;
+                        } else {
+                            for c in 0..channels {
+                                sum[c] += p[c] as u64;
+                            }
+                        }
+                    }
+                }
+                if channels == 4 {
+                    let a = sum[3];
+                    for c in sum.iter().take(3) {
+                        out.push(if a == 0 { 0 } else { ((c + a / 2) / a) as u8 });
+                    }
+                    out.push(((a + n / 2) / n) as u8);
+                } else {
+                    out.extend(sum.iter().take(channels).map(|c| ((c + n / 2) / n) as u8));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The pixels of `tile` cut from `raw` (`channels` bytes a pixel, `width`
+/// pixels a row), row by row.
+pub fn crop(raw: &[u8], width: usize, channels: usize, tile: &Tile) -> Vec<u8> {
+    let mut out = Vec::with_capacity(tile.w * tile.h * channels);
+    for y in tile.y0..tile.y0 + tile.h {
+        let s = (y * width + tile.x0) * channels;
+        out.extend_from_slice(&raw[s..s + tile.w * channels]);
+    }
+    out
+}
+
+/// PNG with fast compression: the maps are mostly flat colour, so this
+/// costs little size and a fraction of the default encoder's time (the
+/// belief map is re-encoded whenever sensed shore changes it).
+pub fn png(raw: &[u8], w: u32, h: u32, color: ExtendedColorType) -> Vec<u8> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(raw, w, h, color)
+        .expect("PNG encoding into memory cannot fail");
+    out
+}
+
+/// One picture layer logged as tiles (and an overview) under `path`.
+#[derive(Clone, Debug)]
+pub struct Picture {
+    path: &'static str,
+    width: usize,
+    height: usize,
+    cell: f64,
+    draw: f32,
+    tiles: Vec<Tile>,
+    /// Per tile, the PNG last logged.
+    last: Vec<Option<Vec<u8>>>,
+    overview: Option<Overview>,
+    /// The placements have been logged.
+    placed: bool,
+}
+
+impl Picture {
+    /// A `width` × `height` picture of `cell`-meter pixels at `path`, drawn
+    /// at `draw`, nothing logged yet.
+    pub fn new(path: &'static str, width: usize, height: usize, cell: f64, draw: f32) -> Self {
+        let tiles = tiles(width, height, PICTURE_TILE_PX);
+        Self {
+            path,
+            width,
+            height,
+            cell,
+            draw,
+            last: vec![None; tiles.len()],
+            tiles,
+            overview: Overview::of(width, height),
+            placed: false,
+        }
+    }
+
+    /// The tiles.
+    pub fn tiles(&self) -> &[Tile] {
+        &self.tiles
+    }
+
+    /// The overview, when the picture needs more than one tile.
+    pub fn overview(&self) -> Option<Overview> {
+        self.overview
+    }
+
+    /// Logs the tiles of `raw` (the picture, RGB or RGBA by `color`, row by
+    /// row from the north edge) whose PNG differs from the one last logged
+    /// (all of them the first time), the overview when any did, and the
+    /// placements once; static when `static_`. Returns the tiles logged.
+    pub fn log(
+        &mut self,
+        rec: &rerun::RecordingStream,
+        raw: &[u8],
+        color: ExtendedColorType,
+        static_: bool,
+    ) -> rerun::RecordingStreamResult<usize> {
+        let channels = match color {
+            ExtendedColorType::Rgb8 => 3,
+            ExtendedColorType::Rgba8 => 4,
+            other => panic!("picture layers are RGB8 or RGBA8, not {other:?}"),
+        };
+        assert_eq!(
+            raw.len(),
+            self.width * self.height * channels,
+            "{}",
+            self.path
+        );
+        let h = self.cell;
+        if !self.placed {
+            self.placed = true;
+            for t in &self.tiles {
+                if (t.x0, t.y0) == (0, 0) && h == 1.0 {
+                    continue; // where it is drawn untransformed
+                }
+                let at = [(t.x0 as f64 * h) as f32, (t.y0 as f64 * h) as f32, 0.0];
+                rec.log_static(
+                    format!("{}/{}", self.path, t.name()),
+                    &rerun::Transform3D::from_translation_scale(
+                        at,
+                        rerun::Scale3D::uniform(h as f32),
+                    ),
+                )?;
+            }
+            if let Some(o) = self.overview {
+                let [sx, sy] = o.scale(self.width, self.height, h);
+                rec.log_static(
+                    format!("{}/{OVERVIEW}", self.path),
+                    &rerun::Transform3D::from_scale([sx as f32, sy as f32, 1.0]),
+                )?;
+            }
+        }
+        let mut logged = 0;
+        for (k, t) in self.tiles.iter().enumerate() {
+            let png = png(
+                &crop(raw, self.width, channels, t),
+                t.w as u32,
+                t.h as u32,
+                color,
+            );
+            if self.last[k].as_ref() == Some(&png) {
+                continue;
+            }
+            logged += 1;
+            log_png(
+                rec,
+                &format!("{}/{}", self.path, t.name()),
+                png.clone(),
+                self.draw,
+                static_,
+            )?;
+            self.last[k] = Some(png);
+        }
+        if let (Some(o), true) = (self.overview, logged > 0) {
+            let small = o.downsample(raw, self.width, self.height, channels);
+            let png = png(&small, o.width as u32, o.height as u32, color);
+            let draw = self.draw - OVERVIEW_DRAW_BELOW;
+            log_png(
+                rec,
+                &format!("{}/{OVERVIEW}", self.path),
+                png,
+                draw,
+                static_,
+            )?;
+        }
+        Ok(logged)
+    }
+}
+
+fn log_png(
+    rec: &rerun::RecordingStream,
+    path: &str,
+    png: Vec<u8>,
+    draw: f32,
+    static_: bool,
+) -> rerun::RecordingStreamResult<()> {
+    // Opaque as drawn: the viewer's default opacity for colour images is
+    // ½ in a view that also shows depth images (the value layers).
+    let img = rerun::EncodedImage::from_file_contents(png)
+        .with_media_type(rerun::MediaType::PNG)
+        .with_opacity(1.0)
+        .with_draw_order(draw);
+    if static_ {
+        rec.log_static(path, &img)
+    } else {
+        rec.log(path, &img)
+    }
+}
+
+/// The picture the tiles `(row, col, png)` make up, pixel for pixel (what
+/// [`Picture::log`] cut), or why not: tiles missing, of mismatched sizes,
+/// or not decodable.
+pub fn reassemble(
+    tiles: &[(usize, usize, Vec<u8>)],
+    src: &str,
+) -> anyhow::Result<image::RgbaImage> {
+    use anyhow::{bail, Context};
+    let rows = tiles.iter().map(|t| t.0 + 1).max().context("no tiles")?;
+    let cols = tiles.iter().map(|t| t.1 + 1).max().unwrap_or(0);
+    let mut grid: Vec<Option<image::RgbaImage>> = vec![None; rows * cols];
+    for (r, c, png) in tiles {
+        let img = crate::config::decode_picture(&format!("{src} tile {r} {c}"), png)?.to_rgba8();
+        grid[r * cols + c] = Some(img);
+    }
+    let at = |r: usize, c: usize| {
+        grid[r * cols + c]
+            .as_ref()
+            .with_context(|| format!("{src}: tile_{r}_{c} is missing"))
+    };
+    let widths: Vec<u32> = (0..cols)
+        .map(|c| at(0, c).map(|t| t.width()))
+        .collect::<Result<_, _>>()?;
+    let heights: Vec<u32> = (0..rows)
+        .map(|r| at(r, 0).map(|t| t.height()))
+        .collect::<Result<_, _>>()?;
+    let (w, h) = (widths.iter().sum::<u32>(), heights.iter().sum::<u32>());
+    let mut out = image::RgbaImage::new(w, h);
+    let mut y0 = 0;
+    for (r, &th) in heights.iter().enumerate() {
+        let mut x0 = 0;
+        for (c, &tw) in widths.iter().enumerate() {
+            let t = at(r, c)?;
+            if t.dimensions() != (tw, th) {
+                bail!(
+                    "{src}: tile_{r}_{c} is {}×{}, not {tw}×{th}",
+                    t.width(),
+                    t.height()
+                );
+            }
+            image::imageops::replace(&mut out, t, x0 as i64, y0 as i64);
+            x0 += tw;
+        }
+        y0 += th;
+    }
+    Ok(out)
+}
+
+/// `tile_R_C` → (R, C).
+pub fn parse_tile(name: &str) -> Option<(usize, usize)> {
+    let (r, c) = name.strip_prefix("tile_")?.split_once('_')?;
+    Some((r.parse().ok()?, c.parse().ok()?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn picture_tiles_cover_the_picture_once_within_the_texture_limit() {
+        for &(w, h) in &[
+            (1700, 600),
+            (2048, 2048),
+            (2049, 10),
+            (5000, 1200),
+            (10_000, 5000),
+            (20_000, 5000),
+        ] {
+            let p = Picture::new("x", w, h, 0.5, 0.0);
+            let mut hits = vec![0u8; w * h];
+            for t in p.tiles() {
+                assert!(t.w <= PICTURE_TILE_PX && t.h <= PICTURE_TILE_PX);
+                assert!(t.w <= MAX_TEXTURE_PX && t.h <= MAX_TEXTURE_PX);
+                for y in t.y0..t.y0 + t.h {
+                    for x in t.x0..t.x0 + t.w {
+                        hits[y * w + x] += 1;
+                    }
+                }
+            }
+            assert!(hits.iter().all(|&n| n == 1), "{w}×{h}");
+            let one = w <= PICTURE_TILE_PX && h <= PICTURE_TILE_PX;
+            assert_eq!(p.tiles().len() == 1, one, "{w}×{h}");
+            assert_eq!(p.overview().is_none(), one, "{w}×{h}");
+        }
+    }
+
+    #[test]
+    fn the_overview_fits_a_texture_and_covers_the_map_extent() {
+        for &(w, h, cell) in &[
+            (2049, 10, 1.0),
+            (5000, 1200, 1.0),
+            (10_000, 5000, 0.5),
+            (20_000, 5000, 1.0),
+            (4097, 4097, 2.0),
+            (12_345, 6_789, 0.25),
+        ] {
+            let o = Overview::of(w, h).unwrap();
+            assert!(o.width <= OVERVIEW_PX && o.height <= OVERVIEW_PX, "{o:?}");
+            assert!(o.width.max(o.height) * o.factor >= w.max(h));
+            // The blocks cover the picture, the last one not empty.
+            assert!(o.width * o.factor >= w && (o.width - 1) * o.factor < w);
+            assert!(o.height * o.factor >= h && (o.height - 1) * o.factor < h);
+            let [sx, sy] = o.scale(w, h, cell);
+            assert!((o.width as f64 * sx - w as f64 * cell).abs() < 1e-9);
+            assert!((o.height as f64 * sy - h as f64 * cell).abs() < 1e-9);
+            // As logged (f32), within a millimetre at 20 km.
+            assert!(
+                (o.width as f32 * sx as f32 - (w as f64 * cell) as f32).abs()
+                    < 1e-3 * (w as f32 * cell as f32) / 1e4
+            );
+        }
+        assert_eq!(Overview::of(2048, 2048), None);
+    }
+
+    #[test]
+    fn the_overview_averages_blocks_weighting_colour_by_alpha() {
+        let o = Overview {
+            width: 2,
+            height: 1,
+            factor: 2,
+        };
+        // 3 × 2 RGBA: block 0 = half opaque red, half transparent; block 1
+        // (clipped to one column) = opaque blue.
+        let px = |c: [u8; 4]| c.to_vec();
+        let raw: Vec<u8> = [
+            px([255, 0, 0, 255]),
+            px([0, 0, 0, 0]),
+            px([0, 0, 255, 255]),
+            px([255, 0, 0, 255]),
+            px([0, 0, 0, 0]),
+            px([0, 0, 255, 255]),
+        ]
+        .concat();
+        assert_eq!(
+            o.downsample(&raw, 3, 2, 4),
+            vec![255, 0, 0, 128, 0, 0, 255, 255]
+        );
+        let rgb: Vec<u8> = vec![
+            0, 0, 0, 100, 100, 100, 7, 7, 7, 200, 200, 200, 100, 100, 100, 7, 7, 7,
+        ];
+        assert_eq!(o.downsample(&rgb, 3, 2, 3), vec![100, 100, 100, 7, 7, 7]);
+    }
+
+    #[test]
+    fn cropped_tiles_reassemble_to_the_picture() {
+        let (w, h) = (4100, 2100);
+        let img = image::RgbaImage::from_fn(w, h, |x, y| {
+            image::Rgba([
+                (x % 251) as u8,
+                (y % 241) as u8,
+                ((x ^ y) % 256) as u8,
+                255 - (x % 7) as u8,
+            ])
+        });
+        let ts = tiles(w as usize, h as usize, PICTURE_TILE_PX);
+        assert_eq!(ts.len(), 6);
+        let pngs: Vec<_> = ts
+            .iter()
+            .map(|t| {
+                (
+                    t.row,
+                    t.col,
+                    png(
+                        &crop(img.as_raw(), w as usize, 4, t),
+                        t.w as u32,
+                        t.h as u32,
+                        ExtendedColorType::Rgba8,
+                    ),
+                )
+            })
+            .collect();
+        assert_eq!(reassemble(&pngs, "x").unwrap(), img);
+        let err = reassemble(&pngs[1..], "x").unwrap_err().to_string();
+        assert!(err.contains("tile_0_0 is missing"), "{err}");
+        assert_eq!(parse_tile("tile_12_3"), Some((12, 3)));
+        assert_eq!(parse_tile("overview"), None);
+    }
+}
