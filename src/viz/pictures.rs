@@ -123,7 +123,7 @@ impl Overview {
                 if channels == 4 {
                     let a = sum[3];
                     for c in sum.iter().take(3) {
-                        out.push(if a == 0 { 0 } else { ((c + a / 2) / a) as u8 });
+                        out.push((c + a / 2).checked_div(a).unwrap_or(0) as u8);
                     }
                     out.push(((a + n / 2) / n) as u8);
                 } else {

@@ -11,6 +11,7 @@ mod fork;
 mod grids;
 mod layers;
 mod levelset_incr;
+mod pictures;
 mod properties;
 mod reliability;
 mod signals;
