@@ -159,5 +159,5 @@ fn fig6_reaches_the_goal_without_collision_with_one_marker_per_update() {
         "{end}"
     );
     // The obstacles absent from the prior are in the recording (gray layer).
-    assert_eq!(d.rows(paths::MAP_UNSEEN), 1);
+    assert_eq!(d.picture_logs(paths::MAP_UNSEEN), 1);
 }
