@@ -2,9 +2,10 @@
 //!
 //! The map view shows north up and east right, in meters: a world position
 //! (north s, east e) is drawn at view coordinates (x, y) = (e, N − s), N the
-//! map's north extent (2-D views have y pointing down), so north-up pictures
-//! of the grid need no placement transform. (A transform would do, but the
-//! viewer sizes its default bounds from the untransformed PNG.)
+//! map's north extent (2-D views have y pointing down), so a north-up
+//! picture of the grid lies at the origin, one pixel per cell. The picture
+//! layers are logged as tiles ([`pictures`]), each placed there by a static
+//! transform (translation to its first pixel, scale = the cell size).
 //!
 //! Entity paths and timelines follow the recording contract in
 //! `ARCHITECTURE.md`; see [`crate::paths`].

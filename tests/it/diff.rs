@@ -220,7 +220,7 @@ fn diff_save_holds_both_runs_under_a_and_b_with_their_rows() {
             "{prefix}"
         );
         assert!(
-            comb.rows(&format!("{prefix}/world/imagery")) > 0,
+            comb.rows(&format!("{prefix}/world/imagery/tile_0_0")) > 0,
             "{prefix}"
         );
         for (path, n) in &rec.rows {
