@@ -198,19 +198,7 @@ impl Scenery {
         assets: Assets,
     ) -> anyhow::Result<(Simulation, Arc<Scenery>)> {
         let setup = scenario.setup()?;
-        let Assets {
-            imagery,
-            prior,
-            truth,
-            geo,
-        } = assets;
-        let scenery = Arc::new(Scenery {
-            scenario,
-            imagery,
-            fork: None,
-            geo,
-        });
-        Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
+        Ok(Self::built(setup, scenario, assets, None))
     }
 
     /// A branched run's simulation, started with `start`'s parameters,
@@ -223,6 +211,17 @@ impl Scenery {
         fork: ForkMeta,
     ) -> anyhow::Result<(Simulation, Arc<Scenery>)> {
         let setup = start.setup()?;
+        Ok(Self::built(setup, last, assets, Some(fork)))
+    }
+
+    /// The simulation of `setup` on `assets`' maps, and the scenery that
+    /// shows `scenario` (and the fork's origin, if any).
+    fn built(
+        setup: crate::sim::Setup,
+        scenario: Scenario,
+        assets: Assets,
+        fork: Option<ForkMeta>,
+    ) -> (Simulation, Arc<Scenery>) {
         let Assets {
             imagery,
             prior,
@@ -230,12 +229,12 @@ impl Scenery {
             geo,
         } = assets;
         let scenery = Arc::new(Scenery {
-            scenario: last,
+            scenario,
             imagery,
-            fork: Some(fork),
+            fork,
             geo,
         });
-        Ok((Simulation::new(setup, Maps { prior, truth }), scenery))
+        (Simulation::new(setup, Maps { prior, truth }), scenery)
     }
 }
 
