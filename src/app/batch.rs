@@ -239,15 +239,7 @@ pub fn batch(a: BatchArgs) -> Result<ExitCode, Failure> {
         )));
     }
     // In run order, replacing the streamed file in one rename.
-    let tmp = a.csv.with_file_name(format!(
-        "{}.{}.partial",
-        a.csv.file_name().unwrap_or_default().to_string_lossy(),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, batch::csv(&rows))
-        .and_then(|()| std::fs::rename(&tmp, &a.csv))
-        .with_context(|| format!("writing {}", a.csv.display()))
-        .map_err(Failure::Runtime)?;
+    super::runs::write_text(&a.csv, &batch::csv(&rows))?;
     let agg = Aggregate::of(&rows);
     outln!("\n{}\nrows: {}", agg.table(), a.csv.display());
     if let Some(dir) = &a.save_failures {

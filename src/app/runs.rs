@@ -100,7 +100,7 @@ pub(super) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(
 /// Writes `text` whole: under a partial name renamed into place, so a
 /// signal (which ends the process at once outside a run) never leaves half
 /// a file.
-fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
+pub(super) fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
     let tmp = partial_path(path);
     std::fs::write(&tmp, text)
         .and_then(|()| sinks::publish(path))
