@@ -277,6 +277,11 @@ pub fn figures(out: &Path, spec: &str, memory_limit: Option<&str>) -> Result<Exi
         .with_context(|| format!("creating {}", out.display()))
         .map_err(Failure::Runtime)?;
     let path = |f: Figure| out.join(format!("{}.rrd", f.name()));
+    let remove_partials = || {
+        for f in Figure::ALL {
+            let _ = std::fs::remove_file(sinks::partial_path(&path(f)));
+        }
+    };
     // A signal while the figures are written stops the run; the partial
     // files are then removed (figures of a run cut short would show other
     // moments than their captions say).
@@ -288,9 +293,7 @@ pub fn figures(out: &Path, spec: &str, memory_limit: Option<&str>) -> Result<Exi
         Ok(rec)
     });
     if super::signals::stopped() {
-        for f in Figure::ALL {
-            let _ = std::fs::remove_file(sinks::partial_path(&path(f)));
-        }
+        remove_partials();
         outln!(
             "interrupted ({}): no figures written",
             super::signals::name()
@@ -300,9 +303,7 @@ pub fn figures(out: &Path, spec: &str, memory_limit: Option<&str>) -> Result<Exi
     drop(writing);
     let report = report.map_err(Failure::Runtime)?;
     if let Some((f, e)) = writes.iter().find_map(|(f, w)| w.error().map(|e| (f, e))) {
-        for f in Figure::ALL {
-            let _ = std::fs::remove_file(sinks::partial_path(&path(f)));
-        }
+        remove_partials();
         return Err(Failure::Runtime(anyhow::anyhow!(
             "recording {} failed: {e}",
             f.name()
