@@ -112,8 +112,6 @@ pub const LAYERS: &[Layer] = &[
         Phase::Resident,
     ),
     layer("level set Q, f64", F64, Phase::Resident),
-    layer("upwind gradient dQ/ds, f64", F64, Phase::Resident),
-    layer("upwind gradient dQ/de, f64", F64, Phase::Resident),
     layer(
         "the level set's f32 copy of its slowness",
         F32,
@@ -129,8 +127,6 @@ pub const LAYERS: &[Layer] = &[
         Phase::Recompute,
     ),
     layer("new level set Q, f64", F64, Phase::Recompute),
-    layer("new gradient dQ/ds, f64", F64, Phase::Recompute),
-    layer("new gradient dQ/de, f64", F64, Phase::Recompute),
     layer("new f32 slowness copy", F32, Phase::Recompute),
     // The march's narrow band (levelset::band) holds 16-byte BandKey
     // entries for the cells queued and not yet accepted. The code does not
@@ -494,14 +490,14 @@ mod tests {
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
         // The counts, by hand from the types: prior, truth, belief land 1
-        // each; masses 12; near and q 4 each; slowness 8; Q and its two
-        // gradients 8 each; the f32 slowness copy 4.
-        assert_eq!(bytes_per_cell(Phase::Resident), 3 + 12 + 8 + 8 + 24 + 4);
-        // The new slowness, Q and gradients, f32 copy, and the band.
-        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 24 + 4 + 16);
+        // each; masses 12; near and q 4 each; slowness 8; Q 8; the f32
+        // slowness copy 4.
+        assert_eq!(bytes_per_cell(Phase::Resident), 3 + 12 + 8 + 8 + 8 + 4);
+        // The new slowness, Q, f32 copy, and the band.
+        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 8 + 4 + 16);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, 59 + 52);
+        assert_eq!(plain, 43 + 36);
         // Recorded: the imagery (3), the value layers' copies (12) and
         // Rerun's queue of their first logging (12).
         assert_eq!(

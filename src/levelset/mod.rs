@@ -10,8 +10,11 @@
 //!   exact bucketed priority queue and the grid is padded, 9 bytes a cell;
 //!   this is about 2.5× the speed of the textbook binary heap, with the
 //!   same result bit for bit (see `Marcher` and `Band` in the source).
-//! - [`LevelSet`] holds Q together with per-cell upwind gradients, samples
-//!   both bilinearly and follows `−∇Q` to produce the global path.
+//! - [`LevelSet`] holds Q (8 bytes a cell, and nothing else per cell but
+//!   the slowness it was marched on); the per-cell upwind gradients are
+//!   computed from Q's neighbours where they are read
+//!   ([`LevelSet::cell_gradient`]). It samples Q and the gradients
+//!   bilinearly and follows `−∇Q` to produce the global path.
 //! - [`LevelSet::update`] (and [`LevelSet::update_in_place`]) bring a level
 //!   set to a changed map exactly — the same bits as a full
 //!   [`LevelSet::compute`] — recomputing only the cells whose value can
@@ -35,7 +38,7 @@ use crate::grid::{Grid, Pos};
 
 use march::march;
 use repair::{changed_q_cells, fast_marching_repair, scan_maps};
-use sample::{clamped_cell, upwind_derivative, upwind_gradients};
+use sample::{clamped_cell, upwind_derivative};
 
 /// Accuracy of the upwind finite differences used by [`fast_marching`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -142,15 +145,14 @@ pub struct UpdateStats {
     pub full_recompute: Option<Fallback>,
 }
 
-/// The level set Q (cost-to-go to a goal) with its upwind gradient.
+/// The level set Q (cost-to-go to a goal). Its per-cell upwind gradient is
+/// a function of Q's 4-neighbours ([`LevelSet::cell_gradient`]), computed
+/// where it is read rather than stored: two more f64 grids would double the
+/// level set's memory on a large map, for a few loads a sample.
 #[derive(Clone, Debug)]
 pub struct LevelSet {
     /// Q per cell (cost units), `+∞` where unreachable.
     q: Grid<f64>,
-    /// Upwind `∂Q/∂s` (north) per cell.
-    grad_s: Grid<f64>,
-    /// Upwind `∂Q/∂e` (east) per cell.
-    grad_e: Grid<f64>,
     /// Center of the source (goal) cell.
     source: Pos,
     /// Slowness per cell (when known): the gradient at a point blends only
@@ -212,10 +214,9 @@ impl LevelSet {
 
     /// The level set of `new_slowness` for the same goal, from this one
     /// (computed on `old_slowness`): equal to
-    /// `LevelSet::compute(new_slowness, goal)` bit for bit — Q, gradient
-    /// grids and everything sampled from them — but only the cells whose
-    /// value can change are recomputed, and the gradients only around the
-    /// cells whose Q changed.
+    /// `LevelSet::compute(new_slowness, goal)` bit for bit — Q and
+    /// everything sampled from it — but only the cells whose value can
+    /// change are recomputed.
     ///
     /// The repair replays the fast march restricted to a region R with
     /// every other cell frozen at its old value and acceptance time (an
@@ -337,32 +338,6 @@ impl LevelSet {
             Ok(r) => r,
             Err(reason) => return full(self, reason, changed.len()),
         };
-        let (rows, cols) = (self.q.rows(), self.q.cols());
-        let q = self.q.data();
-        let (gs, ge) = (self.grad_s.data_mut(), self.grad_e.data_mut());
-        // Upwind gradients read one neighbour each way: recompute them over
-        // each row's span of changed cells and their 4-neighbours, in order.
-        let mut spans = vec![(usize::MAX, 0usize); rows];
-        for &k in &changed_q {
-            let (i, j) = (k / cols, k % cols);
-            let widen = |s: &mut (usize, usize), lo: usize, hi: usize| {
-                *s = (s.0.min(lo), s.1.max(hi));
-            };
-            widen(&mut spans[i], j.saturating_sub(1), (j + 1).min(cols - 1));
-            if i >= 1 {
-                widen(&mut spans[i - 1], j, j);
-            }
-            if i + 1 < rows {
-                widen(&mut spans[i + 1], j, j);
-            }
-        }
-        for (i, &(lo, hi)) in spans.iter().enumerate() {
-            for j in lo..=hi.min(cols - 1) {
-                let c = i * cols + j;
-                gs[c] = upwind_derivative(q, c, i, rows, cols, h);
-                ge[c] = upwind_derivative(q, c, j, cols, 1, h);
-            }
-        }
         if let Some(copy) = &mut self.slowness {
             for &k in &changed {
                 copy[k] = new_slowness.data()[k] as f32;
@@ -381,7 +356,7 @@ impl LevelSet {
         }
     }
 
-    /// Wraps an already computed Q and builds its gradient grids; the source
+    /// Wraps an already computed Q; the source
     /// is the center of the first cell with the smallest Q.
     ///
     /// ```
@@ -413,13 +388,10 @@ impl LevelSet {
         Self::from_parts(q, source)
     }
 
-    /// Builds the gradient grids of `q` and stores `source`.
+    /// Wraps `q` with its `source`.
     fn from_parts(q: Grid<f64>, source: Pos) -> LevelSet {
-        let (grad_s, grad_e) = upwind_gradients(&q);
         LevelSet {
             q,
-            grad_s,
-            grad_e,
             source,
             slowness: None,
             march: None,
@@ -431,9 +403,50 @@ impl LevelSet {
         &self.q
     }
 
-    /// The per-cell upwind gradient grids `(∂Q/∂s, ∂Q/∂e)`.
-    pub fn gradient_grids(&self) -> (&Grid<f64>, &Grid<f64>) {
-        (&self.grad_s, &self.grad_e)
+    /// The upwind gradient `(∂Q/∂s, ∂Q/∂e)` of cell `(i, j)`: along each
+    /// axis, `±(Q − Q_nb)/h` towards the lower 4-neighbour when that is below
+    /// Q here (signed to point uphill), else 0; 0 on unreachable cells and
+    /// off the grid.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// // Q = distance east of column 0 on a 1 m grid.
+    /// let q = Grid::from_vec(1, 4, 1.0, vec![0.0, 1.0, 2.0, 3.0]).unwrap();
+    /// let ls = LevelSet::from_q(q);
+    /// assert_eq!(ls.cell_gradient(0, 2), (0.0, 1.0));
+    /// assert_eq!(ls.cell_gradient(0, 0), (0.0, 0.0));
+    /// ```
+    pub fn cell_gradient(&self, i: usize, j: usize) -> (f64, f64) {
+        let (rows, cols) = (self.q.rows(), self.q.cols());
+        if i >= rows || j >= cols {
+            return (0.0, 0.0);
+        }
+        self.gradient_at(i * cols + j)
+    }
+
+    /// Every cell's [`LevelSet::cell_gradient`] as two grids `(∂Q/∂s,
+    /// ∂Q/∂e)`, newly allocated (16 bytes a cell: for tests and exports, not
+    /// for the planner's hot paths).
+    pub fn gradient_grids(&self) -> (Grid<f64>, Grid<f64>) {
+        let (rows, cols, h) = (self.q.rows(), self.q.cols(), self.q.cell());
+        let (gs, ge): (Vec<f64>, Vec<f64>) = (0..self.q.len()).map(|k| self.gradient_at(k)).unzip();
+        let grid =
+            |v| Grid::from_vec(rows, cols, h, v).unwrap_or_else(|| Grid::new(rows, cols, h, 0.0));
+        (grid(gs), grid(ge))
+    }
+
+    /// [`LevelSet::cell_gradient`] of the cell at flat index `k` (in the
+    /// grid).
+    #[inline]
+    fn gradient_at(&self, k: usize) -> (f64, f64) {
+        let (rows, cols, h) = (self.q.rows(), self.q.cols(), self.q.cell());
+        let (i, j) = (k / cols, k % cols);
+        let q = self.q.data();
+        (
+            upwind_derivative(q, k, i, rows, cols, h),
+            upwind_derivative(q, k, j, cols, 1, h),
+        )
     }
 
     /// The center of the source (goal) cell, where `Q = 0`.

@@ -119,22 +119,6 @@ pub(super) fn upwind_derivative(
     }
 }
 
-/// The per-cell upwind gradient grids `(∂Q/∂s, ∂Q/∂e)` of `q`.
-pub(super) fn upwind_gradients(q: &Grid<f64>) -> (Grid<f64>, Grid<f64>) {
-    let (rows, cols, h) = (q.rows(), q.cols(), q.cell());
-    let data = q.data();
-    let mut gs = Vec::with_capacity(data.len());
-    let mut ge = Vec::with_capacity(data.len());
-    for k in 0..data.len() {
-        let (i, j) = (k / cols, k % cols);
-        gs.push(upwind_derivative(data, k, i, rows, cols, h));
-        ge.push(upwind_derivative(data, k, j, cols, 1, h));
-    }
-    let grid =
-        |v| Grid::from_vec(rows, cols, h, v).unwrap_or_else(|| Grid::new(rows, cols, h, 0.0));
-    (grid(gs), grid(ge))
-}
-
 impl LevelSet {
     /// The terminal cost W(p) the optimizer minimizes: Q interpolated
     /// bilinearly between cell centers (clamped at the border) **within one
@@ -196,7 +180,7 @@ impl LevelSet {
             let own = self.q.idx(r, c);
             if pt.corners.iter().any(|&k| f[k] != f[own]) {
                 let h = self.q.cell();
-                let (gs, ge) = (self.grad_s.data()[own], self.grad_e.data()[own]);
+                let (gs, ge) = self.gradient_at(own);
                 let cols = self.q.cols();
                 for (val, &k) in v.iter_mut().zip(&pt.corners) {
                     if f[k] != f[own] {
@@ -290,12 +274,21 @@ impl LevelSet {
         if self.q.is_empty() {
             return Vector2::zeros();
         }
-        let (gs, ge) = (self.grad_s.data(), self.grad_e.data());
         let corners = bilinear_corners(&self.q, p);
+        let grads = corners.map(|(k, w)| {
+            if w != 0.0 {
+                self.gradient_at(k)
+            } else {
+                (0.0, 0.0)
+            }
+        });
         let blend = |keep: &dyn Fn(usize) -> bool| {
             let (mut g, mut wsum) = (Vector2::zeros(), 0.0);
-            for &(k, w) in corners.iter().filter(|(k, w)| *w != 0.0 && keep(*k)) {
-                g += Vector2::new(gs[k], ge[k]) * w;
+            for (&(k, w), &(gs, ge)) in corners.iter().zip(&grads) {
+                if w == 0.0 || !keep(k) {
+                    continue;
+                }
+                g += Vector2::new(gs, ge) * w;
                 wsum += w;
             }
             (g, wsum)

@@ -634,8 +634,9 @@ fn check_update(ls: &LevelSet, old: &Grid<f64>, new: &Grid<f64>, goal: Pos) -> U
     let (up, stats) = ls.update(old, new);
     let full = LevelSet::compute(new, goal);
     assert!(same_bits(up.q(), full.q()), "{stats:?}");
-    assert!(same_bits(&up.grad_s, &full.grad_s), "{stats:?}");
-    assert!(same_bits(&up.grad_e, &full.grad_e), "{stats:?}");
+    let ((us, ue), (fs, fe)) = (up.gradient_grids(), full.gradient_grids());
+    assert!(same_bits(&us, &fs), "{stats:?}");
+    assert!(same_bits(&ue, &fe), "{stats:?}");
     assert_eq!(up.slowness, full.slowness);
     assert_eq!(up.source, full.source);
     stats

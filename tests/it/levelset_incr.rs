@@ -180,8 +180,8 @@ fn assert_same_level_set(up: &LevelSet, full: &LevelSet, samples: &[Pos], what: 
     let diff = differing_bits(up.q(), full.q());
     assert_eq!(diff, 0, "{what}: {diff} cells of Q differ in their bits");
     let ((us, ue), (fs, fe)) = (up.gradient_grids(), full.gradient_grids());
-    assert_eq!(differing_bits(us, fs), 0, "{what}: ∂Q/∂s");
-    assert_eq!(differing_bits(ue, fe), 0, "{what}: ∂Q/∂e");
+    assert_eq!(differing_bits(&us, &fs), 0, "{what}: ∂Q/∂s");
+    assert_eq!(differing_bits(&ue, &fe), 0, "{what}: ∂Q/∂e");
     assert_eq!(up.source(), full.source(), "{what}");
     for &p in samples {
         let (a, b) = (up.value(p), full.value(p));
