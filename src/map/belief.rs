@@ -166,12 +166,49 @@ impl Default for FusionParams {
     }
 }
 
+/// Side of the square tiles the belief stores its fused masses in, cells.
+const TILE: usize = 64;
+
 /// The fused occupancy map: a [`Mass`] per cell and its land/water class.
-#[derive(Clone, Debug, PartialEq)]
+///
+/// Every cell starts at the prior's mass for its class, one of two values,
+/// and only the cells the sensor has seen differ from it. So the masses are
+/// stored per [`TILE`] × [`TILE`] tile, allocated when evidence first falls
+/// in it; an untouched cell's mass is read from the prior class. On a large
+/// map, where the sensor sweeps a narrow band along the track, that is a
+/// small part of the 12 bytes a cell a full grid of masses would take
+/// (issue 15); the masses, and so every class, are the same bits.
+#[derive(Clone, Debug)]
 pub struct Belief {
     params: FusionParams,
-    masses: Grid<Mass>,
+    /// The prior class of every cell (`true` = land), one bit a cell in
+    /// row-major order.
+    prior: Vec<u64>,
+    /// Tiles in row-major order (`tile_cols` a row): `None` until evidence
+    /// falls in the tile, then every mass of the tile, row-major, `TILE`
+    /// cells a row (cells past the grid's edge unused).
+    tiles: Vec<Option<Box<[Mass]>>>,
+    /// Tiles a row.
+    tile_cols: usize,
     land: Grid<bool>,
+}
+
+impl PartialEq for Belief {
+    /// Equal when the parameters and every cell's mass and class are.
+    fn eq(&self, other: &Self) -> bool {
+        let (rows, cols) = (self.land.rows(), self.land.cols());
+        self.params == other.params
+            && self.land == other.land
+            && (rows, cols) == (other.land.rows(), other.land.cols())
+            && (0..rows).all(|r| (0..cols).all(|c| self.mass(r, c) == other.mass(r, c)))
+    }
+}
+
+/// `bits` one bit each, in order (bit `k % 64` of word `k / 64`).
+fn pack_bits(bits: &[bool]) -> Vec<u64> {
+    bits.chunks(64)
+        .map(|w| w.iter().rev().fold(0u64, |acc, &b| acc << 1 | u64::from(b)))
+        .collect()
 }
 
 /// The class of a mass: land when its pignistic land probability exceeds ½.
@@ -193,29 +230,70 @@ impl Belief {
     /// assert_eq!(b.land(), &prior);
     /// ```
     pub fn from_prior(prior_land: &Grid<bool>, params: FusionParams) -> Belief {
-        let masses = prior_land.map(|&l| {
-            if l {
-                params.prior_land
-            } else {
-                params.prior_water
-            }
-        });
-        let land = masses.map(classify);
+        let (lw, ww) = (classify(&params.prior_land), classify(&params.prior_water));
+        let land = prior_land.map(|&l| if l { lw } else { ww });
+        let tile_cols = prior_land.cols().div_ceil(TILE);
+        let tile_rows = prior_land.rows().div_ceil(TILE);
         Belief {
             params,
-            masses,
+            prior: pack_bits(prior_land.data()),
+            tiles: vec![None; tile_rows * tile_cols],
+            tile_cols,
             land,
         }
+    }
+
+    /// The tile of cell `(r, c)` and the cell's index in it.
+    #[inline]
+    fn tile_of(&self, r: usize, c: usize) -> (usize, usize) {
+        (
+            (r / TILE) * self.tile_cols + c / TILE,
+            (r % TILE) * TILE + c % TILE,
+        )
+    }
+
+    /// The prior's mass of cell `(r, c)`.
+    #[inline]
+    fn prior_mass(&self, r: usize, c: usize) -> Mass {
+        let k = self.land.idx(r, c);
+        if self.prior[k / 64] >> (k % 64) & 1 == 1 {
+            self.params.prior_land
+        } else {
+            self.params.prior_water
+        }
+    }
+
+    /// The mass of cell `(r, c)`, which must be in the grid.
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::belief::{Belief, FusionParams};
+    /// let mut b = Belief::from_prior(&Grid::new(2, 2, 1.0, false), FusionParams::default());
+    /// assert_eq!(b.mass(1, 1), b.params().prior_water);
+    /// let hit = b.params().hit;
+    /// b.fuse(&[(1, 1, hit)]);
+    /// assert!(b.mass(1, 1).land > 0.5);
+    /// ```
+    #[inline]
+    pub fn mass(&self, r: usize, c: usize) -> Mass {
+        let (t, k) = self.tile_of(r, c);
+        match &self.tiles[t] {
+            Some(tile) => tile[k],
+            None => self.prior_mass(r, c),
+        }
+    }
+
+    /// Tiles of fused masses allocated so far, and the tiles of the grid.
+    pub fn tiles_allocated(&self) -> (usize, usize) {
+        (
+            self.tiles.iter().filter(|t| t.is_some()).count(),
+            self.tiles.len(),
+        )
     }
 
     /// The masses this map was built with.
     pub fn params(&self) -> &FusionParams {
         &self.params
-    }
-
-    /// The per-cell masses.
-    pub fn masses(&self) -> &Grid<Mass> {
-        &self.masses
     }
 
     /// The per-cell class (`true` = land, i.e. `p_land > ½`).
@@ -249,7 +327,7 @@ impl Belief {
     /// assert!(b.is_land(0, 1));
     /// ```
     pub fn fuse(&mut self, evidence: &[(usize, usize, Mass)]) -> Vec<(usize, usize)> {
-        let (rows, cols) = (self.masses.rows(), self.masses.cols());
+        let (rows, cols) = (self.land.rows(), self.land.cols());
         // (linear index, class before this call), in order of first appearance.
         let mut touched: Vec<(usize, bool)> = Vec::new();
         let mut seen = std::collections::HashSet::new();
@@ -257,11 +335,18 @@ impl Belief {
             if r >= rows || c >= cols {
                 continue;
             }
-            let i = self.masses.idx(r, c);
+            let i = self.land.idx(r, c);
             if seen.insert(i) {
                 touched.push((i, self.land.data()[i]));
             }
-            let cell = &mut self.masses.data_mut()[i];
+            let (t, k) = self.tile_of(r, c);
+            if self.tiles[t].is_none() {
+                self.tiles[t] = Some(self.new_tile(t));
+            }
+            let Some(tile) = self.tiles[t].as_mut() else {
+                unreachable!("allocated above")
+            };
+            let cell = &mut tile[k];
             *cell = combine(*cell, m).unwrap_or(m);
             let class = classify(cell);
             self.land.data_mut()[i] = class;
@@ -269,7 +354,24 @@ impl Belief {
         touched
             .into_iter()
             .filter(|&(i, before)| self.land.data()[i] != before)
-            .map(|(i, _)| self.masses.rc(i))
+            .map(|(i, _)| self.land.rc(i))
+            .collect()
+    }
+
+    /// Tile `t` filled with the prior's masses (cells past the grid's edge
+    /// hold the water mass, never read).
+    fn new_tile(&self, t: usize) -> Box<[Mass]> {
+        let (r0, c0) = ((t / self.tile_cols) * TILE, (t % self.tile_cols) * TILE);
+        let (rows, cols) = (self.land.rows(), self.land.cols());
+        (0..TILE * TILE)
+            .map(|k| {
+                let (r, c) = (r0 + k / TILE, c0 + k % TILE);
+                if r < rows && c < cols {
+                    self.prior_mass(r, c)
+                } else {
+                    self.params.prior_water
+                }
+            })
             .collect()
     }
 }
@@ -427,6 +529,50 @@ mod tests {
         let mut c = Belief::from_prior(&Grid::new(1, 1, 1.0, true), p);
         c.fuse(&[(0, 0, m(1.0, 0.0))]);
         assert_eq!(c.fuse(&[(0, 0, m(0.0, 1.0))]), vec![(0, 0)]);
-        assert_eq!(*c.masses().get(0, 0), m(0.0, 1.0));
+        assert_eq!(c.mass(0, 0), m(0.0, 1.0));
+    }
+
+    /// The tiled masses against a dense grid of masses updated by the same
+    /// rule: the same bits in every cell (the grid is not a multiple of the
+    /// tile, so edge tiles are partial), and tiles only where evidence fell.
+    #[test]
+    fn tiled_masses_equal_a_dense_grid_and_are_allocated_only_where_evidence_fell() {
+        let p = FusionParams::default();
+        let (rows, cols) = (150, 130);
+        let prior = Grid::from_vec(
+            rows,
+            cols,
+            1.0,
+            (0..rows * cols).map(|k| k.is_multiple_of(7)).collect(),
+        )
+        .unwrap();
+        let mut b = Belief::from_prior(&prior, p);
+        let mut dense = prior.map(|&l| if l { p.prior_land } else { p.prior_water });
+        assert_eq!(b.tiles_allocated(), (0, 3 * 3));
+        // Evidence along a band in the two southern tile rows, east edge
+        // included, some cells several times.
+        let ev: Vec<(usize, usize, Mass)> = (0..4000)
+            .map(|k: usize| {
+                let (r, c) = ((k * 37) % 100, (k * 53) % cols);
+                (r, c, if k.is_multiple_of(3) { p.hit } else { p.free })
+            })
+            .collect();
+        b.fuse(&ev);
+        for &(r, c, m) in &ev {
+            let cell = &mut dense.data_mut()[r * cols + c];
+            *cell = combine(*cell, m).unwrap_or(m);
+        }
+        for r in 0..rows {
+            for c in 0..cols {
+                let (got, want) = (b.mass(r, c), *dense.get(r, c));
+                assert_eq!(
+                    [got.land, got.water, got.unknown].map(f32::to_bits),
+                    [want.land, want.water, want.unknown].map(f32::to_bits),
+                    "({r}, {c})"
+                );
+                assert_eq!(b.is_land(r, c), classify(&want), "({r}, {c})");
+            }
+        }
+        assert_eq!(b.tiles_allocated(), (2 * 3, 3 * 3));
     }
 }

@@ -436,8 +436,8 @@ impl Values {
         let rows = self.rows;
         let q = &sim.layers().q;
         self.risk.log(rec, |x, y| *q.get(rows - 1 - y, x), reach)?;
-        let m = sim.belief().masses();
-        let at = |x: usize, y: usize| *m.get(rows - 1 - y, x);
+        let b = sim.belief();
+        let at = |x: usize, y: usize| b.mass(rows - 1 - y, x);
         self.land
             .log(rec, |x, y| f16::from_f32(at(x, y).land), within)?;
         self.water

@@ -150,10 +150,9 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     let land = assemble(&rec, paths::VALUES_LAND, cols, rows);
     let water = assemble(&rec, paths::VALUES_WATER, cols, rows);
     let unknown = assemble(&rec, paths::VALUES_UNKNOWN, cols, rows);
-    let masses = belief.masses();
     for r in 0..rows {
         for c in 0..cols {
-            let m = masses.get(r, c);
+            let m = belief.mass(r, c);
             let k = cell_pixel(r, c);
             let stored = [at(&land, k), at(&water, k), at(&unknown, k)];
             for (s, v) in stored.iter().zip([m.land, m.water, m.unknown]) {
@@ -165,7 +164,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
             assert!((sum - 1.0).abs() <= 3.0 * F16_REL, "({r}, {c}): sum {sum}");
         }
     }
-    let m = masses.get(shore.0, shore.1);
+    let m = belief.mass(shore.0, shore.1);
     assert!(m.land > 0.5, "{m:?}");
 
     // Updates re-log only what changed: the first log holds every tile,
