@@ -11,8 +11,11 @@
 //! picture column `x0 + x`, picture row `y0 + y`, drawn at
 //! `cell · (x0 + x, y0 + y)`.
 //!
-//! [`Tracker`] remembers what each tile last held, bit for bit, so an update
-//! logs only the tiles whose values changed.
+//! [`Tracker`] remembers a 64-bit hash (XXH3) of the bytes each tile last
+//! held, so an update logs only the tiles whose values changed, without
+//! keeping a copy of every layer (12 bytes a cell for the five layers, on a
+//! 50 M-cell map 600 MB): a changed tile goes unnoticed only if its new
+//! bytes hash to the old value, a chance of 2⁻⁶⁴ per tile and update.
 
 use half::f16;
 use rerun::datatypes::ChannelDatatype;
@@ -86,36 +89,24 @@ pub fn tiles(width: usize, height: usize, size: usize) -> Vec<Tile> {
     out
 }
 
-/// A value a tile can hold: compared by its bits, sent as little-endian
-/// bytes of a single-channel image.
+/// A value a tile can hold: sent (and compared, by the hash of the bytes)
+/// as little-endian bytes of a single-channel image.
 pub trait Texel: Copy {
-    /// The bit pattern compared to decide whether a value changed.
-    type Bits: Copy + Eq + std::fmt::Debug;
     /// The image channel type.
     const DATATYPE: ChannelDatatype;
-    /// The value's bits.
-    fn bits(self) -> Self::Bits;
     /// Appends the value's little-endian bytes.
     fn put(self, out: &mut Vec<u8>);
 }
 
 impl Texel for f32 {
-    type Bits = u32;
     const DATATYPE: ChannelDatatype = ChannelDatatype::F32;
-    fn bits(self) -> u32 {
-        self.to_bits()
-    }
     fn put(self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.to_le_bytes());
     }
 }
 
 impl Texel for f16 {
-    type Bits = u16;
     const DATATYPE: ChannelDatatype = ChannelDatatype::F16;
-    fn bits(self) -> u16 {
-        self.to_bits()
-    }
     fn put(self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.to_le_bytes());
     }
@@ -128,8 +119,9 @@ pub struct Tracker<T: Texel> {
     height: usize,
     size: usize,
     tiles: Vec<Tile>,
-    /// Per tile, its values (row-major) when last taken.
-    last: Vec<Option<Vec<T::Bits>>>,
+    /// Per tile, the hash of its values' bytes (row-major) when last taken.
+    last: Vec<Option<u64>>,
+    _texel: std::marker::PhantomData<T>,
 }
 
 impl<T: Texel> Tracker<T> {
@@ -143,6 +135,7 @@ impl<T: Texel> Tracker<T> {
             size,
             tiles,
             last,
+            _texel: std::marker::PhantomData,
         }
     }
 
@@ -174,30 +167,25 @@ impl<T: Texel> Tracker<T> {
         within: Option<[usize; 4]>,
     ) -> Vec<(Tile, Vec<T>)> {
         let mut out = Vec::new();
+        let mut buf = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
             let seen = self.last[k].is_some();
             if seen && within.is_some_and(|r| !tile.overlaps(r)) {
                 continue;
             }
-            let (xs, ys) = (tile.x0..tile.x0 + tile.w, tile.y0..tile.y0 + tile.h);
-            if let Some(old) = &self.last[k] {
-                // Compared in place: most tiles looked at did not change.
-                let mut old = old.iter();
-                let same = ys.clone().all(|y| {
-                    xs.clone()
-                        .all(|x| old.next().is_some_and(|a| *a == value(x, y).bits()))
-                });
-                if same {
-                    continue;
-                }
-            }
             let mut vals = Vec::with_capacity(tile.w * tile.h);
-            for y in ys {
-                for x in xs.clone() {
+            for y in tile.y0..tile.y0 + tile.h {
+                for x in tile.x0..tile.x0 + tile.w {
                     vals.push(value(x, y));
                 }
             }
-            self.last[k] = Some(vals.iter().map(|v| v.bits()).collect());
+            buf.clear();
+            vals.iter().for_each(|v| v.put(&mut buf));
+            let hash = xxhash_rust::xxh3::xxh3_64(&buf);
+            if self.last[k] == Some(hash) {
+                continue;
+            }
+            self.last[k] = Some(hash);
             out.push((*tile, vals));
         }
         out
