@@ -57,15 +57,63 @@ impl Default for Classifier {
 }
 
 /// Classifies a north-up picture into a land mask on the grid convention
-/// (row 0 = south). `true` = land.
+/// (row 0 = south). `true` = land: the blue-minus-green difference, box
+/// blurred, at or below `params.threshold`.
+///
+/// The separable blur is streamed: its first pass (along rows) is kept for
+/// the `2r + 1` picture rows the second pass (along columns) reads, not for
+/// the whole picture, so classifying takes the mask and a few rows of f64
+/// (the whole-picture passes held 24 bytes a cell, the peak of a large
+/// map's setup). The sums are taken in the same order as a whole-picture
+/// blur would, so the mask is the same bit for bit.
 pub fn classify(img: &RgbImage, cell: f64, params: &Classifier) -> Grid<bool> {
     let (w, h) = (img.width() as usize, img.height() as usize);
-    let diff: Vec<f64> = img.pixels().map(|p| p[2] as f64 - p[1] as f64).collect();
-    let blurred = box_blur(&diff, h, w, params.blur_radius);
     let mut land = Grid::new(h, w, cell, false);
+    if w == 0 || h == 0 {
+        return land;
+    }
+    let raw = img.as_raw();
+    let diff = |y: usize, x: usize| {
+        let p = &raw[3 * (y * w + x)..];
+        p[2] as f64 - p[1] as f64
+    };
+    let r = params.blur_radius;
+    let n = (2 * r + 1) as f64;
+    let window = 2 * r + 1;
+    // Slot y % window holds the first pass of picture row `held[slot]`.
+    let mut rows_pass = vec![0.0f64; window * w];
+    let mut held = vec![usize::MAX; window];
+    let mut blurred = vec![0.0f64; w];
     for py in 0..h {
-        for x in 0..w {
-            land.set(h - 1 - py, x, blurred[py * w + x] <= params.threshold);
+        if r == 0 {
+            for (x, b) in blurred.iter_mut().enumerate() {
+                *b = diff(py, x);
+            }
+        } else {
+            for k in 0..=2 * r {
+                let y = (py + k).saturating_sub(r).min(h - 1);
+                let slot = y % window;
+                if held[slot] != y {
+                    held[slot] = y;
+                    let out = &mut rows_pass[slot * w..(slot + 1) * w];
+                    for (x, o) in out.iter_mut().enumerate() {
+                        let s = (0..=2 * r).fold(0.0, |s, k| {
+                            s + diff(y, (x + k).saturating_sub(r).min(w - 1))
+                        });
+                        *o = s / n;
+                    }
+                }
+            }
+            for (x, b) in blurred.iter_mut().enumerate() {
+                let s = (0..=2 * r).fold(0.0, |s, k| {
+                    let y = (py + k).saturating_sub(r).min(h - 1);
+                    s + rows_pass[(y % window) * w + x]
+                });
+                *b = s / n;
+            }
+        }
+        for (x, &b) in blurred.iter().enumerate() {
+            land.set(h - 1 - py, x, b <= params.threshold);
         }
     }
     land
@@ -97,7 +145,9 @@ pub fn unseen_land(prior: &Grid<bool>, truth: &Grid<bool>, margin: f64) -> Grid<
     out
 }
 
-/// Separable box blur with clamped borders.
+/// Separable box blur with clamped borders, over the whole picture (the
+/// reference [`classify`]'s streamed blur is tested against).
+#[cfg(test)]
 fn box_blur(v: &[f64], rows: usize, cols: usize, r: usize) -> Vec<f64> {
     if r == 0 {
         return v.to_vec();
@@ -112,6 +162,7 @@ fn box_blur(v: &[f64], rows: usize, cols: usize, r: usize) -> Vec<f64> {
 
 /// One pass of the box blur: cell (i, j) becomes the mean of the
 /// `2r + 1` values at `at(i, j, k)`, k = 0 … 2r.
+#[cfg(test)]
 fn box_pass(
     v: &[f64],
     rows: usize,
@@ -320,6 +371,42 @@ mod tests {
         // (−55 + 25 + 25)/3 < 0 → land; one column further is water.
         let land = classify(&img, 1.0, &Classifier::default());
         assert!(*land.get(0, 5) && !*land.get(0, 6));
+    }
+
+    /// The streamed blur against the whole-picture one, on a noisy picture
+    /// at several radii and thresholds (including pictures narrower and
+    /// shorter than the blur window): the same mask, cell for cell.
+    #[test]
+    fn streamed_classification_equals_the_whole_picture_blur() {
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as u8
+        };
+        for &(w, h) in &[(37usize, 23usize), (3, 40), (40, 2), (1, 1)] {
+            let img = RgbImage::from_fn(w as u32, h as u32, |_, _| {
+                image::Rgb([next(), next(), next()])
+            });
+            for r in [0usize, 1, 2, 5] {
+                for t in [-3.0, 0.0, 0.5, 4.0 / 3.0] {
+                    let params = Classifier {
+                        threshold: t,
+                        blur_radius: r,
+                    };
+                    let land = classify(&img, 1.0, &params);
+                    let diff: Vec<f64> = img.pixels().map(|p| p[2] as f64 - p[1] as f64).collect();
+                    let blurred = box_blur(&diff, h, w, r);
+                    for py in 0..h {
+                        for x in 0..w {
+                            let want = blurred[py * w + x] <= t;
+                            assert_eq!(*land.get(h - 1 - py, x), want, "{w}×{h} r {r} t {t}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
