@@ -25,9 +25,12 @@
 //! (`8G`, `512M`, `75%` of the RAM). `batch` runs `--jobs` runs at once, so
 //! it checks `jobs × estimate` against the limit.
 //!
-//! The 64 Mpixel picture cap ([`crate::config::MAX_PICTURE_PIXELS`]) stays,
-//! checked first from the same header ([`Scenario::map_dimensions`]); the
-//! estimate is what can replace it as the map's limit (issue 15).
+//! **Pictures** have no fixed pixel cap (issue 15): a run's map is limited
+//! by this estimate alone, checked from the picture's header
+//! ([`Scenario::map_dimensions`]) before anything is decoded. A picture
+//! decoded outside a run's check (`levelset`, a recording's tiles) is
+//! refused when decoding it alone would need more than the limit in force
+//! ([`picture_pixel_cap`]).
 //!
 //! **Work.** The initial layers cost the cells times the near-land window
 //! (the distance transform looks `2R + 1` cells along each row, `R` the
@@ -375,10 +378,47 @@ pub const LIMIT_ENV: &str = "RHPLAN_MEMORY_LIMIT";
 /// The default limit's share of the machine's RAM, percent.
 pub const DEFAULT_PERCENT: u64 = 50;
 
+/// The limit the command's budget check resolved (see [`Limit::in_force`]).
+static IN_FORCE: std::sync::Mutex<Option<Limit>> = std::sync::Mutex::new(None);
+
+/// Bytes a pixel takes while a picture is decoded: the decoder's RGBA
+/// buffer and the RGB copy made from it, with room for the decoder's rows.
+pub const DECODE_BYTES_PER_PIXEL: u64 = 8;
+
+/// The most pixels a picture may have: decoding it, at
+/// [`DECODE_BYTES_PER_PIXEL`], must fit the limit in force.
+pub fn picture_pixel_cap() -> (u64, Limit) {
+    let limit = Limit::in_force();
+    (limit.bytes / DECODE_BYTES_PER_PIXEL, limit)
+}
+
 impl Limit {
+    /// The limit the latest [`Limit::resolve`] of this process found (the
+    /// command's `--memory-limit`), else the one without a flag
+    /// (`RHPLAN_MEMORY_LIMIT`, else the default), else — `/proc/meminfo`
+    /// unreadable — 4 GiB.
+    pub fn in_force() -> Limit {
+        if let Some(l) = IN_FORCE.lock().ok().and_then(|g| g.clone()) {
+            return l;
+        }
+        Limit::resolve(None).unwrap_or(Limit {
+            bytes: 4 << 30,
+            source: "4 GiB (the RAM is unknown)".into(),
+        })
+    }
+
     /// The limit `--memory-limit` (`flag`), else `RHPLAN_MEMORY_LIMIT`,
-    /// else [`DEFAULT_PERCENT`] of the RAM.
+    /// else [`DEFAULT_PERCENT`] of the RAM; it becomes the limit in force
+    /// ([`Limit::in_force`]).
     pub fn resolve(flag: Option<&str>) -> anyhow::Result<Limit> {
+        let limit = Self::resolved(flag)?;
+        if let Ok(mut g) = IN_FORCE.lock() {
+            *g = Some(limit.clone());
+        }
+        Ok(limit)
+    }
+
+    fn resolved(flag: Option<&str>) -> anyhow::Result<Limit> {
         let env = std::env::var(LIMIT_ENV)
             .ok()
             .filter(|v| !v.trim().is_empty());

@@ -1262,7 +1262,7 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
         if std::path::Path::new(src).is_dir() {
             bail!("{src} is a directory, not a picture");
         }
-        crate::input::read_regular(std::path::Path::new(src), "picture", MAX_PICTURE_BYTES)?
+        crate::input::read_regular(std::path::Path::new(src), "picture", max_picture_bytes())?
     };
     decode_picture(src, &bytes)
 }
@@ -1272,9 +1272,9 @@ fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
 impl Scenario {
     /// The imagery's width and height in pixels (= grid columns and rows),
     /// read from the picture's header alone (PNG IHDR, JPEG SOF); a
-    /// generated river's from its spec. A picture over
-    /// [`MAX_PICTURE_PIXELS`] is an error here already, with the message
-    /// decoding gives. `None` when the header cannot be read: then
+    /// generated river's from its spec. There is no pixel cap here: the
+    /// memory estimate of the run is the map's limit. `None` when the
+    /// header cannot be read: then
     /// [`Scenario::load_assets`] refuses the picture, with the reason,
     /// before it decodes anything.
     pub fn map_dimensions(&self) -> anyhow::Result<Option<(u32, u32)>> {
@@ -1338,15 +1338,8 @@ impl Scenario {
         self.checked_dimensions(w, h).map(Some)
     }
 
-    /// `(w, h)`, or the error for a picture over [`MAX_PICTURE_PIXELS`].
+    /// `(w, h)` (the memory estimate, not a pixel cap, limits the map).
     fn checked_dimensions(&self, w: u32, h: u32) -> anyhow::Result<(u32, u32)> {
-        let src = &self.map.imagery;
-        if u64::from(w) * u64::from(h) > MAX_PICTURE_PIXELS {
-            bail!(
-                "map.imagery = {src:?}: {}: the picture is {w}×{h} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported",
-                self.asset_path(src)
-            );
-        }
         Ok((w, h))
     }
 
@@ -1453,22 +1446,40 @@ impl Scenario {
     }
 }
 
-/// The largest map picture, in pixels (a 1 m grid of 8 × 8 km).
-pub const MAX_PICTURE_PIXELS: u64 = 64_000_000;
-/// The largest picture file read: an uncompressed RGBA PNG of
-/// [`MAX_PICTURE_PIXELS`], and room for its chunks.
-pub const MAX_PICTURE_BYTES: u64 = 4 * MAX_PICTURE_PIXELS + (1 << 20);
+/// The largest picture file read: an uncompressed RGBA PNG of the most
+/// pixels the memory limit lets be decoded
+/// ([`crate::budget::picture_pixel_cap`]), and room for its chunks.
+pub fn max_picture_bytes() -> u64 {
+    4 * crate::budget::picture_pixel_cap().0 + (1 << 20)
+}
+
+/// The error for a `w` × `h` picture (named `src`) over the pixel cap, if
+/// it is.
+pub fn check_picture_pixels(src: &str, w: u32, h: u32) -> anyhow::Result<()> {
+    let (cap, limit) = crate::budget::picture_pixel_cap();
+    let pixels = u64::from(w) * u64::from(h);
+    if pixels > cap {
+        bail!(
+            "{src}: the picture is {w}×{h} pixels; decoding it needs {}, more than the memory limit {} ({}); raise --memory-limit",
+            crate::budget::size(pixels.saturating_mul(crate::budget::DECODE_BYTES_PER_PIXEL)),
+            crate::budget::size(limit.bytes),
+            limit.source
+        );
+    }
+    Ok(())
+}
 /// The largest scenario file read (a documented one is about 10 kB).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
 /// Decodes the PNG or JPEG picture `bytes` (named `src` in the errors),
-/// refusing pictures above [`MAX_PICTURE_PIXELS`] before they are decoded.
+/// refusing pictures too large to decode within the memory limit
+/// ([`check_picture_pixels`]) before they are decoded.
 pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicImage> {
     if bytes.is_empty() {
         bail!("{src} is an empty file, not a picture");
     }
     if crate::geo::is_tiff(bytes) {
-        return Ok(crate::geo::decode_tiff(src, bytes, MAX_PICTURE_PIXELS)?.0);
+        return Ok(crate::geo::decode_tiff(src, bytes)?.0);
     }
     let format = image::guess_format(bytes)
         .map_err(|_| anyhow::anyhow!("{src} is not a PNG, JPEG or TIFF picture"))?;
@@ -1489,14 +1500,12 @@ pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicI
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| anyhow::anyhow!("{src}: cannot decode the {format:?} picture ({e})"))?;
-    if u64::from(w) * u64::from(h) > MAX_PICTURE_PIXELS {
-        bail!("{src}: the picture is {w}×{h} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported");
-    }
+    check_picture_pixels(src, w, h)?;
     let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(w.max(1));
     limits.max_image_height = Some(h.max(1));
-    limits.max_alloc = Some(4 * MAX_PICTURE_PIXELS * 4);
+    limits.max_alloc = Some(crate::budget::Limit::in_force().bytes);
     reader.limits(limits);
     reader
         .decode()

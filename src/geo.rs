@@ -497,16 +497,13 @@ pub fn tiff_dimensions<R: std::io::Read + std::io::Seek>(r: R) -> Option<(u32, u
 pub fn decode_tiff(
     what: &str,
     bytes: &[u8],
-    max_pixels: u64,
 ) -> anyhow::Result<(image::DynamicImage, Option<GeoRef>)> {
     let mut d = tiff::decoder::Decoder::new(std::io::Cursor::new(bytes))
         .map_err(|e| anyhow::anyhow!("{what}: cannot decode the TIFF ({e})"))?;
     let (w, h) = d
         .dimensions()
         .map_err(|e| anyhow::anyhow!("{what}: cannot decode the TIFF ({e})"))?;
-    if u64::from(w) * u64::from(h) > max_pixels {
-        bail!("{what}: the picture is {w}×{h} pixels; at most {max_pixels} pixels are supported");
-    }
+    crate::config::check_picture_pixels(what, w, h)?;
     let geo = read_georef(what, &mut d)?;
     let ct = d
         .colortype()

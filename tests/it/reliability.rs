@@ -303,7 +303,7 @@ fn bad_input_is_one_line_naming_the_problem_with_exit_code_2() {
         (vec!["inspect".into(), empty], "not a"),
         (
             vec!["run".into(), "--scenario".into(), huge],
-            "at most 64000000 pixels",
+            "estimated memory: the run needs",
         ),
         (ls(&npy_huge), "more than this solver takes"),
         (ls(&npy_short), "short.npy"),
@@ -1386,7 +1386,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     );
     // The size comes from the header: this picture has no pixels at all,
     // so decoding it would fail ("cannot decode"); 7000 × 7000 is under
-    // the 64 Mpixel cap but not under 1 GiB.
+    // the memory limit of the machine but not under 1 GiB.
     let fake = write(&dir, "fake.png", &header_only_png(7000, 7000));
     let big = small_with(&dir, "big.toml", |t| {
         t.replace("imagery = \"imagery.jpg\"", &format!("imagery = {fake:?}"))
@@ -1404,6 +1404,40 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     rejects(&args, "estimated memory: the run needs");
     let (_, _, err) = call(&args);
     assert!(err.contains("49000000 cells"), "{err}");
+    // No fixed pixel cap (issue 15): a 9000 × 8000 map (72 M cells, above
+    // the old 64 Mpixel cap) passes a 100 GiB limit's estimate and fails only
+    // when its (absent) pixels are decoded; under 4 GiB its estimate is
+    // refused.
+    let wide = write(&dir, "wide.png", &header_only_png(9000, 8000));
+    let wide = small_with(&dir, "wide.toml", |t| {
+        t.replace("imagery = \"imagery.jpg\"", &format!("imagery = {wide:?}"))
+            .replace("truth = \"truth.png\"", "truth = \"prior\"")
+    });
+    let mut args = args;
+    args[2] = &wide;
+    args[4] = "100G";
+    rejects(&args, "cannot decode the Png picture");
+    args[4] = "4G";
+    rejects(&args, "72000000 cells");
+    // A picture the estimate does not size (it reads the imagery's header;
+    // here the truth is huge) is capped by what decoding it takes: 8 bytes
+    // a pixel within the limit.
+    let tall = write(&dir, "tall.png", &header_only_png(4000, 4000));
+    let tall = small_with(&dir, "tall.toml", |t| {
+        t.replace("truth = \"truth.png\"", &format!("truth = {tall:?}"))
+    });
+    let out = rhplan()
+        .args(["run", "--scenario", &tall, "--save", &save])
+        .env("RHPLAN_MEMORY_LIMIT", "100M")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the picture is 4000×4000 pixels; decoding it needs 122 MiB, more than the memory limit 100 MiB (RHPLAN_MEMORY_LIMIT 100M)"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     // The environment variable, when there is no flag.
     let out = rhplan()
         .args(["run", "--save", &save])
