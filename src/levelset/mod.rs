@@ -25,6 +25,7 @@
 //! that is never reached and keeps `Q = +∞`.
 
 mod band;
+mod classes;
 mod march;
 mod repair;
 mod sample;
@@ -36,6 +37,7 @@ pub use march::fast_marching;
 
 use crate::grid::{Grid, Pos};
 
+use classes::Classes;
 use march::march;
 use repair::{changed_q_cells, fast_marching_repair, scan_maps};
 use sample::{clamped_cell, upwind_derivative};
@@ -90,7 +92,8 @@ pub enum Fallback {
     /// The grids differ in rows, columns or cell size.
     Shape,
     /// `old_slowness` is not the map the level set was computed on (checked
-    /// against the level set's `f32` copy of it).
+    /// against the level set's record of it: exactly, or as f32 for a map of
+    /// more than 256 distinct values).
     OldMap,
     /// The previous march did not accept its cells in increasing (Q, index)
     /// order (a tentative value fell below the last accepted one, which
@@ -155,10 +158,11 @@ pub struct LevelSet {
     q: Grid<f64>,
     /// Center of the source (goal) cell.
     source: Pos,
-    /// Slowness per cell (when known): the gradient at a point blends only
-    /// the corners of its own cell's slowness, so a land neighbour's huge
-    /// gradient does not bend −∇Q next to a shore.
-    slowness: Option<Vec<f32>>,
+    /// The slowness Q was marched on (when known), one byte a cell: the
+    /// gradient at a point blends only the corners of its own cell's
+    /// slowness, so a land neighbour's huge gradient does not bend −∇Q next
+    /// to a shore; an update checks its `old_slowness` against it.
+    slowness: Option<Classes>,
     /// How Q was marched, when [`LevelSet::compute`] (or an update) made it.
     march: Option<MarchInfo>,
 }
@@ -203,7 +207,7 @@ impl LevelSet {
         let (i, j) = clamped_cell(slowness, goal);
         let (q, monotone) = march(slowness, (i, j), Order::Second);
         let mut ls = Self::from_parts(q, slowness.center(i, j));
-        ls.slowness = Some(slowness.data().iter().map(|&f| f as f32).collect());
+        ls.slowness = Some(Classes::of(slowness.data()));
         ls.march = Some(MarchInfo {
             goal,
             cell: (i, j),
@@ -236,7 +240,9 @@ impl LevelSet {
     /// the source, or the old or new march does not accept its cells in
     /// increasing (Q, index) order (ties at slowness 0 can do that).
     /// `old_slowness` must be the map this level set was computed on; that
-    /// is checked against its `f32` copy of the map.
+    /// is checked against its record of the map (exact for up to 256
+    /// distinct values, else as f32). [`LevelSet::marched_slowness`] gives
+    /// that map back.
     ///
     /// ```
     /// use rhplan::grid::{Grid, Pos};
@@ -315,8 +321,8 @@ impl LevelSet {
         if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
             return full(self, Fallback::NotMarched, n);
         }
-        let (changed, flags, same_old) = scan_maps(old_slowness.data(), new_slowness.data(), copy);
-        if !same_old {
+        let (changed, flags) = scan_maps(old_slowness.data(), new_slowness.data());
+        if !copy.matches(old_slowness.data()) {
             return full(self, Fallback::OldMap, changed.len());
         }
         if changed.is_empty() {
@@ -340,7 +346,7 @@ impl LevelSet {
         };
         if let Some(copy) = &mut self.slowness {
             for &k in &changed {
-                copy[k] = new_slowness.data()[k] as f32;
+                copy.set(k, new_slowness.data()[k]);
             }
         }
         // The repair checked that the new march is monotone.
@@ -396,6 +402,27 @@ impl LevelSet {
             slowness: None,
             march: None,
         }
+    }
+
+    /// The slowness grid this level set was computed on, rebuilt from its
+    /// one-byte-a-cell record (the map to pass as `old_slowness` to
+    /// [`LevelSet::update_in_place`], so the caller need not keep it):
+    /// `None` when it was not marched ([`LevelSet::from_q`]) or its map had
+    /// more than 256 distinct values.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::LevelSet;
+    /// let mut f = Grid::new(20, 30, 1.0, 1.0);
+    /// f.set(5, 5, f64::INFINITY);
+    /// f.set(6, 9, 2001.0);
+    /// let ls = LevelSet::compute(&f, Pos::new(10.5, 10.5));
+    /// assert_eq!(ls.marched_slowness(), Some(f));
+    /// ```
+    pub fn marched_slowness(&self) -> Option<Grid<f64>> {
+        self.slowness
+            .as_ref()?
+            .grid(self.q.rows(), self.q.cols(), self.q.cell())
     }
 
     /// The Q grid.

@@ -461,24 +461,16 @@ pub(super) fn fast_marching_repair(
     ))
 }
 
-/// The cells where the slowness `old` and `new` differ bit for bit, the
-/// repair's initial flags ([`WALL`] on the obstacles of `new`), and
-/// whether `old` matches `copy` (its `f32` copy). Compared by blocks, which
-/// vectorizes; only the blocks that differ are searched cell by cell.
-pub(super) fn scan_maps(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, Vec<u8>, bool) {
+/// The cells where the slowness `old` and `new` differ bit for bit, and
+/// the repair's initial flags ([`WALL`] on the obstacles of `new`).
+/// Compared by blocks, which vectorizes; only the blocks that differ are
+/// searched cell by cell.
+pub(super) fn scan_maps(old: &[f64], new: &[f64]) -> (Vec<usize>, Vec<u8>) {
     const BLOCK: usize = 256;
     let mut changed = Vec::new();
     let mut flags = Vec::with_capacity(new.len());
-    let mut same_old = old.len() == copy.len() && old.len() == new.len();
-    let blocks = old
-        .chunks(BLOCK)
-        .zip(new.chunks(BLOCK))
-        .zip(copy.chunks(BLOCK));
-    for (b, ((o, n), c)) in blocks.enumerate() {
-        let same_copy = o.iter().zip(c).fold(true, |acc, (&x, &y)| {
-            acc & ((x as f32).to_bits() == y.to_bits())
-        });
-        same_old &= same_copy;
+    let blocks = old.chunks(BLOCK).zip(new.chunks(BLOCK));
+    for (b, (o, n)) in blocks.enumerate() {
         flags.extend(n.iter().map(|&f| if passable(f) { 0 } else { WALL }));
         let differ = o
             .iter()
@@ -493,7 +485,7 @@ pub(super) fn scan_maps(old: &[f64], new: &[f64], copy: &[f32]) -> (Vec<usize>, 
             );
         }
     }
-    (changed, flags, same_old)
+    (changed, flags)
 }
 
 /// The repair's initial flags for the new slowness `new` (see

@@ -178,12 +178,12 @@ impl LevelSet {
         if let Some(f) = &self.slowness {
             let (r, c) = clamped_cell(&self.q, p);
             let own = self.q.idx(r, c);
-            if pt.corners.iter().any(|&k| f[k] != f[own]) {
+            if pt.corners.iter().any(|&k| f.key(k) != f.key(own)) {
                 let h = self.q.cell();
                 let (gs, ge) = self.gradient_at(own);
                 let cols = self.q.cols();
                 for (val, &k) in v.iter_mut().zip(&pt.corners) {
-                    if f[k] != f[own] {
+                    if f.key(k) != f.key(own) {
                         let ds = (k / cols) as f64 - r as f64;
                         let de = (k % cols) as f64 - c as f64;
                         *val = (d[own] + (gs * ds + ge * de) * h).max(0.0);
@@ -295,8 +295,8 @@ impl LevelSet {
         };
         if let Some(f) = &self.slowness {
             let (r, c) = clamped_cell(&self.q, p);
-            let own = f[self.q.idx(r, c)];
-            let (g, wsum) = blend(&|k| f[k] == own);
+            let own = f.key(self.q.idx(r, c));
+            let (g, wsum) = blend(&|k| f.key(k) == own);
             if wsum > 0.0 {
                 return g / wsum;
             }

@@ -104,7 +104,6 @@ impl Simulation {
             let t0 = std::time::Instant::now();
             let slowness = self.layers.slowness();
             self.level_set = crate::levelset::LevelSet::compute(&slowness, self.setup.mission.goal);
-            self.level_set_slowness = slowness;
             self.last_update = None;
             let took = super::ms(t0.elapsed());
             self.level_set_version = self.map_version;

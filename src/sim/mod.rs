@@ -520,10 +520,10 @@ pub struct Simulation {
     planner: LocalPlanner,
     belief: Belief,
     layers: Layers,
+    /// Q, which also records the slowness it was computed on (one byte a
+    /// cell: the incremental update repairs from it,
+    /// [`LevelSet::marched_slowness`]).
     level_set: LevelSet,
-    /// The slowness grid the level set was computed on (the incremental
-    /// update repairs from it).
-    level_set_slowness: Grid<f64>,
     /// What the latest level-set update recomputed.
     last_update: Option<UpdateStats>,
     /// Bumped each time the belief's land/water classes change.
@@ -582,8 +582,7 @@ impl Simulation {
         };
         let count = (setup.horizon.t / setup.horizon.delta).round() as usize;
         let t0 = Instant::now();
-        let level_set_slowness = layers.slowness();
-        let level_set = LevelSet::compute(&level_set_slowness, goal);
+        let level_set = LevelSet::compute(&layers.slowness(), goal);
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
             min_clearance: clearance(&maps.truth, start, CLEARANCE_CAP),
@@ -595,7 +594,6 @@ impl Simulation {
             belief,
             layers,
             level_set,
-            level_set_slowness,
             last_update: None,
             map_version: 0,
             level_set_version: 0,
@@ -740,13 +738,21 @@ impl Simulation {
                 self.last_update = None;
             }
             LevelSetUpdate::Incremental => {
-                let stats = self
-                    .level_set
-                    .update_in_place(&self.level_set_slowness, &slowness);
-                self.last_update = Some(stats);
+                // The simulation's slowness has three values, so the level
+                // set's record of it is exact (a palette) and gives it back;
+                // without one (never seen) Q is recomputed in full.
+                match self.level_set.marched_slowness() {
+                    Some(old) => {
+                        let stats = self.level_set.update_in_place(&old, &slowness);
+                        self.last_update = Some(stats);
+                    }
+                    None => {
+                        self.level_set = LevelSet::compute(&slowness, self.setup.mission.goal);
+                        self.last_update = None;
+                    }
+                }
             }
         }
-        self.level_set_slowness = slowness;
         let took = ms(t0.elapsed());
         self.level_set_version = self.map_version;
         self.level_set_t = self.t;
