@@ -44,6 +44,15 @@ const BUILTIN: &[(&str, &str, &[u8], &[u8])] = &[
     ),
 ];
 
+/// The built-in scenarios whose pictures are drawn when the scenario is
+/// loaded, too large to commit: (name, TOML). Their sources are
+/// `generated:NAME/imagery.png` and `generated:NAME/truth.png`, drawn at
+/// the scenario's `map.cell_size` ([`crate::generate::long_river`]).
+const GENERATED_BUILTIN: &[(&str, &str)] = &[(
+    "long-river",
+    include_str!("../assets/long-river/scenario.toml"),
+)];
+
 /// The seed of a generated river's name, `random-SEED`.
 pub fn random_river_seed(name: &str) -> Option<u64> {
     name.strip_prefix("random-")?.parse().ok()
@@ -51,7 +60,46 @@ pub fn random_river_seed(name: &str) -> Option<u64> {
 
 /// Names of the built-in scenarios.
 pub fn builtin_names() -> Vec<&'static str> {
-    BUILTIN.iter().map(|b| b.0).collect()
+    BUILTIN
+        .iter()
+        .map(|b| b.0)
+        .chain(GENERATED_BUILTIN.iter().map(|b| b.0))
+        .collect()
+}
+
+/// The TOML of the built-in scenario `name`.
+fn builtin_toml(name: &str) -> Option<&'static str> {
+    BUILTIN
+        .iter()
+        .map(|b| (b.0, b.1))
+        .chain(GENERATED_BUILTIN.iter().copied())
+        .find(|b| b.0 == name)
+        .map(|b| b.1)
+}
+
+/// Draws the generated pictures `generated:NAME/…` at `cell` meters a
+/// pixel: the built-in `long-river` (at any cell size whose picture stays
+/// within [`MAX_PICTURE_PIXELS`]) or the random river `random-SEED` (its
+/// own cell size).
+fn draw_generated(name: &str, cell: f64) -> anyhow::Result<(RgbImage, image::GrayImage)> {
+    if name == "long-river" {
+        let (rows, cols) = crate::generate::long::dimensions(cell);
+        if (rows as u64) * (cols as u64) > MAX_PICTURE_PIXELS {
+            bail!(
+                "generated:long-river at map.cell_size = {} is {cols}×{rows} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported",
+                Num(cell)
+            );
+        }
+        let river = crate::generate::long_river(cell);
+        return Ok((river.imagery, river.truth));
+    }
+    let seed = random_river_seed(name).with_context(|| {
+        format!(
+            "no generated pictures {name:?}: expected generated:random-SEED/imagery.png or generated:long-river/imagery.png"
+        )
+    })?;
+    let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
+    Ok((river.imagery, river.truth))
 }
 
 /// A complete, validated scenario.
@@ -453,13 +501,13 @@ impl Assets {
 impl Scenario {
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> anyhow::Result<Self> {
-        let Some(b) = BUILTIN.iter().find(|b| b.0 == name) else {
+        let Some(toml) = builtin_toml(name) else {
             bail!(
                 "unknown scenario {name:?}; built-in scenarios: {}",
                 builtin_names().join(", ")
             );
         };
-        Self::from_toml(b.1).with_context(|| format!("built-in scenario {name}"))
+        Self::from_toml(toml).with_context(|| format!("built-in scenario {name}"))
     }
 
     /// The scenario `spec` names — a built-in name or a path to a TOML file
@@ -474,7 +522,7 @@ impl Scenario {
     /// assert!(e.to_string().contains("--set horizon.tt=48"), "{e}");
     /// ```
     pub fn resolve(spec: &str, sets: &[String]) -> anyhow::Result<Self> {
-        let mut s = if BUILTIN.iter().any(|b| b.0 == spec) {
+        let mut s = if builtin_toml(spec).is_some() {
             Self::builtin(spec)?
         } else if let Some(seed) = random_river_seed(spec) {
             Self::random_river(seed)?
@@ -862,7 +910,7 @@ impl Scenario {
         // truth is the reason, not where the positions fall.
         let geo = self.georef()?;
         // A generated river's two pictures come from one drawing of it.
-        let mut generated = self.generated_pair();
+        let mut generated = self.generated_pair()?;
         let imagery = match &mut generated {
             Some((imagery, _)) => std::mem::take(imagery),
             None => self.load_image("map.imagery", &self.map.imagery)?.to_rgb8(),
@@ -1191,20 +1239,24 @@ impl Scenario {
 }
 
 impl Scenario {
-    /// Both pictures of the generated river `random-SEED`, drawn once, when
-    /// `map.imagery` and `map.truth` are its `generated:` sources.
-    fn generated_pair(&self) -> Option<(RgbImage, image::GrayImage)> {
-        let name = self
+    /// Both pictures of a generated river (`random-SEED`, `long-river`),
+    /// drawn once, when `map.imagery` and `map.truth` are its `generated:`
+    /// sources.
+    fn generated_pair(&self) -> anyhow::Result<Option<(RgbImage, image::GrayImage)>> {
+        let Some(name) = self
             .map
             .imagery
-            .strip_prefix("generated:")?
-            .strip_suffix("/imagery.png")?;
-        let seed = random_river_seed(name)?;
+            .strip_prefix("generated:")
+            .and_then(|r| r.strip_suffix("/imagery.png"))
+        else {
+            return Ok(None);
+        };
         if self.map.truth != format!("generated:{name}/truth.png") {
-            return None;
+            return Ok(None);
         }
-        let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
-        Some((river.imagery, river.truth))
+        draw_generated(name, self.map.cell_size)
+            .with_context(|| format!("map.imagery = {:?}", self.map.imagery))
+            .map(Some)
     }
 
     /// Where a picture source points: `builtin:` sources as they are, file
@@ -1222,7 +1274,8 @@ impl Scenario {
 
     fn load_image(&self, key: &str, src: &str) -> anyhow::Result<image::DynamicImage> {
         let path = self.asset_path(src);
-        let img = load_image(&path).with_context(|| format!("{key} = {src:?}"))?;
+        let img =
+            load_image(&path, self.map.cell_size).with_context(|| format!("{key} = {src:?}"))?;
         if img.width() < 8 || img.height() < 8 {
             bail!(
                 "{key} = {src:?}: the picture is {}×{} pixels; a map needs at least 8×8",
@@ -1234,18 +1287,20 @@ impl Scenario {
     }
 }
 
-fn load_image(src: &str) -> anyhow::Result<image::DynamicImage> {
+/// Loads the picture `src`; a `generated:` one is drawn at `cell` meters a
+/// pixel.
+fn load_image(src: &str, cell: f64) -> anyhow::Result<image::DynamicImage> {
     if let Some(rest) = src.strip_prefix("generated:") {
         let (name, file) = rest.split_once('/').unwrap_or((rest, ""));
-        let seed = random_river_seed(name).with_context(|| {
-            format!("no generated picture {src:?}: expected generated:random-SEED/imagery.png")
-        })?;
-        let river = crate::generate::random_river(&crate::generate::RiverSpec::random(seed));
-        return match file {
-            "imagery.png" => Ok(image::DynamicImage::ImageRgb8(river.imagery)),
-            "truth.png" => Ok(image::DynamicImage::ImageLuma8(river.truth)),
-            _ => bail!("no generated picture {src:?}"),
-        };
+        if !matches!(file, "imagery.png" | "truth.png") {
+            bail!("no generated picture {src:?}");
+        }
+        let (imagery, truth) = draw_generated(name, cell)?;
+        return Ok(if file == "imagery.png" {
+            image::DynamicImage::ImageRgb8(imagery)
+        } else {
+            image::DynamicImage::ImageLuma8(truth)
+        });
     }
     let bytes: Vec<u8> = if let Some(rest) = src.strip_prefix("builtin:") {
         let (scen, file) = rest.split_once('/').unwrap_or((rest, ""));
@@ -1281,6 +1336,11 @@ impl Scenario {
         let src = &self.map.imagery;
         if let Some(rest) = src.strip_prefix("generated:") {
             let name = rest.split_once('/').map_or(rest, |(n, _)| n);
+            if name == "long-river" {
+                let (rows, cols) = crate::generate::long::dimensions(self.map.cell_size);
+                let dim = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+                return self.checked_dimensions(dim(cols), dim(rows)).map(Some);
+            }
             return Ok(random_river_seed(name).map(|seed| {
                 let spec = crate::generate::RiverSpec::random(seed);
                 (spec.cols as u32, spec.rows as u32)

@@ -30,14 +30,20 @@
 //!   `tests/data` rivers [`island90()`] and [`channel18()`]
 //!   ([`narrow` module](mod@narrow)).
 //!
-//! [`write_builtin`] writes any built-in scenario's pictures.
+//! - [`long_river`]: the built-in `long-river` scenario's pictures, 20.1 km
+//!   × 2 km, drawn in memory at load time ([`long` module](mod@long); they
+//!   are not committed).
+//!
+//! [`write_builtin`] writes any built-in scenario's committed pictures.
 
 pub mod braided;
 mod layout;
+pub mod long;
 pub mod narrow;
 pub mod random;
 
 pub use braided::braided;
+pub use long::{long_river, LongRiver};
 pub use narrow::{channel18, island90, narrow};
 pub use random::{random_river, Feature, FeatureKind, GeneratedRiver, RiverSpec};
 

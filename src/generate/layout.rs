@@ -9,6 +9,7 @@
 //! integer hash, so rendering is deterministic and fast (≈ 50 ns a pixel).
 
 use image::{GrayImage, RgbImage};
+use rayon::prelude::*;
 
 use super::{forest_color, hash01, mix, to_rgb};
 
@@ -318,6 +319,8 @@ pub(crate) fn render(layout: &Layout) -> Rendered {
         }
     }
 
+    // The distance field is done with: not held while the pictures are painted.
+    drop(field);
     paint_pictures(layout, &truth_land, &murky, &image_land, &look)
 }
 
@@ -437,11 +440,11 @@ fn paint_pictures(
 
     let mut rgb = vec![0u8; rows * cols * 3];
     let mut mask = vec![0u8; rows * cols];
-    for i in 0..rows {
+    // Rows in parallel: each pixel depends on its own cell alone, so the
+    // pictures are the same whatever the threads.
+    let paint_row = |(py, (out, out_mask)): (usize, (&mut [u8], &mut [u8]))| {
+        let i = rows - 1 - py;
         let pn = (i as f64 + 0.5) * cell;
-        let py = rows - 1 - i;
-        let out = &mut rgb[py * cols * 3..(py + 1) * cols * 3];
-        let out_mask = &mut mask[py * cols..(py + 1) * cols];
         for j in 0..cols {
             let k = i * cols + j;
             let pe = (j as f64 + 0.5) * cell;
@@ -473,7 +476,11 @@ fn paint_pictures(
             out[3 * j..3 * j + 3].copy_from_slice(&to_rgb(c));
             out_mask[j] = if truth_land[k] { 255 } else { 0 };
         }
-    }
+    };
+    rgb.par_chunks_mut(cols * 3)
+        .zip(mask.par_chunks_mut(cols))
+        .enumerate()
+        .for_each(paint_row);
     Rendered {
         imagery: RgbImage::from_raw(cols as u32, rows as u32, rgb).expect("rows × cols × 3 bytes"),
         truth: GrayImage::from_raw(cols as u32, rows as u32, mask).expect("rows × cols bytes"),
