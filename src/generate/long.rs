@@ -78,6 +78,13 @@ fn left(e: f64) -> (f64, f64) {
     (t.cos(), -t.sin())
 }
 
+/// The side of the bend's inner bank at east `e`: +1 left (north), −1
+/// right. The shortest route, and so the level set's global path, hugs it.
+fn inner(e: f64) -> f64 {
+    let d = 20.0;
+    (center_north(e + d) - 2.0 * center_north(e) + center_north(e - d)).signum()
+}
+
 /// Centerline arc length between east `e0` and `e1`, meters (1 m steps).
 pub fn arc_length(e0: f64, e1: f64) -> f64 {
     let steps = ((e1 - e0).abs().ceil() as usize).max(1);
@@ -352,14 +359,20 @@ fn layout() -> (Vec<Stroke>, Vec<PriorError>) {
         )
     };
 
-    // 1. An unmapped bar, 1.9 km in.
-    let line = bar(2100.0, 180.0, 20.0, 8.0);
+    // 1. An unmapped bar, 1.9 km in, on the inner side of a bend: the
+    // route on the prior runs into it and passes it on the outer side.
+    let line = bar(
+        2100.0,
+        180.0,
+        20.0,
+        inner(2100.0) * (half_width(2100.0) - 32.0),
+    );
     let at = mid(&line);
     let stroke = Stroke::land(Shape::Channel(line), Layer::Truth, Look::Sand);
     d.error(stroke, ErrorKind::UnmappedBar, at, 0.0);
 
-    // 2. The left bank further out than mapped over 500 m.
-    let line = bank(4300.0, 500.0, 1.0, 0.45, 60.0, false);
+    // 2. The inner bank of a bend further out than mapped over 500 m.
+    let line = bank(4300.0, 500.0, inner(4300.0), 0.45, 60.0, false);
     let at = mid(&line);
     let stroke = Stroke::land(Shape::Channel(line), Layer::Truth, Look::Canopy);
     d.error(stroke, ErrorKind::ShoreFurtherOut, at, 0.0);
@@ -377,9 +390,14 @@ fn layout() -> (Vec<Stroke>, Vec<PriorError>) {
         d.error(stroke, ErrorKind::NarrowPass, at, 0.0);
     }
 
-    // 5. Unseen rocks over 250 m: (east from 10.5 km, meters left, radius).
-    for (de, off, r) in [(-120.0, 25.0, 7.0), (0.0, -30.0, 9.0), (130.0, 5.0, 6.0)] {
-        let e: f64 = 10_500.0 + de;
+    // 5. A second closed side channel.
+    d.closed_side_channel(9800.0);
+
+    // 6. Unseen rocks over 250 m: (east from 11.8 km, meters from the inner
+    // bank, radius), two on the inner route, one mid-channel.
+    for (de, from_bank, r) in [(-120.0, 18.0, 7.0), (0.0, 20.0, 9.0), (130.0, 60.0, 6.0)] {
+        let e: f64 = 11_800.0 + de;
+        let off = inner(e) * (half_width(e) - from_bank);
         let (ln, le) = left(e);
         let (n, ee) = (center_north(e) + off * ln, e + off * le);
         let rock = Shape::Ellipse {
@@ -393,22 +411,23 @@ fn layout() -> (Vec<Stroke>, Vec<PriorError>) {
         d.error(stroke, ErrorKind::UnseenRocks, [n, ee], 0.0);
     }
 
-    // 6. Phantom shore: a point bar in the picture that has washed away.
-    let line = bank(12_800.0, 400.0, -1.0, 0.4, 60.0, false);
+    // 7. Phantom shore: a point bar in the picture that has washed away.
+    let line = bank(12_800.0, 400.0, inner(12_800.0), 0.4, 60.0, false);
     let at = mid(&line);
     let stroke = Stroke::land(Shape::Channel(line), Layer::Image, Look::Sand);
     d.error(stroke, ErrorKind::PhantomShore, at, 0.0);
 
-    // 7. A second closed side channel.
+    // 8. A third closed side channel.
     d.closed_side_channel(15_400.0);
 
-    // 8. The right bank further out, then a long unmapped bar off-center.
-    let line = bank(17_300.0, 600.0, -1.0, 0.5, 60.0, false);
+    // 9. An inner bank further out, then a long unmapped bar on the inner
+    // side.
+    let line = bank(17_650.0, 500.0, inner(17_650.0), 0.5, 60.0, false);
     let at = mid(&line);
     let stroke = Stroke::land(Shape::Channel(line), Layer::Truth, Look::Canopy);
     d.error(stroke, ErrorKind::ShoreFurtherOut, at, 0.0);
     let h = min_half(18_600.0, 18_900.0);
-    let line = bar(18_750.0, 300.0, 22.0, h - 22.0 - 60.0);
+    let line = bar(18_750.0, 300.0, 22.0, inner(18_750.0) * (h - 22.0 - 12.0));
     let at = mid(&line);
     let stroke = Stroke::land(Shape::Channel(line), Layer::Truth, Look::Sand);
     d.error(stroke, ErrorKind::UnmappedBar, at, 0.0);
@@ -490,7 +509,7 @@ mod tests {
         let errors = prior_errors();
         let len = channel_length();
         let kinds = |k| errors.iter().filter(|e| e.kind == k).count();
-        assert_eq!(kinds(ErrorKind::ClosedSideChannel), 2);
+        assert_eq!(kinds(ErrorKind::ClosedSideChannel), 3);
         assert_eq!(kinds(ErrorKind::UnmappedBar), 2);
         assert_eq!(kinds(ErrorKind::ShoreFurtherOut), 2);
         assert_eq!(kinds(ErrorKind::NarrowPass), 2, "one per bank");
