@@ -606,24 +606,51 @@ mod tests {
     }
 }
 
-/// Times drawing the full 1 m river and writes the 4 m pictures to
-/// $RHPLAN_DUMP (default /tmp/rhplan-long): `cargo test --release --lib
-/// dump_long_river -- --ignored --nocapture`.
+/// Times drawing the full 1 m river, then loading the built-in scenario
+/// (drawing, classifying the prior, the truth mask), with the peak memory
+/// of each, and writes the 4 m pictures to $RHPLAN_DUMP (default
+/// /tmp/rhplan-long): `cargo test --release --lib dump_long_river --
+/// --ignored --nocapture`.
 #[cfg(test)]
 #[test]
 #[ignore]
 fn dump_long_river() {
+    let peak_mb = || {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let kb: f64 = status
+            .lines()
+            .find(|l| l.starts_with("VmHWM:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0);
+        kb / 1024.0
+    };
     let dir = std::env::var("RHPLAN_DUMP").unwrap_or("/tmp/rhplan-long".into());
     std::fs::create_dir_all(&dir).unwrap();
     let t0 = std::time::Instant::now();
     let full = long_river(1.0);
+    let cells = (full.imagery.width() * full.imagery.height()) as f64;
     println!(
-        "1 m: {}×{} in {:.2} s",
+        "draw 1 m: {}×{} in {:.2} s, peak {:.0} MB ({:.1} bytes a cell)",
         full.imagery.width(),
         full.imagery.height(),
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        peak_mb(),
+        peak_mb() * 1048576.0 / cells
     );
     drop(full);
+    let t0 = std::time::Instant::now();
+    let assets = crate::config::Scenario::builtin("long-river")
+        .unwrap()
+        .load_assets()
+        .unwrap();
+    println!(
+        "load_assets (draw, classify, truth mask): {:.2} s, peak {:.0} MB ({:.1} bytes a cell)",
+        t0.elapsed().as_secs_f64(),
+        peak_mb(),
+        peak_mb() * 1048576.0 / cells
+    );
+    drop(assets);
     let river = long_river(4.0);
     river.imagery.save(format!("{dir}/imagery-4m.png")).unwrap();
     river.truth.save(format!("{dir}/truth-4m.png")).unwrap();

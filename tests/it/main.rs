@@ -12,6 +12,7 @@ mod geo;
 mod grids;
 mod layers;
 mod levelset_incr;
+mod longriver;
 mod pictures;
 mod properties;
 mod reliability;
