@@ -10,10 +10,11 @@
 //! picture is old, and along the whole river the truth has changed since
 //! ([`prior_errors`], one about every 2 km):
 //!
-//! - **unmapped sandbars**: bars in mid-channel that the picture shows as
-//!   (murky) water;
+//! - **unmapped sandbars**: bars off the middle of the channel, on the
+//!   inner side of bends, that the picture shows as (murky) water;
 //! - **shore further out than mapped**: a bank that has grown into the
-//!   channel over half a kilometre, leaving a bit more than half of it;
+//!   channel over half a kilometre, on the inner side of a bend (where the
+//!   shortest route runs), leaving about half of the width;
 //! - **closed-off side channels**: a straight chute across the neck of a
 //!   bend, open in both maps, a few hundred meters shorter than the main
 //!   channel, so the level set on the prior routes the vessel into it; in
@@ -22,6 +23,22 @@
 //! - **unseen rocks**: small rocks in no picture;
 //! - **phantom shore**: a point bar the picture shows as land that has
 //!   washed away (the prior routes around land that is not there).
+//!
+//! Where they are ((north, east) of the middle, meters; s = distance from
+//! the start along the centerline, km), in the order the vessel meets them:
+//!
+//! | s | error | at |
+//! |---|---|---|
+//! | 2.1 | unmapped bar, 180 m long, on the inner side of a bend | (654, 2112) |
+//! | 4.5 | inner bank further out, over 500 m | (1348, 4275) |
+//! | 6.4 | closed side channel, east 5330–6630, 241 m shorter than the river; plug at | (934, 5850) |
+//! | 9.0 | narrow pass, 48 m, both banks over 150 m | (1335, 8200) |
+//! | 10.6 | closed side channel, east 9030–10530, 269 m shorter; plug at | (974, 9630) |
+//! | 13.0–13.2 | three unseen rocks, 6–9 m, two on the inner route | (1383, 11686), (1374, 11783), (1337, 11924) |
+//! | 14.3 | phantom shore: a washed-away bar, over 400 m | (808, 12808) |
+//! | 16.7 | closed side channel, east 14220–16020, 203 m shorter; plug at | (1040, 14940) |
+//! | 19.7 | inner bank further out, over 500 m | (865, 17627) |
+//! | 21.0 | unmapped bar, 300 m long, on the inner side | (1308, 18739) |
 //!
 //! The geometry is in meters, so [`long_river`] draws the same river at any
 //! cell size: the built-in scenario uses 1 m; the tests use a coarse cell,
