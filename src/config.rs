@@ -78,18 +78,24 @@ fn builtin_toml(name: &str) -> Option<&'static str> {
 }
 
 /// Draws the generated pictures `generated:NAME/…` at `cell` meters a
-/// pixel: the built-in `long-river` (at any cell size whose picture stays
-/// within [`MAX_PICTURE_PIXELS`]) or the random river `random-SEED` (its
-/// own cell size).
+/// pixel: the built-in `long-river` (at any cell size whose picture can be
+/// drawn within the memory limit, [`check_picture_pixels`]) or the random
+/// river `random-SEED` (its own cell size).
 fn draw_generated(name: &str, cell: f64) -> anyhow::Result<(RgbImage, image::GrayImage)> {
     if name == "long-river" {
         let (rows, cols) = crate::generate::long::dimensions(cell);
-        if (rows as u64) * (cols as u64) > MAX_PICTURE_PIXELS {
+        let (w, h) = (u32::try_from(cols), u32::try_from(rows));
+        let (Ok(w), Ok(h)) = (w, h) else {
             bail!(
-                "generated:long-river at map.cell_size = {} is {cols}×{rows} pixels; at most {MAX_PICTURE_PIXELS} pixels are supported",
+                "generated:long-river at map.cell_size = {} is {cols}×{rows} pixels, too large a picture",
                 Num(cell)
             );
-        }
+        };
+        check_picture_pixels(
+            &format!("generated:long-river at map.cell_size = {}", Num(cell)),
+            w,
+            h,
+        )?;
         let river = crate::generate::long_river(cell);
         return Ok((river.imagery, river.truth));
     }

@@ -503,7 +503,6 @@ mod tests {
         let (rows, cols) = dimensions(1.0);
         let cells = rows as u64 * cols as u64;
         assert!(cells >= 40_000_000, "{cells}");
-        assert!(cells <= crate::config::MAX_PICTURE_PIXELS, "{cells}");
         let len = channel_length();
         assert!(len >= 20_000.0, "{len}");
         // The built-in scenario: its size read without drawing anything,

@@ -41,12 +41,12 @@ fn long_river_has_40m_cells_and_a_20_km_route_without_drawing_it() {
     // Read from the generator's dimensions: nothing is drawn.
     let e = Estimate::of_scenario(&s, None, true).unwrap().unwrap();
     assert!(e.cells >= 40_000_000, "{}", e.cells);
-    assert!(e.cells <= rhplan::config::MAX_PICTURE_PIXELS);
     assert!(long::channel_length() >= 20_000.0);
-    // Under the picture cap at 1 m, refused before drawing at 0.5 m.
+    // At 0.5 m (161 M cells) the estimate is read without drawing, and it
+    // is 4 times the 1 m one's per-cell part.
     let fine = Scenario::resolve("long-river", &["map.cell_size=0.5".into()]).unwrap();
-    let err = fine.map_dimensions().unwrap_err().to_string();
-    assert!(err.contains("at most 64000000 pixels"), "{err}");
+    let f = Estimate::of_scenario(&fine, None, true).unwrap().unwrap();
+    assert_eq!(f.cells, 4 * e.cells);
 }
 
 #[test]
