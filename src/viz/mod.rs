@@ -353,6 +353,10 @@ pub struct RerunObserver {
     step_state: usize,
     /// The belief changed since it was last logged.
     belief_dirty: bool,
+    /// The picture pixels `[x0, y0, x1, y1)` whose belief colour may have
+    /// changed since it was last logged (the changed cells, widened by q's
+    /// reach and the new-shore dilation).
+    belief_window: Option<[usize; 4]>,
     /// The step it was last logged at.
     belief_logged: Option<u64>,
     /// Q, q and the belief masses as numbers (set up at the start).
@@ -390,6 +394,7 @@ impl RerunObserver {
             trail: std::collections::VecDeque::new(),
             track_rows: 0,
             belief_dirty: false,
+            belief_window: None,
             belief_logged: None,
             values: None,
             pictures: std::collections::HashMap::new(),
@@ -629,52 +634,50 @@ impl RerunObserver {
         }
     }
 
+    /// Logs the belief picture's tiles that may have changed since it was
+    /// last logged (all of them the first time): each pixel's colour is
+    /// computed where it is drawn, not in a whole-map picture.
     fn log_belief(&mut self, sim: &Simulation) {
         let a = sim.maps();
         let b = sim.belief().land();
         let q = &sim.layers().q;
         let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
+        let magenta = self.style.new_shore_magenta;
+        let new_land = |i: usize, j: usize| *b.get(i, j) && !*a.prior.get(i, j);
         // Newly found shore, dilated by 2 cells onto water when it is to
-        // stand out (a mask of the cells to draw magenta).
-        let mut fresh = Vec::new();
-        if self.style.new_shore_magenta {
-            fresh = vec![false; rows * cols];
-            for i in 0..rows {
-                for j in 0..cols {
-                    if *b.get(i, j) && !*a.prior.get(i, j) {
-                        for di in -2isize..=2 {
-                            for dj in -2isize..=2 {
-                                let (r, c) = (i as isize + di, j as isize + dj);
-                                if b.contains(r, c) {
-                                    fresh[r as usize * cols + c as usize] = true;
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let img = RgbaImage::from_fn(cols as u32, rows as u32, |x, y| {
-            let i = rows - 1 - y as usize;
-            let j = x as usize;
+        // stand out (drawn magenta).
+        let fresh = |i: usize, j: usize| {
+            (i.saturating_sub(2)..=(i + 2).min(rows - 1))
+                .any(|r| (j.saturating_sub(2)..=(j + 2).min(cols - 1)).any(|c| new_land(r, c)))
+        };
+        let pixel = |x: usize, y: usize| {
+            let (i, j) = (rows - 1 - y, x);
             let land = *b.get(i, j);
-            let new_land = land && !*a.prior.get(i, j);
-            if !fresh.is_empty() && fresh[i * cols + j] && (new_land || !land) {
-                Rgba([225, 0, 150, 255]) // newly sensed shore (magenta)
-            } else if new_land {
-                Rgba([110, 110, 110, 255]) // newly found shore (gray, as in the paper)
+            let new = land && !*a.prior.get(i, j);
+            if magenta && (new || !land) && fresh(i, j) {
+                [225, 0, 150, 255] // newly sensed shore (magenta)
+            } else if new {
+                [110, 110, 110, 255] // newly found shore (gray, as in the paper)
             } else if land {
-                Rgba([60, 45, 30, 90])
+                [60, 45, 30, 90]
             } else if *q.get(i, j) >= near {
-                Rgba([255, 140, 0, 70]) // within 10 m of land: q = 1e3
+                [255, 140, 0, 70] // within 10 m of land: q = 1e3
             } else if *a.prior.get(i, j) {
-                Rgba([120, 220, 255, 160]) // prior land found to be water
+                [120, 220, 255, 160] // prior land found to be water
             } else {
-                Rgba([0, 0, 0, 0])
+                [0, 0, 0, 0]
             }
-        });
-        self.log_rgba(paths::MAP_BELIEF, &img, order::BELIEF, b.cell(), false);
+        };
+        let within = self.belief_window.take();
+        let path = paths::MAP_BELIEF;
+        let mut pic = self
+            .pictures
+            .remove(path)
+            .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, b.cell(), order::BELIEF));
+        let r = pic.log_fn(&self.rec, pixel, within, false).map(|_| ());
+        self.pictures.insert(path, pic);
+        self.ok(r);
     }
 
     /// Logs into the value layers, if set up.
@@ -1146,6 +1149,29 @@ impl Observer for RerunObserver {
             v.sensed(scan);
         }
         self.belief_dirty |= !changed.is_empty();
+        if !changed.is_empty() {
+            let rows = sim.belief().land().rows();
+            let cell = sim.belief().land().cell();
+            // q changes within the near-land cap of a changed cell; the
+            // magenta dilation reaches 2 cells further.
+            let m = (sim.layers().near.cap() / cell).ceil() as usize + 3;
+            for &(r, c) in changed {
+                let (x, y) = (c, rows - 1 - r);
+                let rect = [
+                    x.saturating_sub(m),
+                    y.saturating_sub(m),
+                    x + m + 1,
+                    y + m + 1,
+                ];
+                let w = self.belief_window.get_or_insert(rect);
+                *w = [
+                    w[0].min(rect[0]),
+                    w[1].min(rect[1]),
+                    w[2].max(rect[2]),
+                    w[3].max(rect[3]),
+                ];
+            }
+        }
         self.belief_if_changed(sim, false);
     }
 

@@ -171,6 +171,11 @@ pub struct Picture {
     /// Per tile, the PNG last logged.
     last: Vec<Option<Vec<u8>>>,
     overview: Option<Overview>,
+    /// [`Picture::log_fn`]'s overview, kept to recompute only its changed
+    /// blocks.
+    overview_raw: Option<Vec<u8>>,
+    /// [`Picture::log_fn`] has built the whole overview once.
+    overview_built: bool,
     /// The placements have been logged.
     placed: bool,
 }
@@ -189,8 +194,44 @@ impl Picture {
             last: vec![None; tiles.len()],
             tiles,
             overview: Overview::of(width, height),
+            overview_raw: None,
+            overview_built: false,
             placed: false,
         }
+    }
+
+    /// Logs the tiles' and the overview's placements, once.
+    fn place(&mut self, rec: &rerun::RecordingStream) -> rerun::RecordingStreamResult<()> {
+        let h = self.cell;
+        if !self.placed {
+            self.placed = true;
+            for t in &self.tiles {
+                if (t.x0, t.y0) == (0, 0) && h == 1.0 {
+                    continue; // where it is drawn untransformed
+                }
+                let at = [(t.x0 as f64 * h) as f32, (t.y0 as f64 * h) as f32, 0.0];
+                rec.log_static(
+                    format!("{}/{}", self.path, t.name()),
+                    &rerun::Transform3D::from_translation_scale(
+                        at,
+                        rerun::Scale3D::uniform(h as f32),
+                    ),
+                )?;
+            }
+            if let Some(o) = self.overview {
+                let [sx, sy] = o.scale(self.width, self.height, h);
+                rec.log_static(
+                    format!("{}/{OVERVIEW}", self.path),
+                    &rerun::Transform3D::from_scale([sx as f32, sy as f32, 1.0]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Per tile, the PNG last logged (`None` before the first).
+    pub fn last_logged(&self) -> &[Option<Vec<u8>>] {
+        &self.last
     }
 
     /// The tiles.
@@ -225,30 +266,7 @@ impl Picture {
             "{}",
             self.path
         );
-        let h = self.cell;
-        if !self.placed {
-            self.placed = true;
-            for t in &self.tiles {
-                if (t.x0, t.y0) == (0, 0) && h == 1.0 {
-                    continue; // where it is drawn untransformed
-                }
-                let at = [(t.x0 as f64 * h) as f32, (t.y0 as f64 * h) as f32, 0.0];
-                rec.log_static(
-                    format!("{}/{}", self.path, t.name()),
-                    &rerun::Transform3D::from_translation_scale(
-                        at,
-                        rerun::Scale3D::uniform(h as f32),
-                    ),
-                )?;
-            }
-            if let Some(o) = self.overview {
-                let [sx, sy] = o.scale(self.width, self.height, h);
-                rec.log_static(
-                    format!("{}/{OVERVIEW}", self.path),
-                    &rerun::Transform3D::from_scale([sx as f32, sy as f32, 1.0]),
-                )?;
-            }
-        }
+        self.place(rec)?;
         let mut logged = 0;
         for (k, t) in self.tiles.iter().enumerate() {
             let png = png(
@@ -273,6 +291,101 @@ impl Picture {
         if let (Some(o), true) = (self.overview, logged > 0) {
             let small = o.downsample(raw, self.width, self.height, channels);
             let png = png(&small, o.width as u32, o.height as u32, color);
+            let draw = self.draw - OVERVIEW_DRAW_BELOW;
+            log_png(
+                rec,
+                &format!("{}/{OVERVIEW}", self.path),
+                png,
+                draw,
+                static_,
+            )?;
+        }
+        Ok(logged)
+    }
+}
+
+impl Picture {
+    /// [`Picture::log`] of an RGBA picture given by its pixels, without
+    /// building it whole: `pixel(x, y)` is the pixel at column `x`, row `y`
+    /// from the north edge. Only the tiles never logged and those
+    /// overlapping `within` (`[x0, y0, x1, y1)`, the pixels that may have
+    /// changed; `None`: all) are built, encoded and compared, and only the
+    /// overview blocks overlapping it are recomputed. On a 40 M-cell map,
+    /// where the belief changes around the vessel only, that is a tile or
+    /// two instead of the whole picture (160 MB of RGBA) at every update.
+    pub fn log_fn(
+        &mut self,
+        rec: &rerun::RecordingStream,
+        pixel: impl Fn(usize, usize) -> [u8; 4],
+        within: Option<[usize; 4]>,
+        static_: bool,
+    ) -> rerun::RecordingStreamResult<usize> {
+        self.place(rec)?;
+        let color = ExtendedColorType::Rgba8;
+        let mut logged = 0;
+        for (k, t) in self.tiles.iter().enumerate() {
+            if self.last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
+                continue;
+            }
+            let mut raw = Vec::with_capacity(t.w * t.h * 4);
+            for y in t.y0..t.y0 + t.h {
+                for x in t.x0..t.x0 + t.w {
+                    raw.extend_from_slice(&pixel(x, y));
+                }
+            }
+            let png = png(&raw, t.w as u32, t.h as u32, color);
+            if self.last[k].as_ref() == Some(&png) {
+                continue;
+            }
+            logged += 1;
+            log_png(
+                rec,
+                &format!("{}/{}", self.path, t.name()),
+                png.clone(),
+                self.draw,
+                static_,
+            )?;
+            self.last[k] = Some(png);
+        }
+        if let (Some(o), true) = (self.overview, logged > 0) {
+            let (w, h) = (self.width, self.height);
+            let small = self
+                .overview_raw
+                .get_or_insert_with(|| vec![0; o.width * o.height * 4]);
+            let first = !std::mem::replace(&mut self.overview_built, true);
+            let k = o.factor;
+            let [bx0, by0, bx1, by1] = match within {
+                Some([x0, y0, x1, y1]) if !first => [
+                    x0 / k,
+                    y0 / k,
+                    x1.div_ceil(k).min(o.width),
+                    y1.div_ceil(k).min(o.height),
+                ],
+                _ => [0, 0, o.width, o.height],
+            };
+            for oy in by0..by1 {
+                for ox in bx0..bx1 {
+                    let (mut sum, mut n) = ([0u64; 4], 0u64);
+                    for y in oy * k..((oy + 1) * k).min(h) {
+                        for x in ox * k..((ox + 1) * k).min(w) {
+                            let p = pixel(x, y);
+                            let a = p[3] as u64;
+                            for c in 0..3 {
+                                sum[c] += p[c] as u64 * a;
+                            }
+                            sum[3] += a;
+                            n += 1;
+                        }
+                    }
+                    let out = &mut small[(oy * o.width + ox) * 4..][..4];
+                    let a = sum[3];
+                    for c in 0..3 {
+                        out[c] = (sum[c] + a / 2).checked_div(a).unwrap_or(0) as u8;
+                    }
+                    out[3] = ((a + n / 2) / n.max(1)) as u8;
+                }
+            }
+            let png = png(small, o.width as u32, o.height as u32, color);
             let draw = self.draw - OVERVIEW_DRAW_BELOW;
             log_png(
                 rec,

@@ -70,6 +70,84 @@ fn an_update_relogs_only_the_tiles_that_changed_and_the_overview() {
     assert_eq!(steps, [0, 1, 3]);
 }
 
+/// `Picture::log_fn` (pixels computed per tile, only the tiles and overview
+/// blocks within the changed window rebuilt) logs exactly what `log` of the
+/// whole picture logs: the same tiles at the same steps, the same PNG bytes,
+/// the same overview.
+#[test]
+fn logging_from_pixels_within_a_window_equals_logging_the_whole_picture() {
+    let (w, h) = (5000usize, 1200usize);
+    let mut img = image::RgbaImage::from_fn(w as u32, h as u32, |x, y| {
+        image::Rgba([
+            (x % 200) as u8,
+            (y % 150) as u8,
+            (x * y % 7) as u8,
+            (x % 3 * 80) as u8,
+        ])
+    });
+    let (whole, whole_storage) = sinks::memory_stream().unwrap();
+    let (parts, parts_storage) = sinks::memory_stream().unwrap();
+    let mut a = Picture::new(paths::MAP_BELIEF, w, h, 0.5, 3.0);
+    let mut b = Picture::new(paths::MAP_BELIEF, w, h, 0.5, 3.0);
+    let rgba = image::ExtendedColorType::Rgba8;
+    // Changes, each with the window the caller promises holds them: one
+    // pixel of the middle tile, a block across the first tile boundary and
+    // an overview block boundary, nothing.
+    type Change = (Vec<(u32, u32)>, Option<[usize; 4]>);
+    let changes: [Change; 4] = [
+        (vec![], None),
+        (vec![(3000, 700)], Some([2990, 690, 3010, 710])),
+        (
+            (2040..2056)
+                .flat_map(|x| (0..5).map(move |y| (x, y)))
+                .collect(),
+            Some([2040, 0, 2056, 5]),
+        ),
+        (vec![], Some([10, 10, 11, 11])),
+    ];
+    let mut counts = Vec::new();
+    for (step, (pixels, within)) in changes.iter().enumerate() {
+        for &(x, y) in pixels {
+            img.put_pixel(x, y, image::Rgba([1, 2, 3, 200]));
+        }
+        whole.set_time_sequence(paths::STEP, step as i64);
+        parts.set_time_sequence(paths::STEP, step as i64);
+        let n = a.log(&whole, img.as_raw(), rgba, false).unwrap();
+        let m = b
+            .log_fn(
+                &parts,
+                |x, y| img.get_pixel(x as u32, y as u32).0,
+                *within,
+                false,
+            )
+            .unwrap();
+        counts.push((n, m));
+        assert!(a.last_logged() == b.last_logged(), "step {step}");
+    }
+    assert_eq!(counts, [(3, 3), (1, 1), (2, 2), (0, 0)]);
+    let decoded = |rec: rerun::RecordingStream, st: rerun::sink::MemorySinkStorage| {
+        rec.flush_blocking().unwrap();
+        drop(rec);
+        rhplan::rrd::decode(st.take())
+    };
+    let (da, db) = (decoded(whole, whole_storage), decoded(parts, parts_storage));
+    // What was logged where and when, with the encoded sizes (the tiles'
+    // bytes are compared above; the overview's size stands for its bytes).
+    let logged = |d: &rhplan::rrd::Recording| -> BTreeMap<String, Vec<(i64, u32, u32, usize)>> {
+        d.pictures
+            .iter()
+            .filter(|(p, _)| p.starts_with(paths::MAP_BELIEF))
+            .map(|(p, v)| {
+                let rows = v.iter().map(|x| (x.step, x.width, x.height, x.bytes));
+                (p.clone(), rows.collect())
+            })
+            .collect()
+    };
+    let (la, lb) = (logged(&da), logged(&db));
+    assert_eq!(la, lb);
+    assert_eq!(la[&format!("{}/{OVERVIEW}", paths::MAP_BELIEF)].len(), 3);
+}
+
 /// A 5000 × 1200 px river, west to east, on 1 m cells.
 fn wide_scenario(dir: &std::path::Path) -> std::path::PathBuf {
     let (w, h) = (5000u32, 1200u32);
