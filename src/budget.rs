@@ -48,14 +48,14 @@ use anyhow::{bail, Context};
 use crate::config::Scenario;
 use crate::map::belief::Mass;
 
-/// One per-cell layer of a run: what holds it, its bytes per cell, and
+/// One per-cell layer of a run: what holds it, its size per cell, and
 /// when it is alive.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Layer {
     /// Where the code allocates it.
     pub name: &'static str,
-    /// Bytes per cell.
-    pub bytes: u64,
+    /// Bits per cell (a packed mask is 1).
+    pub bits: u64,
     /// When it is alive.
     pub phase: Phase,
 }
@@ -78,59 +78,61 @@ pub enum Phase {
     RecordedQueue,
 }
 
-const F64: u64 = std::mem::size_of::<f64>() as u64;
-const F32: u64 = std::mem::size_of::<f32>() as u64;
-const BOOL: u64 = std::mem::size_of::<bool>() as u64;
-const U8: u64 = std::mem::size_of::<u8>() as u64;
-const MASS: u64 = std::mem::size_of::<Mass>() as u64;
+const F64: u64 = 64;
+const F32: u64 = 32;
+const BOOL: u64 = 8;
+const U8: u64 = 8;
+const BIT: u64 = 1;
 const RGB: u64 = 3 * U8;
 /// `levelset::band::BandKey`, a `u128`.
-const BAND_KEY: u64 = std::mem::size_of::<u128>() as u64;
+const BAND_KEY: u64 = 128;
 /// The value layers a recording logs (`viz::grids::Values`): Q and the
 /// three masses as f16, the risk q as f32.
-const VALUES: u64 = 4 * 2 + F32;
+const VALUES: u64 = 4 * 16 + F32;
 
-/// Every per-cell layer, from the code that allocates it.
+/// Every per-cell layer, from the code that allocates it. The belief's
+/// fused masses are not among them: they are kept only for the tiles the
+/// sensor has swept ([`Estimate::of`] counts those).
 pub const LAYERS: &[Layer] = &[
     // config::Scenario::load_assets and map::classify, at its peak (the
-    // second blur pass; decoding the pictures holds less).
+    // blur is streamed over a few rows, so the pictures and the masks).
     layer(
         "imagery picture, RGB (Assets::imagery)",
         RGB,
         Phase::Classify,
     ),
-    layer("classify: blue minus green, f64", F64, Phase::Classify),
-    layer("classify: box blur along rows, f64", F64, Phase::Classify),
-    layer("classify: box blur result, f64", F64, Phase::Classify),
+    layer("prior mask (classify's output)", BOOL, Phase::Classify),
+    layer("truth mask and its decoded picture", 2 * BOOL, Phase::Classify),
     // sim::Simulation::new: what a running simulation holds.
     layer("prior map (Maps::prior)", BOOL, Phase::Resident),
     layer("truth map (Maps::truth)", BOOL, Phase::Resident),
-    layer("belief masses (Belief::masses)", MASS, Phase::Resident),
+    layer("belief's prior classes, packed (Belief::prior)", BIT, Phase::Resident),
     layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
     layer("distance to land, f32 (Layers::near)", F32, Phase::Resident),
     layer("running cost q, f32 (Layers::q)", F32, Phase::Resident),
-    layer(
-        "slowness of the current Q, f64 (level_set_slowness)",
-        F64,
-        Phase::Resident,
-    ),
     layer("level set Q, f64", F64, Phase::Resident),
     layer(
-        "the level set's f32 copy of its slowness",
-        F32,
+        "the level set's record of its slowness, u8 (levelset::Classes)",
+        U8,
         Phase::Resident,
     ),
-    // Simulation::update_level_set: the new slowness, and a full march's
-    // new level set next to the old one (the march's own padded f64 value
-    // and u8 state arrays, 9 bytes, are reused for Q or freed before the
-    // gradients are made, so they stay below this).
+    // Simulation::update_level_set at its peak, an incremental update that
+    // falls back to a full march: the old slowness rebuilt from the level
+    // set's record, the new one, and the march's padded f64 value and u8
+    // state arrays while its result is copied out into the new Q.
+    layer(
+        "old slowness, f64 (LevelSet::marched_slowness)",
+        F64,
+        Phase::Recompute,
+    ),
     layer(
         "new slowness, f64 (Layers::slowness)",
         F64,
         Phase::Recompute,
     ),
+    layer("fast march's padded value and state", F64 + U8, Phase::Recompute),
     layer("new level set Q, f64", F64, Phase::Recompute),
-    layer("new f32 slowness copy", F32, Phase::Recompute),
+    layer("new record of the slowness, u8", U8, Phase::Recompute),
     // The march's narrow band (levelset::band) holds 16-byte BandKey
     // entries for the cells queued and not yet accepted. The code does not
     // bound it below 4 entries a cell; land is passable at a high
@@ -142,16 +144,11 @@ pub const LAYERS: &[Layer] = &[
         BAND_KEY,
         Phase::Recompute,
     ),
-    // viz: the imagery the recording shows (Scenery::imagery) and each
-    // value layer's last-logged values (grids::Tracker).
+    // viz: the imagery the recording shows (Scenery::imagery). The value
+    // layers and pictures keep a hash or a PNG per tile, not per cell.
     layer(
         "imagery picture, RGB (Scenery::imagery)",
         RGB,
-        Phase::Recorded,
-    ),
-    layer(
-        "value layers' last-logged copies (Q, q, masses)",
-        VALUES,
         Phase::Recorded,
     ),
     layer(
@@ -161,17 +158,30 @@ pub const LAYERS: &[Layer] = &[
     ),
 ];
 
-const fn layer(name: &'static str, bytes: u64, phase: Phase) -> Layer {
-    Layer { name, bytes, phase }
+const fn layer(name: &'static str, bits: u64, phase: Phase) -> Layer {
+    Layer { name, bits, phase }
 }
 
-/// Bytes per cell of the layers of `phase`.
-pub fn bytes_per_cell(phase: Phase) -> u64 {
+/// Bits per cell of the layers of `phase`.
+pub fn bits_per_cell(phase: Phase) -> u64 {
     LAYERS
         .iter()
         .filter(|l| l.phase == phase)
-        .map(|l| l.bytes)
+        .map(|l| l.bits)
         .sum()
+}
+
+/// Side of the belief's mass tiles, cells (`map::belief`).
+const MASS_TILE: f64 = 64.0;
+
+/// Cells whose fused masses the belief may hold: the tiles within sensor
+/// range of a track as long as the run can be (speed × `max_sim_time`),
+/// at most the whole map.
+fn swept_cells(scenario: &Scenario, cells: u64) -> u64 {
+    let h = scenario.map.cell_size;
+    let length = scenario.vehicle.speed * scenario.mission.max_sim_time / h;
+    let width = 2.0 * scenario.sensor.range / h + 2.0 * MASS_TILE;
+    ((length * width).ceil() as u64).min(cells)
 }
 
 /// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
@@ -220,9 +230,12 @@ pub struct Estimate {
     pub cells: u64,
     /// Bytes a cell holds at the peak.
     pub bytes_per_cell: u64,
+    /// The belief's fused masses: the tiles the sensor can sweep.
+    pub mass_bytes: u64,
     /// The optimizer's buffers, all starts.
     pub optimizer_bytes: u64,
-    /// The peak: cells × bytes per cell + optimizer + fixed overhead.
+    /// The peak: cells × bytes per cell + masses + optimizer + fixed
+    /// overhead.
     pub bytes: u64,
     /// Cells the initial near-land transform looks at (cells × (2R + 1)).
     pub window_cells: u64,
@@ -244,17 +257,20 @@ impl Estimate {
     /// use rhplan::budget::Estimate;
     /// use rhplan::config::Scenario;
     /// let s = Scenario::builtin("riverine").unwrap();
-    /// let small = Estimate::of(&s, 1_000_000, true);
-    /// let large = Estimate::of(&s, 4_000_000, true);
-    /// assert_eq!(large.bytes - small.bytes, 3_000_000 * small.bytes_per_cell);
+    /// // Past the area its sensor can sweep, a larger map costs its layers.
+    /// let small = Estimate::of(&s, 10_000_000, true);
+    /// let large = Estimate::of(&s, 40_000_000, true);
+    /// assert_eq!(large.bytes - small.bytes, 30_000_000 * small.bytes_per_cell);
     /// ```
     pub fn of(scenario: &Scenario, cells: u64, recorded: bool) -> Estimate {
-        let classify = bytes_per_cell(Phase::Classify);
-        let running = bytes_per_cell(Phase::Resident) + bytes_per_cell(Phase::Recompute);
-        let mut per_cell = classify.max(running);
+        let classify = bits_per_cell(Phase::Classify);
+        let running = bits_per_cell(Phase::Resident) + bits_per_cell(Phase::Recompute);
+        let mut bits = classify.max(running);
         if recorded {
-            per_cell += bytes_per_cell(Phase::Recorded) + bytes_per_cell(Phase::RecordedQueue);
+            bits += bits_per_cell(Phase::Recorded) + bits_per_cell(Phase::RecordedQueue);
         }
+        let per_cell = bits.div_ceil(8);
+        let masses = swept_cells(scenario, cells) * std::mem::size_of::<Mass>() as u64;
         let h = &scenario.horizon;
         let segments = (h.t_max / h.delta).ceil().max(1.0) as u64;
         let substeps = h.substeps as u64;
@@ -262,6 +278,7 @@ impl Estimate {
         let optimizer_bytes = starts * bytes_per_start(segments, substeps);
         let bytes = cells
             .saturating_mul(per_cell)
+            .saturating_add(masses)
             .saturating_add(optimizer_bytes)
             .saturating_add(fixed_bytes());
         // The near-land cap of map::Layers::new, in cells, as
@@ -281,6 +298,7 @@ impl Estimate {
         Estimate {
             cells,
             bytes_per_cell: per_cell,
+            mass_bytes: masses,
             optimizer_bytes,
             bytes,
             window_cells,
@@ -311,7 +329,7 @@ impl Estimate {
     /// The estimate when the loaded maps (imagery, prior, truth) are kept
     /// while each run uses its own copy (`compare`, one run per policy).
     pub fn holding_assets(mut self) -> Estimate {
-        let held = RGB + 2 * BOOL;
+        let held = (RGB + 2 * BOOL) / 8;
         self.bytes_per_cell += held;
         self.bytes = self.bytes.saturating_add(self.cells.saturating_mul(held));
         self
@@ -333,7 +351,7 @@ impl Estimate {
                 format!("the run needs {}", size(total))
             };
             bail!(
-                "estimated memory: {runs} ({} cells × {} bytes + {} fixed), more than the memory \
+                "estimated memory: {runs} ({} cells × {} bytes + {} for the sensed masses, the optimizer and the program), more than the memory \
                  limit {} ({}); use a coarser map, {}or raise --memory-limit",
                 self.cells,
                 self.bytes_per_cell,
@@ -517,9 +535,16 @@ mod tests {
     fn the_estimate_grows_linearly_with_the_cells() {
         let s = riverine();
         let e = |cells| Estimate::of(&s, cells, true).bytes;
-        let (a, b, c) = (e(1_000_000), e(2_000_000), e(3_000_000));
+        let (a, b, c) = (e(10_000_000), e(20_000_000), e(30_000_000));
         assert_eq!(b - a, c - b);
-        assert_eq!(b - a, 1_000_000 * Estimate::of(&s, 1, true).bytes_per_cell);
+        assert_eq!(b - a, 10_000_000 * Estimate::of(&s, 1, true).bytes_per_cell);
+        // The masses: 12 bytes a cell of the swept band, at most the map.
+        // Riverine: 1.5 m/s for at most 1200 s is 1800 cells of 1 m long,
+        // 2 × 50 m of sensor range and 2 tiles of 64 cells wide.
+        let m = |cells| Estimate::of(&s, cells, true).mass_bytes;
+        let swept = (s.vehicle.speed * s.mission.max_sim_time) * (2.0 * s.sensor.range + 128.0);
+        assert_eq!(m(100_000_000), 12 * swept.ceil() as u64);
+        assert_eq!(m(1000), 12 * 1000);
         // No cells: the fixed overhead and the optimizer alone.
         assert_eq!(
             e(0),
@@ -529,20 +554,21 @@ mod tests {
 
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
-        // The counts, by hand from the types: prior, truth, belief land 1
-        // each; masses 12; near and q 4 each; slowness 8; Q 8; the f32
-        // slowness copy 4.
-        assert_eq!(bytes_per_cell(Phase::Resident), 3 + 12 + 8 + 8 + 8 + 4);
-        // The new slowness, Q, f32 copy, and the band.
-        assert_eq!(bytes_per_cell(Phase::Recompute), 8 + 8 + 4 + 16);
+        // The counts, by hand from the types, in bits: prior, truth,
+        // belief land 8 each, the packed prior 1; near and q 32 each; Q 64;
+        // the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 3 * 8 + 1 + 2 * 32 + 64 + 8);
+        // Old and new slowness, the march's value and state, the new Q and
+        // record, and the band.
+        assert_eq!(bits_per_cell(Phase::Recompute), 2 * 64 + 72 + 64 + 8 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, 43 + 36);
-        // Recorded: the imagery (3), the value layers' copies (12) and
-        // Rerun's queue of their first logging (12).
+        assert_eq!(plain, (161 + 400_u64).div_ceil(8));
+        // Recorded: the imagery (3) and Rerun's queue of the value layers'
+        // first logging (12).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            plain + 3 + 12 + 12
+            (161 + 400 + 24 + 96_u64).div_ceil(8)
         );
     }
 
