@@ -66,7 +66,7 @@ fn river(rows: usize, cols: usize) -> Grid<f64> {
 }
 
 fn uniform(c: &mut Criterion) {
-    for n in [512usize, 1024] {
+    for n in [512usize, 1024, 2048] {
         let slow = Grid::new(n, n, 1.0, WATER);
         c.bench_function(&format!("fmm_uniform_{n}_order2"), |b| {
             b.iter(|| fast_marching(black_box(&slow), (n / 2, n / 2), Order::Second))
@@ -192,9 +192,51 @@ fn incremental(c: &mut Criterion) {
     );
 }
 
+/// `RHPLAN_FMM_SCENARIOS=a/scenario.toml,b/scenario.toml`: the second-order
+/// solve on each scenario's true map, with the planner's slowness (land
+/// passable at `1 + g`), as `fmm_scenario/{name}` — for the large upscaled
+/// riverine maps (`RHPLAN_UPSCALE_DIR=… RHPLAN_UPSCALE=5,7 cargo test
+/// --release --test it upscaled_riverine -- --ignored`). With
+/// `RHPLAN_FMM_NPY_DIR` set, each slowness is also written there as
+/// `{name}.npy` and its goal cell printed, for `rhplan levelset`; with
+/// `RHPLAN_FMM_NPY_ONLY` set, nothing is timed.
+fn scenarios(c: &mut Criterion) {
+    let Ok(list) = std::env::var("RHPLAN_FMM_SCENARIOS") else {
+        return;
+    };
+    for path in list.split(',').filter(|p| !p.is_empty()) {
+        let s = Scenario::from_file(std::path::Path::new(path)).unwrap();
+        let assets = s.load_assets().unwrap();
+        let slow = Layers::new(&assets.truth, s.cost, s.vehicle.speed)
+            .with_goal(s.goal())
+            .slowness();
+        let goal = slow.cell_of(s.goal()).unwrap();
+        println!(
+            "{}: {} x {} cells of {} m, goal cell {},{}",
+            s.name,
+            slow.rows(),
+            slow.cols(),
+            slow.cell(),
+            goal.0,
+            goal.1
+        );
+        if let Ok(dir) = std::env::var("RHPLAN_FMM_NPY_DIR") {
+            let out = std::path::Path::new(&dir).join(format!("{}.npy", s.name));
+            rhplan::npy::write_grid(&out, &slow).unwrap();
+            println!("wrote {}", out.display());
+        }
+        if std::env::var_os("RHPLAN_FMM_NPY_ONLY").is_some() {
+            continue;
+        }
+        c.bench_function(&format!("fmm_scenario/{}", s.name), |b| {
+            b.iter(|| fast_marching(black_box(&slow), goal, Order::Second))
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = uniform, river_map, incremental
+    targets = uniform, river_map, incremental, scenarios
 }
 criterion_main!(benches);
