@@ -13,7 +13,7 @@
 //!
 //! Each prints its repair statistics (changed, recomputed and changed-Q
 //! cells) once. Run with `cargo bench --bench levelset`;
-//! `benches/compare_fmm.py` times the solver against scikit-fmm.
+//! `benches/compare_fmm.py` times the solver against scikit-fmm and eikonalfm.
 //!
 //! Measured 2026-12-12 (2 shared cores, medians; update / in place as a
 //! fraction of full): island 8.9% of the cells recomputed, 0.48 / 0.31;
