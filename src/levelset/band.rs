@@ -276,6 +276,19 @@ impl Band {
         }
     }
 
+    /// The entry `d` places after the next one that [`Band::pop`] returns,
+    /// as far as known now (it may be stale, and pushes may come before
+    /// it): a hint for prefetching.
+    #[inline(always)]
+    pub(super) fn ahead(&self, d: usize) -> Option<BandKey> {
+        let n = self.near.len();
+        if n > d {
+            Some(self.near[n - 1 - d])
+        } else {
+            None
+        }
+    }
+
     /// The smallest entry, left in the band: the next [`Band::pop`] returns
     /// it, unless a smaller one is pushed first. Like `pop`, it drops stale
     /// entries on the way but may return one.

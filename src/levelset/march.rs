@@ -40,6 +40,24 @@ const ABSENT: usize = 0;
 /// arrays, and the inner loop needs no coordinate tests.
 const PAD: usize = 2;
 
+/// How many pops ahead [`Marcher::run`] prefetches the cells it will accept.
+const PREFETCH_AHEAD: usize = 6;
+
+/// A hint to the processor to bring the cache line of `p` into the cache;
+/// it reads nothing (a pointer outside any allocation is fine), so it can
+/// never change a result.
+#[inline(always)]
+fn prefetch_line<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is only a hint; it never faults and never reads
+    // memory into the program (SSE is part of the x86-64 baseline).
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// Radius (in cells, between centers) of the disc around the source that is
 /// initialized with the exact distance `F_source · |z − source|`.
 pub(super) const SOURCE_INIT_RADIUS: f64 = 5.0;
@@ -259,11 +277,30 @@ impl<'a> Marcher<'a> {
             if !live(key) {
                 continue;
             }
+            if let Some(next) = self.band.ahead(PREFETCH_AHEAD) {
+                self.prefetch(next.idx());
+            }
             self.monotone &= self.last < key;
             self.last = key;
             self.accept(k, key.q());
             self.relax_neighbours(k);
         }
+    }
+
+    /// Asks the processor to bring in the cache lines that accepting `k`
+    /// will touch: its state and value and those of its north and south
+    /// neighbours (east and west share their lines, mostly). On a large
+    /// front (a long shoreline) they are no longer in the cache when the
+    /// front comes back to them, and the march waits on memory without it.
+    #[inline(always)]
+    fn prefetch(&self, k: usize) {
+        let w = self.width;
+        prefetch_line(self.state.as_ptr().wrapping_add(k - w));
+        prefetch_line(self.state.as_ptr().wrapping_add(k));
+        prefetch_line(self.state.as_ptr().wrapping_add(k + w));
+        prefetch_line(self.value.as_ptr().wrapping_add(k - w));
+        prefetch_line(self.value.as_ptr().wrapping_add(k));
+        prefetch_line(self.value.as_ptr().wrapping_add(k + w));
     }
 
     /// Marks the accepted `k` in its 4-neighbours and recomputes their
