@@ -47,7 +47,7 @@ const PREFETCH_AHEAD: usize = 6;
 /// it reads nothing (a pointer outside any allocation is fine), so it can
 /// never change a result.
 #[inline(always)]
-fn prefetch_line<T>(p: *const T) {
+pub(super) fn prefetch_line<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch is only a hint; it never faults and never reads
     // memory into the program (SSE is part of the x86-64 baseline).

@@ -3,7 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
-use super::march::SOURCE_INIT_RADIUS;
+use super::march::{prefetch_line, SOURCE_INIT_RADIUS};
 use super::stencil::{two_axis_update, FhOver};
 use super::{passable, Fallback, Order};
 
@@ -26,6 +26,8 @@ const CELL_ENTRY: u8 = 0;
 const EVENT_ENTRY: u8 = 1;
 /// Kind of a repair band entry: the old key of a cell of R has come.
 const SENTINEL_ENTRY: u8 = 2;
+/// How many pops ahead [`Repair::run`] prefetches the cells of each band.
+const PREFETCH_AHEAD: usize = 4;
 /// Acceptance time of the cells the source initialization sets.
 const INIT: u128 = 0;
 /// Just after the source initialization, before the first pop.
@@ -40,10 +42,46 @@ fn time(q: f64, idx: usize) -> u128 {
     BandKey::new(q, idx, 0).0
 }
 
+/// Row and column of a cell index `k` of a grid of `cols` columns, by a
+/// multiplication instead of a division (Lemire, Kaser & Kurz, "Faster
+/// remainder by direct computation", 2019: exact for `k` and `cols` below
+/// 2³²), or by division on larger grids.
+#[derive(Clone, Copy, Debug)]
+struct RowCol {
+    cols: usize,
+    /// `⌊(2⁶⁴ − 1) / cols⌋ + 1`, or 0 for the division.
+    m: u64,
+}
+
+impl RowCol {
+    fn new(cols: usize, cells: usize) -> Self {
+        let fits = |x: usize| u32::try_from(x).is_ok();
+        let m = if cols >= 2 && fits(cols) && fits(cells) {
+            u64::MAX / cols as u64 + 1
+        } else {
+            0
+        };
+        RowCol { cols, m }
+    }
+
+    /// `(k / cols, k % cols)` for a cell `k` of the grid.
+    #[inline(always)]
+    fn rc(self, k: usize) -> (usize, usize) {
+        if self.m != 0 {
+            let i = ((u128::from(self.m) * k as u128) >> 64) as usize;
+            (i, k - i * self.cols)
+        } else {
+            (k / self.cols, k % self.cols)
+        }
+    }
+}
+
 /// The exact repair of a monotone march (see [`fast_marching_repair`]).
 struct Repair<'a> {
     rows: usize,
     cols: usize,
+    /// Row and column of a cell index.
+    div: RowCol,
     /// Cell size, as [`Marcher`](super::march::Marcher) has it.
     h: f64,
     order: Order,
@@ -86,7 +124,7 @@ impl<'a> Repair<'a> {
     /// east (`None` outside the grid).
     #[inline]
     fn at(&self, k: usize, d: usize) -> [Option<usize>; 4] {
-        let (i, j) = (k / self.cols, k % self.cols);
+        let (i, j) = self.div.rc(k);
         [
             (i >= d).then(|| k - d * self.cols),
             (i + d < self.rows).then(|| k + d * self.cols),
@@ -158,7 +196,7 @@ impl<'a> Repair<'a> {
     /// (the one-neighbour shortcut there gives what the two-axis code gives
     /// here), so the same bits.
     fn candidate(&self, k: usize, r: u128) -> f64 {
-        let (i, j) = (k / self.cols, k % self.cols);
+        let (i, j) = self.div.rc(k);
         let north = self.axis(k, i, self.rows, self.cols, r);
         let east = self.axis(k, j, self.cols, 1, r);
         let fh = self.slowness[k] * self.h + 0.0;
@@ -274,6 +312,25 @@ impl<'a> Repair<'a> {
         Ok(())
     }
 
+    /// Asks the processor to bring in the cache lines that processing an
+    /// entry of cell `k` touches: its row and the rows one and two away in
+    /// `q`, and the rows one away in the flags, slowness and tentative
+    /// values (as [`Marcher::prefetch`](super::march::Marcher::prefetch)).
+    #[inline(always)]
+    fn prefetch(&self, k: usize) {
+        let c = self.cols;
+        let q = self.q.as_ptr();
+        for d in [k.wrapping_sub(2 * c), k + 2 * c] {
+            prefetch_line(q.wrapping_add(d));
+        }
+        for d in [k.wrapping_sub(c), k, k + c] {
+            prefetch_line(q.wrapping_add(d));
+            prefetch_line(self.flags.as_ptr().wrapping_add(d));
+            prefetch_line(self.slowness.as_ptr().wrapping_add(d));
+            prefetch_line(self.tent.as_ptr().wrapping_add(d));
+        }
+    }
+
     /// Pops the repair bands, smallest entry first, until they are empty.
     fn run(&mut self) -> Result<(), Fallback> {
         loop {
@@ -288,6 +345,11 @@ impl<'a> Repair<'a> {
             let Some(key) = next.filter(|&k| live(k)) else {
                 continue;
             };
+            for band in [&self.band, &self.old_band] {
+                if let Some(ahead) = band.ahead(PREFETCH_AHEAD) {
+                    self.prefetch(ahead.idx());
+                }
+            }
             let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
             match key.pushes() {
                 CELL_ENTRY => {
@@ -409,6 +471,7 @@ pub(super) fn fast_marching_repair(
     let mut rep = Repair {
         rows,
         cols,
+        div: RowCol::new(cols, n),
         h: new_slowness.cell() + 0.0,
         order,
         slowness: new_slowness.data(),
@@ -513,4 +576,32 @@ pub(super) fn changed_q_cells(a: &Grid<f64>, b: &Grid<f64>) -> usize {
     }
     let same = |(x, y): (&f64, &f64)| x.to_bits() == y.to_bits();
     a.data().iter().zip(b.data()).filter(|&p| !same(p)).count()
+}
+
+#[cfg(test)]
+mod row_col_tests {
+    use super::RowCol;
+
+    #[test]
+    fn row_col_is_the_division() {
+        let top = u32::MAX as usize;
+        for cols in [2, 3, 7, 600, 1023, 1024, 4097, 11_900, 65_537, top / 3, top] {
+            let rc = RowCol::new(cols, top);
+            assert_ne!(rc.m, 0);
+            let ks = (0..2000).chain((top - 2000)..=top).chain(
+                [cols - 1, cols, cols + 1, 2 * cols - 1, 2 * cols]
+                    .into_iter()
+                    .filter(|&k| k <= top),
+            );
+            for k in ks {
+                assert_eq!(rc.rc(k), (k / cols, k % cols), "k {k}, cols {cols}");
+            }
+        }
+        // One column, or too many cells: the division itself.
+        assert_eq!(RowCol::new(1, 10).rc(7), (7, 0));
+        assert_eq!(
+            RowCol::new(3, top + 1).rc(top + 1),
+            ((top + 1) / 3, (top + 1) % 3)
+        );
+    }
 }
