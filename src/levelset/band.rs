@@ -8,6 +8,10 @@ pub(super) const PUSH_BITS: u32 = 2;
 
 /// Number of buckets in the band's window (see [`Band`]).
 const BUCKETS: usize = 128;
+/// Number of buckets in rung 0, at the same width as [`BUCKETS`] over the
+/// sampled spread: rung 0 reaches this many spreads ahead, so that the
+/// front's pushes mostly land in its buckets, not in `overflow`.
+const R0_BUCKETS: usize = 4 * BUCKETS;
 /// A bucket of more entries than this (of different values), or as many
 /// entries pushed below the band's cursor, are spread over a finer window.
 const SPLIT: usize = 128;
@@ -97,11 +101,11 @@ struct Rung {
 }
 
 impl Rung {
-    /// A rung whose buckets are all used up.
-    fn used_up() -> Self {
+    /// A rung of `n` buckets, all used up.
+    fn used_up(n: usize) -> Self {
         Rung {
-            buckets: vec![Vec::new(); BUCKETS],
-            cursor: BUCKETS as u32,
+            buckets: vec![Vec::new(); n],
+            cursor: n as u32,
             t0: f64::NEG_INFINITY,
             inv_delta: 1.0,
         }
@@ -135,7 +139,9 @@ impl Rung {
 ///   last bucket moved in, sorted, and the few entries pushed below the
 ///   cursor since, in a small heap;
 /// - `rungs[depth − 1]`, …, `rungs[0]`: the ladder, each rung
-///   [`BUCKETS`] unsorted buckets; rung `r + 1` spreads the one bucket of
+///   [`BUCKETS`] unsorted buckets of equal width ([`R0_BUCKETS`] for rung
+///   0, which holds nothing above `t_far`); rung `r + 1` spreads the one
+///   bucket of
 ///   rung `r` just below its cursor (or, made from `near` and `below`,
 ///   everything below it) over buckets of its own, the last of which takes
 ///   every value of that range above the others;
@@ -159,7 +165,9 @@ impl Rung {
 /// rebuilt over `overflow` (or, when that is empty too, over the lowest
 /// group of `far`, `t_far` then that group's top): origin at the smallest
 /// live entry, [`BUCKETS`] buckets up to about the 7/8 quantile of the
-/// rest, `t_far` [`FAR_WINDOWS`] widths above the origin. No entry ever
+/// rest (so that rung 0 reaches [`R0_BUCKETS`]` / `[`BUCKETS`] times as
+/// far), `t_far` [`FAR_WINDOWS`] widths above the origin. Every value above
+/// `t_far` goes to `far`, wherever its bucket would be. No entry ever
 /// goes back up the ladder. Rungs only affect speed, never the order of the
 /// pops.
 #[derive(Debug)]
@@ -190,7 +198,7 @@ impl Default for Band {
         Band {
             near: Vec::new(),
             below: BinaryHeap::new(),
-            rungs: vec![Rung::used_up()],
+            rungs: vec![Rung::used_up(R0_BUCKETS)],
             depth: 1,
             overflow: Vec::new(),
             far: BTreeMap::new(),
@@ -207,8 +215,9 @@ impl Band {
         let r0 = &mut self.rungs[0];
         let x = (q - r0.t0) * r0.inv_delta;
         if x >= f64::from(r0.cursor) {
-            if x < BUCKETS as f64 {
-                // 0 ≤ cursor ≤ x < BUCKETS, where truncation is ⌊x⌋.
+            // Rung 0 may reach past t_far: what lies above goes to `far`.
+            if x < R0_BUCKETS as f64 && q <= self.t_far {
+                // 0 ≤ cursor ≤ x < R0_BUCKETS, where truncation is ⌊x⌋.
                 r0.buckets[x as usize].push(key);
             } else if q > self.t_far {
                 self.far_push(key, q);
@@ -224,6 +233,12 @@ impl Band {
     /// ladder, or into `below`.
     #[inline]
     fn push_lower(&mut self, key: BandKey, q: f64) {
+        if q > self.t_far {
+            // Rung 0 may reach past t_far, and a bucket spread over a finer
+            // rung reaches to its end.
+            self.far_push(key, q);
+            return;
+        }
         for rung in &mut self.rungs[1..self.depth] {
             let x = (q - rung.t0) * rung.inv_delta;
             // (A used-up rung, not dropped yet, takes nothing.)
@@ -311,7 +326,8 @@ impl Band {
     #[inline]
     fn advance(&mut self, live: &impl Fn(BandKey) -> bool) -> bool {
         let rung = &mut self.rungs[self.depth - 1];
-        while (rung.cursor as usize) < BUCKETS && rung.buckets[rung.cursor as usize].is_empty() {
+        let n = rung.buckets.len();
+        while (rung.cursor as usize) < n && rung.buckets[rung.cursor as usize].is_empty() {
             rung.cursor += 1;
         }
         if let Some(bucket) = rung.buckets.get_mut(rung.cursor as usize) {
@@ -382,7 +398,7 @@ impl Band {
                 (lo.min(q), if q.is_finite() { hi.max(q) } else { hi })
             });
         if self.rungs.len() == self.depth {
-            self.rungs.push(Rung::used_up());
+            self.rungs.push(Rung::used_up(BUCKETS));
         }
         let rung = &mut self.rungs[self.depth];
         self.depth += 1;
@@ -406,8 +422,8 @@ impl Band {
     /// Rebuilds rung 0 (the only one, used up) over `items`, entries below
     /// every other entry of the band (`near` and `below` are empty, and
     /// `overflow` too): origin at its smallest value, [`BUCKETS`] buckets up
-    /// to about its 7/8 quantile, and lowers `t_far` to [`FAR_WINDOWS`]
-    /// window widths above the origin.
+    /// to about its 7/8 quantile (and as wide beyond, up to [`R0_BUCKETS`]),
+    /// and lowers `t_far` to [`FAR_WINDOWS`] such widths above the origin.
     fn window(&mut self, mut items: Vec<BandKey>) {
         let min = items.iter().copied().min().map_or(0.0, BandKey::q);
         // The 7/8 quantile of up to SAMPLE evenly spaced entries.
