@@ -118,8 +118,8 @@ pub const LAYERS: &[Layer] = &[
     ),
     // Simulation::update_level_set at its peak, an incremental update that
     // falls back to a full march: the old slowness rebuilt from the level
-    // set's record, the new one, and the march's padded f64 value and u8
-    // state arrays while its result is copied out into the new Q.
+    // set's record, the new one, and the march's padded f64 value array
+    // (unpadded in place, it becomes the new Q) and u8 state array.
     layer(
         "old slowness, f64 (LevelSet::marched_slowness)",
         F64,
@@ -130,8 +130,11 @@ pub const LAYERS: &[Layer] = &[
         F64,
         Phase::Recompute,
     ),
-    layer("fast march's padded value and state", F64 + U8, Phase::Recompute),
-    layer("new level set Q, f64", F64, Phase::Recompute),
+    layer(
+        "fast march's padded value (the new Q) and state",
+        F64 + U8,
+        Phase::Recompute,
+    ),
     layer("new record of the slowness, u8", U8, Phase::Recompute),
     // The march's narrow band (levelset::band) holds 16-byte BandKey
     // entries for the cells queued and not yet accepted. The code does not
@@ -558,17 +561,17 @@ mod tests {
         // belief land 8 each, the packed prior 1; near and q 32 each; Q 64;
         // the slowness record 8.
         assert_eq!(bits_per_cell(Phase::Resident), 3 * 8 + 1 + 2 * 32 + 64 + 8);
-        // Old and new slowness, the march's value and state, the new Q and
-        // record, and the band.
-        assert_eq!(bits_per_cell(Phase::Recompute), 2 * 64 + 72 + 64 + 8 + 128);
+        // Old and new slowness, the march's value (the new Q) and state,
+        // the new record, and the band.
+        assert_eq!(bits_per_cell(Phase::Recompute), 2 * 64 + 72 + 8 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (161 + 400_u64).div_ceil(8));
+        assert_eq!(plain, (161 + 336_u64).div_ceil(8));
         // Recorded: the imagery (3) and Rerun's queue of the value layers'
         // first logging (12).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            (161 + 400 + 24 + 96_u64).div_ceil(8)
+            (161 + 336 + 24 + 96_u64).div_ceil(8)
         );
     }
 
