@@ -102,11 +102,19 @@ pub const LAYERS: &[Layer] = &[
         Phase::Classify,
     ),
     layer("prior mask (classify's output)", BOOL, Phase::Classify),
-    layer("truth mask and its decoded picture", 2 * BOOL, Phase::Classify),
+    layer(
+        "truth mask and its decoded picture",
+        2 * BOOL,
+        Phase::Classify,
+    ),
     // sim::Simulation::new: what a running simulation holds.
     layer("prior map (Maps::prior)", BOOL, Phase::Resident),
     layer("truth map (Maps::truth)", BOOL, Phase::Resident),
-    layer("belief's prior classes, packed (Belief::prior)", BIT, Phase::Resident),
+    layer(
+        "belief's prior classes, packed (Belief::prior)",
+        BIT,
+        Phase::Resident,
+    ),
     layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
     layer("distance to land, f32 (Layers::near)", F32, Phase::Resident),
     layer("running cost q, f32 (Layers::q)", F32, Phase::Resident),

@@ -10,6 +10,7 @@ use rhplan::app::cli::{Cli, Command};
 use rhplan::app::{self, Failure};
 
 fn main() -> ExitCode {
+    app::memory::release_large_blocks();
     app::panics::install();
     if let Err(e) = app::signals::install() {
         eprintln!("rhplan: error: installing the signal handlers: {e}");

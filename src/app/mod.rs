@@ -45,6 +45,7 @@ pub mod console;
 pub mod diff;
 pub mod figures;
 pub mod inspect;
+pub mod memory;
 pub mod panics;
 pub mod recover;
 pub mod replay;

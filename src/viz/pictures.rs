@@ -38,6 +38,13 @@ use super::grids::{tiles, Tile, MAX_TEXTURE_PX};
 /// map; and the built-in maps (1700 × 600 px) still fit in one tile.
 pub const PICTURE_TILE_PX: usize = 2048;
 
+/// The side of the belief picture's tiles on a map larger than one
+/// [`PICTURE_TILE_PX`] tile, px. The belief changes around the vessel every
+/// few steps and a changed tile is re-logged whole, so smaller tiles cut
+/// the recording's growth: a 2048² RGBA tile is 16 MB to encode, a 512² one
+/// 1 MB (a map that fits one tile stays one tile).
+pub const BELIEF_TILE_PX: usize = 512;
+
 /// The overview's long side is at most this, px.
 pub const OVERVIEW_PX: usize = 2048;
 
@@ -184,7 +191,26 @@ impl Picture {
     /// A `width` × `height` picture of `cell`-meter pixels at `path`, drawn
     /// at `draw`, nothing logged yet.
     pub fn new(path: &'static str, width: usize, height: usize, cell: f64, draw: f32) -> Self {
-        let tiles = tiles(width, height, PICTURE_TILE_PX);
+        Self::with_tiles(path, width, height, cell, draw, PICTURE_TILE_PX)
+    }
+
+    /// [`Picture::new`] cut into tiles of `tile_px` a side when the picture
+    /// does not fit one [`PICTURE_TILE_PX`] tile (it is then one tile).
+    pub fn with_tiles(
+        path: &'static str,
+        width: usize,
+        height: usize,
+        cell: f64,
+        draw: f32,
+        tile_px: usize,
+    ) -> Self {
+        let one = width <= PICTURE_TILE_PX && height <= PICTURE_TILE_PX;
+        let side = if one {
+            PICTURE_TILE_PX
+        } else {
+            tile_px.min(PICTURE_TILE_PX)
+        };
+        let tiles = tiles(width, height, side);
         Self {
             path,
             width,
