@@ -283,6 +283,17 @@ impl Belief {
         }
     }
 
+    /// True when evidence has fallen in a tile within `m` cells of `(r, c)`
+    /// (a cell whose class differs from the prior's lies in such a tile:
+    /// elsewhere nothing changed).
+    #[inline]
+    pub fn sensed_near(&self, r: usize, c: usize, m: usize) -> bool {
+        let (rows, cols) = (self.land.rows(), self.land.cols());
+        let (r0, r1) = (r.saturating_sub(m) / TILE, (r + m).min(rows - 1) / TILE);
+        let (c0, c1) = (c.saturating_sub(m) / TILE, (c + m).min(cols - 1) / TILE);
+        (r0..=r1).any(|tr| (c0..=c1).any(|tc| self.tiles[tr * self.tile_cols + tc].is_some()))
+    }
+
     /// Tiles of fused masses allocated so far, and the tiles of the grid.
     pub fn tiles_allocated(&self) -> (usize, usize) {
         (

@@ -639,20 +639,23 @@ impl RerunObserver {
     /// computed where it is drawn, not in a whole-map picture.
     fn log_belief(&mut self, sim: &Simulation) {
         let a = sim.maps();
-        let b = sim.belief().land();
+        let belief = sim.belief();
+        let b = belief.land();
         let q = &sim.layers().q;
         let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
         let magenta = self.style.new_shore_magenta;
         let new_land = |i: usize, j: usize| *b.get(i, j) && !*a.prior.get(i, j);
         // Newly found shore, dilated by 2 cells onto water when it is to
-        // stand out (drawn magenta).
+        // stand out (drawn magenta): `fresh(i, j)`. New land lies only
+        // where evidence fell (Belief::sensed_near), so elsewhere the
+        // 5 × 5 look is skipped.
         let fresh = |i: usize, j: usize| {
-            (i.saturating_sub(2)..=(i + 2).min(rows - 1))
-                .any(|r| (j.saturating_sub(2)..=(j + 2).min(cols - 1)).any(|c| new_land(r, c)))
+            belief.sensed_near(i, j, 2)
+                && (i.saturating_sub(2)..=(i + 2).min(rows - 1))
+                    .any(|r| (j.saturating_sub(2)..=(j + 2).min(cols - 1)).any(|c| new_land(r, c)))
         };
-        let pixel = |x: usize, y: usize| {
-            let (i, j) = (rows - 1 - y, x);
+        let colour = |i: usize, j: usize, fresh: &dyn Fn(usize, usize) -> bool| {
             let land = *b.get(i, j);
             let new = land && !*a.prior.get(i, j);
             if magenta && (new || !land) && fresh(i, j) {
@@ -669,13 +672,56 @@ impl RerunObserver {
                 [0, 0, 0, 0]
             }
         };
+        let pixel = |x: usize, y: usize| colour(rows - 1 - y, x, &fresh);
+        // A tile's fresh mask by a separable dilation of its new land (the
+        // tile and 2 cells around it), as `fresh` reads it cell by cell.
+        let tile = |t: &grids::Tile| {
+            let (i0, i1) = (
+                (rows - t.y0 - t.h).saturating_sub(2),
+                (rows - 1 - t.y0 + 2).min(rows - 1),
+            );
+            let (j0, j1) = (t.x0.saturating_sub(2), (t.x0 + t.w - 1 + 2).min(cols - 1));
+            let (h, w) = (i1 - i0 + 1, j1 - j0 + 1);
+            let mut mask = vec![false; h * w];
+            if magenta {
+                let mut along = vec![false; h * w];
+                for i in 0..h {
+                    for j in 0..w {
+                        if new_land(i0 + i, j0 + j) {
+                            for d in j.saturating_sub(2)..=(j + 2).min(w - 1) {
+                                along[i * w + d] = true;
+                            }
+                        }
+                    }
+                }
+                for i in 0..h {
+                    for j in 0..w {
+                        if along[i * w + j] {
+                            for d in i.saturating_sub(2)..=(i + 2).min(h - 1) {
+                                mask[d * w + j] = true;
+                            }
+                        }
+                    }
+                }
+            }
+            let local = |i: usize, j: usize| mask[(i - i0) * w + (j - j0)];
+            let mut raw = Vec::with_capacity(t.w * t.h * 4);
+            for y in t.y0..t.y0 + t.h {
+                for x in t.x0..t.x0 + t.w {
+                    raw.extend_from_slice(&colour(rows - 1 - y, x, &local));
+                }
+            }
+            raw
+        };
         let within = self.belief_window.take();
         let path = paths::MAP_BELIEF;
         let mut pic = self
             .pictures
             .remove(path)
             .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, b.cell(), order::BELIEF));
-        let r = pic.log_fn(&self.rec, pixel, within, false).map(|_| ());
+        let r = pic
+            .log_tiles(&self.rec, tile, &pixel, within, false)
+            .map(|_| ());
         self.pictures.insert(path, pic);
         self.ok(r);
     }

@@ -346,6 +346,30 @@ impl Picture {
         within: Option<[usize; 4]>,
         static_: bool,
     ) -> rerun::RecordingStreamResult<usize> {
+        let tile = |t: &Tile| {
+            let mut raw = Vec::with_capacity(t.w * t.h * 4);
+            for y in t.y0..t.y0 + t.h {
+                for x in t.x0..t.x0 + t.w {
+                    raw.extend_from_slice(&pixel(x, y));
+                }
+            }
+            raw
+        };
+        self.log_tiles(rec, tile, &pixel, within, static_)
+    }
+
+    /// [`Picture::log_fn`] with the tiles built by `tile` (a tile's RGBA
+    /// pixels, row by row: it may prepare what its pixels share, as the
+    /// belief's dilated new shore) and the overview's blocks read through
+    /// `pixel`; both must agree.
+    pub fn log_tiles(
+        &mut self,
+        rec: &rerun::RecordingStream,
+        tile: impl Fn(&Tile) -> Vec<u8>,
+        pixel: &impl Fn(usize, usize) -> [u8; 4],
+        within: Option<[usize; 4]>,
+        static_: bool,
+    ) -> rerun::RecordingStreamResult<usize> {
         self.place(rec)?;
         let color = ExtendedColorType::Rgba8;
         let mut logged = 0;
@@ -353,12 +377,7 @@ impl Picture {
             if self.last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
                 continue;
             }
-            let mut raw = Vec::with_capacity(t.w * t.h * 4);
-            for y in t.y0..t.y0 + t.h {
-                for x in t.x0..t.x0 + t.w {
-                    raw.extend_from_slice(&pixel(x, y));
-                }
-            }
+            let raw = tile(t);
             let png = png(&raw, t.w as u32, t.h as u32, color);
             if self.last[k].as_ref() == Some(&png) {
                 continue;
