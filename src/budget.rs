@@ -30,7 +30,7 @@
 //! ([`Scenario::map_dimensions`]) before anything is decoded. A picture
 //! decoded outside a run's check (`levelset`, a recording's tiles) is
 //! refused when decoding it alone would need more than the limit in force
-//! ([`picture_pixel_cap`]).
+//! ([`crate::input::check_picture_pixels`]).
 //!
 //! **Work.** The initial layers cost the cells times the near-land window
 //! (the distance transform looks `2R + 1` cells along each row, `R` the
@@ -407,43 +407,22 @@ pub const LIMIT_ENV: &str = "RHPLAN_MEMORY_LIMIT";
 /// The default limit's share of the machine's RAM, percent.
 pub const DEFAULT_PERCENT: u64 = 50;
 
-/// The limit the command's budget check resolved (see [`Limit::in_force`]).
-static IN_FORCE: std::sync::Mutex<Option<Limit>> = std::sync::Mutex::new(None);
-
-/// Bytes a pixel takes while a picture is decoded: the decoder's RGBA
-/// buffer and the RGB copy made from it, with room for the decoder's rows.
-pub const DECODE_BYTES_PER_PIXEL: u64 = 8;
-
-/// The most pixels a picture may have: decoding it, at
-/// [`DECODE_BYTES_PER_PIXEL`], must fit the limit in force.
-pub fn picture_pixel_cap() -> (u64, Limit) {
-    let limit = Limit::in_force();
-    (limit.bytes / DECODE_BYTES_PER_PIXEL, limit)
-}
-
 impl Limit {
     /// The limit the latest [`Limit::resolve`] of this process found (the
-    /// command's `--memory-limit`), else the one without a flag
-    /// (`RHPLAN_MEMORY_LIMIT`, else the default), else — `/proc/meminfo`
-    /// unreadable — 4 GiB.
+    /// command's `--memory-limit`; `main` resolves the one without a flag
+    /// at start), as [`crate::input::memory_limit`] holds it for the
+    /// picture decoders.
     pub fn in_force() -> Limit {
-        if let Some(l) = IN_FORCE.lock().ok().and_then(|g| g.clone()) {
-            return l;
-        }
-        Limit::resolve(None).unwrap_or(Limit {
-            bytes: 4 << 30,
-            source: "4 GiB (the RAM is unknown)".into(),
-        })
+        let (bytes, source) = crate::input::memory_limit();
+        Limit { bytes, source }
     }
 
     /// The limit `--memory-limit` (`flag`), else `RHPLAN_MEMORY_LIMIT`,
     /// else [`DEFAULT_PERCENT`] of the RAM; it becomes the limit in force
-    /// ([`Limit::in_force`]).
+    /// ([`Limit::in_force`], which caps the pictures decoded).
     pub fn resolve(flag: Option<&str>) -> anyhow::Result<Limit> {
         let limit = Self::resolved(flag)?;
-        if let Ok(mut g) = IN_FORCE.lock() {
-            *g = Some(limit.clone());
-        }
+        crate::input::set_memory_limit(limit.bytes, &limit.source);
         Ok(limit)
     }
 
@@ -522,17 +501,7 @@ pub fn parse_size(text: &str, ram: impl FnOnce() -> anyhow::Result<u64>) -> anyh
     Ok(bytes as u64)
 }
 
-/// `bytes` for a message: `1.2 GiB`, `340 MiB`.
-pub fn size(bytes: u64) -> String {
-    let b = bytes as f64;
-    if b >= (1u64 << 30) as f64 {
-        format!("{:.1} GiB", b / (1u64 << 30) as f64)
-    } else if b >= (1u64 << 20) as f64 {
-        format!("{:.0} MiB", b / (1u64 << 20) as f64)
-    } else {
-        format!("{:.0} KiB", b / 1024.0)
-    }
-}
+pub use crate::input::size;
 
 #[cfg(test)]
 mod tests {

@@ -1514,26 +1514,13 @@ impl Scenario {
 
 /// The largest picture file read: an uncompressed RGBA PNG of the most
 /// pixels the memory limit lets be decoded
-/// ([`crate::budget::picture_pixel_cap`]), and room for its chunks.
+/// ([`crate::input::picture_pixel_cap`]), and room for its chunks.
 pub fn max_picture_bytes() -> u64 {
-    4 * crate::budget::picture_pixel_cap().0 + (1 << 20)
+    4 * crate::input::picture_pixel_cap() + (1 << 20)
 }
 
-/// The error for a `w` × `h` picture (named `src`) over the pixel cap, if
-/// it is.
-pub fn check_picture_pixels(src: &str, w: u32, h: u32) -> anyhow::Result<()> {
-    let (cap, limit) = crate::budget::picture_pixel_cap();
-    let pixels = u64::from(w) * u64::from(h);
-    if pixels > cap {
-        bail!(
-            "{src}: the picture is {w}×{h} pixels; decoding it needs {}, more than the memory limit {} ({}); raise --memory-limit",
-            crate::budget::size(pixels.saturating_mul(crate::budget::DECODE_BYTES_PER_PIXEL)),
-            crate::budget::size(limit.bytes),
-            limit.source
-        );
-    }
-    Ok(())
-}
+pub use crate::input::check_picture_pixels;
+
 /// The largest scenario file read (a documented one is about 10 kB).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
@@ -1571,7 +1558,7 @@ pub fn decode_picture(src: &str, bytes: &[u8]) -> anyhow::Result<image::DynamicI
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(w.max(1));
     limits.max_image_height = Some(h.max(1));
-    limits.max_alloc = Some(crate::budget::Limit::in_force().bytes);
+    limits.max_alloc = Some(crate::input::memory_limit().0);
     reader.limits(limits);
     reader
         .decode()

@@ -503,7 +503,7 @@ pub fn decode_tiff(
     let (w, h) = d
         .dimensions()
         .map_err(|e| anyhow::anyhow!("{what}: cannot decode the TIFF ({e})"))?;
-    crate::config::check_picture_pixels(what, w, h)?;
+    crate::input::check_picture_pixels(what, w, h)?;
     let geo = read_georef(what, &mut d)?;
     let ct = d
         .colortype()

@@ -105,3 +105,65 @@ mod tests {
         assert_eq!(nums(&[150.0, 9e300]), "[150, 9e300]");
     }
 }
+
+/// The memory limit in force, bytes and where it came from (set by
+/// `budget::Limit::resolve`; this layer only holds it, for the picture
+/// decoders below the budget).
+static MEMORY_LIMIT: std::sync::Mutex<Option<(u64, String)>> = std::sync::Mutex::new(None);
+
+/// The memory limit assumed when none was resolved (library use).
+const UNRESOLVED_LIMIT: u64 = 4 << 30;
+
+/// Sets the memory limit in force.
+pub fn set_memory_limit(bytes: u64, source: &str) {
+    if let Ok(mut g) = MEMORY_LIMIT.lock() {
+        *g = Some((bytes, source.to_owned()));
+    }
+}
+
+/// The memory limit in force, bytes and its source; 4 GiB when none was
+/// resolved.
+pub fn memory_limit() -> (u64, String) {
+    MEMORY_LIMIT
+        .lock()
+        .ok()
+        .and_then(|g| g.clone())
+        .unwrap_or_else(|| (UNRESOLVED_LIMIT, "4 GiB (no limit resolved)".into()))
+}
+
+/// Bytes a pixel takes while a picture is decoded: the decoder's RGBA
+/// buffer and the RGB copy made from it, with room for the decoder's rows.
+pub const DECODE_BYTES_PER_PIXEL: u64 = 8;
+
+/// The most pixels a picture may have: decoding it, at
+/// [`DECODE_BYTES_PER_PIXEL`], must fit the memory limit in force.
+pub fn picture_pixel_cap() -> u64 {
+    memory_limit().0 / DECODE_BYTES_PER_PIXEL
+}
+
+/// The error for a `w` × `h` picture (named `src`) too large to decode
+/// within the memory limit in force, if it is.
+pub fn check_picture_pixels(src: &str, w: u32, h: u32) -> anyhow::Result<()> {
+    let (bytes, source) = memory_limit();
+    let pixels = u64::from(w) * u64::from(h);
+    if pixels > bytes / DECODE_BYTES_PER_PIXEL {
+        anyhow::bail!(
+            "{src}: the picture is {w}×{h} pixels; decoding it needs {}, more than the memory limit {} ({source}); raise --memory-limit",
+            size(pixels.saturating_mul(DECODE_BYTES_PER_PIXEL)),
+            size(bytes),
+        );
+    }
+    Ok(())
+}
+
+/// `bytes` in binary units, e.g. `190 MiB`, `1.4 GiB`.
+pub fn size(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= (1u64 << 30) as f64 {
+        format!("{:.1} GiB", b / (1u64 << 30) as f64)
+    } else if b >= (1u64 << 20) as f64 {
+        format!("{:.0} MiB", b / (1u64 << 20) as f64)
+    } else {
+        format!("{:.0} KiB", b / 1024.0)
+    }
+}

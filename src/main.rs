@@ -11,6 +11,9 @@ use rhplan::app::{self, Failure};
 
 fn main() -> ExitCode {
     app::memory::release_large_blocks();
+    // The limit in force until a command resolves its --memory-limit (a
+    // bad RHPLAN_MEMORY_LIMIT is reported by the commands that use it).
+    let _ = rhplan::budget::Limit::resolve(None);
     app::panics::install();
     if let Err(e) = app::signals::install() {
         eprintln!("rhplan: error: installing the signal handlers: {e}");

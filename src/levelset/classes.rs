@@ -104,25 +104,29 @@ impl Classes {
         }
     }
 
-    /// Records `f` as cell `k`'s value (a palette full of other values turns
-    /// into the f32 copy).
-    pub(super) fn set(&mut self, k: usize, f: f64) {
-        match self {
-            Classes::Palette { codes, values } => {
-                if let Some(i) = values.iter().position(|v| v.to_bits() == f.to_bits()) {
-                    codes[k] = i as u8;
-                } else if values.len() < PALETTE {
+    /// Records the values of `new` at the cells `changed` (the rest of the
+    /// map unchanged). Returns false, with the record partly updated, when
+    /// it cannot: an f32 copy, or a palette that would outgrow 256 values;
+    /// the caller then makes the record afresh ([`Classes::of`]), so that
+    /// an updated record always reads as the fresh one would (a palette
+    /// exactly when the map has at most 256 values).
+    pub(super) fn set_all(&mut self, changed: &[usize], new: &[f64]) -> bool {
+        let Classes::Palette { codes, values } = self else {
+            return false;
+        };
+        for &k in changed {
+            let f = new[k];
+            let code = match values.iter().position(|v| v.to_bits() == f.to_bits()) {
+                Some(i) => i,
+                None if values.len() < PALETTE => {
                     values.push(f);
-                    codes[k] = (values.len() - 1) as u8;
-                } else {
-                    let mut v: Vec<f32> =
-                        codes.iter().map(|&c| values[c as usize] as f32).collect();
-                    v[k] = f as f32;
-                    *self = Classes::F32(v);
+                    values.len() - 1
                 }
-            }
-            Classes::F32(v) => v[k] = f as f32,
+                None => return false,
+            };
+            codes[k] = code as u8;
         }
+        true
     }
 
     /// The recorded map as a grid, when it is exact (a palette).
@@ -155,9 +159,9 @@ mod tests {
         assert!(!c.matches(&other));
         assert_eq!(c.grid(2, 3, 1.0).unwrap().data(), &few);
         let mut d = c.clone();
-        d.set(2, 7.5);
         let mut want = few;
         want[2] = 7.5;
+        assert!(d.set_all(&[2], &want));
         assert!(d.matches(&want) && !d.matches(&few));
         // Equal to the record made afresh, whatever the palette's order.
         assert_eq!(d, Classes::of(&want));
@@ -168,14 +172,15 @@ mod tests {
         assert!(matches!(m, Classes::F32(_)));
         assert!(m.matches(&many));
         assert!(m.grid(1, 300, 1.0).is_none());
-        // A full palette given a new value turns into the f32 copy.
+        // A full palette given a new value cannot take it (the caller makes
+        // the record afresh); an f32 copy never updates in place.
         let full: Vec<f64> = (0..256).map(|k| k as f64).collect();
         let mut p = Classes::of(&full);
         assert!(matches!(p, Classes::Palette { .. }));
-        p.set(0, 1000.5);
-        assert!(matches!(p, Classes::F32(_)));
         let mut want = full.clone();
         want[0] = 1000.5;
-        assert!(p.matches(&want));
+        assert!(!p.set_all(&[0], &want));
+        assert!(Classes::of(&want).matches(&want));
+        assert!(!Classes::of(&many).set_all(&[0], &many));
     }
 }

@@ -345,8 +345,8 @@ impl LevelSet {
             Err(reason) => return full(self, reason, changed.len()),
         };
         if let Some(copy) = &mut self.slowness {
-            for &k in &changed {
-                copy.set(k, new_slowness.data()[k]);
+            if !copy.set_all(&changed, new_slowness.data()) {
+                *copy = Classes::of(new_slowness.data());
             }
         }
         // The repair checked that the new march is monotone.
