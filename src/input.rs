@@ -62,50 +62,6 @@ pub fn nums(v: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn devices_fifos_and_oversized_files_are_refused_before_reading() {
-        let e = read_regular(Path::new("/dev/zero"), "scenario", 1 << 20).unwrap_err();
-        assert!(e.to_string().contains("not a regular file"), "{e}");
-        let e = read_regular(Path::new("/tmp"), "scenario", 1 << 20).unwrap_err();
-        assert!(e.to_string().contains("is a directory"), "{e}");
-        let p = std::env::temp_dir().join(format!("rhplan-input-{}", std::process::id()));
-        std::fs::write(&p, vec![b'x'; 100]).unwrap();
-        let e = read_regular(&p, "scenario", 99).unwrap_err();
-        assert!(e.to_string().contains("is 100 bytes; at most 99"), "{e}");
-        assert_eq!(read_regular(&p, "scenario", 100).unwrap().len(), 100);
-        std::fs::remove_file(&p).ok();
-    }
-
-    #[test]
-    fn numbers_are_shown_compactly_and_read_back_exactly() {
-        for (v, want) in [
-            (0.001, "0.001"),
-            (1e6, "1000000"),
-            (-6.0, "-6"),
-            (1.44, "1.44"),
-            (1e300, "1e300"),
-            (-1e300, "-1e300"),
-            (5e-324, "5e-324"),
-            (f64::MIN_POSITIVE / 3.0, "7.41691286169067e-309"),
-            (f64::MAX, "1.7976931348623157e308"),
-            (f64::NAN, "NaN"),
-            (f64::INFINITY, "inf"),
-        ] {
-            let shown = Num(v).to_string();
-            assert_eq!(shown, want);
-            assert!(shown.len() <= 24, "{shown}");
-            if v.is_finite() {
-                assert_eq!(shown.parse::<f64>().unwrap(), v, "{shown}");
-            }
-        }
-        assert_eq!(nums(&[150.0, 9e300]), "[150, 9e300]");
-    }
-}
-
 /// The memory limit in force, bytes and where it came from (set by
 /// `budget::Limit::resolve`; this layer only holds it, for the picture
 /// decoders below the budget).
@@ -165,5 +121,49 @@ pub fn size(bytes: u64) -> String {
         format!("{:.0} MiB", b / (1u64 << 20) as f64)
     } else {
         format!("{:.0} KiB", b / 1024.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_fifos_and_oversized_files_are_refused_before_reading() {
+        let e = read_regular(Path::new("/dev/zero"), "scenario", 1 << 20).unwrap_err();
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        let e = read_regular(Path::new("/tmp"), "scenario", 1 << 20).unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        let p = std::env::temp_dir().join(format!("rhplan-input-{}", std::process::id()));
+        std::fs::write(&p, vec![b'x'; 100]).unwrap();
+        let e = read_regular(&p, "scenario", 99).unwrap_err();
+        assert!(e.to_string().contains("is 100 bytes; at most 99"), "{e}");
+        assert_eq!(read_regular(&p, "scenario", 100).unwrap().len(), 100);
+        std::fs::remove_file(&p).ok();
+    }
+
+    #[test]
+    fn numbers_are_shown_compactly_and_read_back_exactly() {
+        for (v, want) in [
+            (0.001, "0.001"),
+            (1e6, "1000000"),
+            (-6.0, "-6"),
+            (1.44, "1.44"),
+            (1e300, "1e300"),
+            (-1e300, "-1e300"),
+            (5e-324, "5e-324"),
+            (f64::MIN_POSITIVE / 3.0, "7.41691286169067e-309"),
+            (f64::MAX, "1.7976931348623157e308"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            let shown = Num(v).to_string();
+            assert_eq!(shown, want);
+            assert!(shown.len() <= 24, "{shown}");
+            if v.is_finite() {
+                assert_eq!(shown.parse::<f64>().unwrap(), v, "{shown}");
+            }
+        }
+        assert_eq!(nums(&[150.0, 9e300]), "[150, 9e300]");
     }
 }
