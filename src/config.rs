@@ -1245,6 +1245,38 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// Writes a scenario whose pictures are generated (`long-river`,
+    /// `random-SEED`) as a directory of its own: `imagery.png` and
+    /// `truth.png` drawn at its cell size, and `scenario.toml` reading
+    /// them. Returns the written scenario. An error for a scenario whose
+    /// pictures are not both generated.
+    pub fn write_generated(&self, dir: &Path) -> anyhow::Result<Scenario> {
+        let Some((imagery, truth)) = self.generated_pair()? else {
+            bail!(
+                "{}: its pictures are not generated (map.imagery = {:?})",
+                self.name,
+                self.map.imagery
+            );
+        };
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (file, res) in [
+            ("imagery.png", imagery.save(dir.join("imagery.png"))),
+            ("truth.png", truth.save(dir.join("truth.png"))),
+        ] {
+            res.with_context(|| format!("writing {}", dir.join(file).display()))?;
+        }
+        let mut s = self.clone();
+        s.map.imagery = "imagery.png".into();
+        s.map.truth = "truth.png".into();
+        let toml = dir.join("scenario.toml");
+        std::fs::write(&toml, s.to_toml())
+            .with_context(|| format!("writing {}", toml.display()))?;
+        s.base_dir = Some(dir.to_path_buf());
+        Ok(s)
+    }
+}
+
+impl Scenario {
     /// Both pictures of a generated river (`random-SEED`, `long-river`),
     /// drawn once, when `map.imagery` and `map.truth` are its `generated:`
     /// sources.

@@ -124,13 +124,16 @@ pub enum Command {
         what: ScenarioCommand,
     },
     /// Regenerate the built-in scenarios' pictures (assets/NAME/*.png), or
-    /// write a generated river (`--river SEED`) as a scenario to start from.
+    /// write a generated river (`--scenario long-river`, `--river SEED`) as
+    /// a scenario to start from.
     Generate {
         /// Output directory (default assets/NAME for the built-ins,
-        /// random-SEED for `--river`).
+        /// long-river for `--scenario long-river`, random-SEED for
+        /// `--river`).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Only this built-in scenario (default: all).
+        /// Only this built-in scenario (default: all but long-river, whose
+        /// pictures are drawn at load time).
         #[arg(long, conflicts_with = "river")]
         scenario: Option<String>,
         /// Write the random river of this seed (pictures + scenario.toml).

@@ -74,11 +74,23 @@ pub fn generate(
         );
         return Ok(ExitCode::SUCCESS);
     }
+    if let Some(n) = scenario.as_deref().filter(|n| *n == "long-river") {
+        // Drawn at load time, not committed: written as a scenario
+        // directory of its own (20100 × 2000 px at its 1 m cells).
+        let dir = out.unwrap_or_else(|| PathBuf::from(n));
+        let s = Scenario::builtin(n).map_err(Failure::Input)?;
+        s.write_generated(&dir).map_err(Failure::Runtime)?;
+        outln!(
+            "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
+            dir.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let names: Vec<&str> = match &scenario {
         Some(n) if generate::BUILTIN_PICTURES.contains(&n.as_str()) => vec![n.as_str()],
         Some(n) => {
             return Err(Failure::Input(anyhow::anyhow!(
-                "--scenario {n}: no generator; built-in pictures: {}",
+                "--scenario {n}: no generator; built-in pictures: {}, long-river",
                 generate::BUILTIN_PICTURES.join(", ")
             )))
         }

@@ -105,3 +105,27 @@ fn long_river_runs_a_few_steps_on_a_coarse_grid() {
     );
     assert!(ok);
 }
+
+/// `rhplan generate --scenario long-river` writes the generated pictures as
+/// a scenario directory (`Scenario::write_generated`, here at 10 m): the
+/// written scenario loads the same maps as the generated one, bit for bit.
+#[test]
+fn the_long_river_is_written_as_a_scenario_directory_that_loads_the_same_maps() {
+    let dir = std::env::temp_dir().join(format!("rhplan-lr-gen-{}", std::process::id()));
+    let s = Scenario::resolve("long-river", &["map.cell_size=10".into()]).unwrap();
+    let written = s.write_generated(&dir).unwrap();
+    assert_eq!(written.map.imagery, "imagery.png");
+    let again = Scenario::from_file(&dir.join("scenario.toml")).unwrap();
+    let (a, b) = (s.load_assets().unwrap(), again.load_assets().unwrap());
+    assert_eq!(a.imagery.as_raw(), b.imagery.as_raw());
+    assert_eq!(a.truth, b.truth);
+    assert_eq!(a.prior, b.prior);
+    assert_eq!((again.start(), again.goal()), (s.start(), s.goal()));
+    // A scenario with pictures on disk has nothing to generate.
+    let err = again
+        .write_generated(&dir.join("x"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("its pictures are not generated"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
