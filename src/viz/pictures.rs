@@ -97,48 +97,68 @@ impl Overview {
     }
 
     /// The overview of `raw` (`channels` bytes a pixel, row by row from the
-    /// north edge): a box average; with 4 channels the colour is weighted
-    /// by alpha, so transparent pixels do not darken a translucent mask.
+    /// north edge): a box average ([`Overview::block`]).
     pub fn downsample(&self, raw: &[u8], width: usize, height: usize, channels: usize) -> Vec<u8> {
+        let pixel = |x: usize, y: usize| {
+            let mut p = [0u8; 4];
+            p[..channels].copy_from_slice(&raw[(y * width + x) * channels..][..channels]);
+            p
+        };
+        let mut out = vec![0; self.width * self.height * channels];
+        for (b, px) in out.chunks_exact_mut(channels).enumerate() {
+            let (ox, oy) = (b % self.width, b / self.width);
+            self.block(ox, oy, width, height, channels, &pixel, px);
+        }
+        out
+    }
+
+    /// Overview pixel `(ox, oy)` of a `width` × `height` picture whose
+    /// pixels `pixel(x, y)` gives (`channels` of its 4 bytes used), written
+    /// into `out`: the average of its `factor` × `factor` block (clipped at
+    /// the east and south edges); with 4 channels the colour is weighted
+    /// by alpha, so transparent pixels do not darken a translucent mask.
+    #[allow(clippy::too_many_arguments)]
+    pub fn block(
+        &self,
+        ox: usize,
+        oy: usize,
+        width: usize,
+        height: usize,
+        channels: usize,
+        pixel: &impl Fn(usize, usize) -> [u8; 4],
+        out: &mut [u8],
+    ) {
         let k = self.factor;
-        let mut out = Vec::with_capacity(self.width * self.height * channels);
-        for oy in 0..self.height {
-            for ox in 0..self.width {
-                let (xs, ys) = (
-                    ox * k..((ox + 1) * k).min(width),
-                    oy * k..((oy + 1) * k).min(height),
-                );
-                let mut sum = [0u64; 4];
-                let mut n = 0u64;
-                for y in ys {
-                    for x in xs.clone() {
-                        let p = &raw[(y * width + x) * channels..][..channels];
-                        n += 1;
-                        if channels == 4 {
-                            let a = p[3] as u64;
-                            for c in 0..3 {
-                                sum[c] += p[c] as u64 * a;
-                            }
-                            sum[3] += a;
-                        } else {
-                            for c in 0..channels {
-                                sum[c] += p[c] as u64;
-                            }
-                        }
-                    }
-                }
+        let mut sum = [0u64; 4];
+        let mut n = 0u64;
+        for y in oy * k..((oy + 1) * k).min(height) {
+            for x in ox * k..((ox + 1) * k).min(width) {
+                let p = pixel(x, y);
+                n += 1;
                 if channels == 4 {
-                    let a = sum[3];
-                    for c in sum.iter().take(3) {
-                        out.push((c + a / 2).checked_div(a).unwrap_or(0) as u8);
+                    let a = p[3] as u64;
+                    for c in 0..3 {
+                        sum[c] += p[c] as u64 * a;
                     }
-                    out.push(((a + n / 2) / n) as u8);
+                    sum[3] += a;
                 } else {
-                    out.extend(sum.iter().take(channels).map(|c| ((c + n / 2) / n) as u8));
+                    for c in 0..channels {
+                        sum[c] += p[c] as u64;
+                    }
                 }
             }
         }
-        out
+        if channels == 4 {
+            let a = sum[3];
+            for c in 0..3 {
+                out[c] = (sum[c] + a / 2).checked_div(a).unwrap_or(0) as u8;
+            }
+            out[3] = ((a + n / 2) / n) as u8;
+        } else {
+            for c in 0..channels {
+                out[c] = ((sum[c] + n / 2) / n) as u8;
+            }
+        }
     }
 }
 
@@ -178,11 +198,9 @@ pub struct Picture {
     /// Per tile, the PNG last logged.
     last: Vec<Option<Vec<u8>>>,
     overview: Option<Overview>,
-    /// [`Picture::log_fn`]'s overview, kept to recompute only its changed
-    /// blocks.
+    /// [`Picture::log_tiles`]'s overview once built whole, kept to
+    /// recompute only its changed blocks.
     overview_raw: Option<Vec<u8>>,
-    /// [`Picture::log_fn`] has built the whole overview once.
-    overview_built: bool,
     /// The placements have been logged.
     placed: bool,
 }
@@ -221,7 +239,6 @@ impl Picture {
             tiles,
             overview: Overview::of(width, height),
             overview_raw: None,
-            overview_built: false,
             placed: false,
         }
     }
@@ -253,6 +270,38 @@ impl Picture {
             }
         }
         Ok(())
+    }
+
+    /// Logs tile `k`'s `png` unless it is the one last logged; true when
+    /// logged.
+    fn log_tile(
+        &mut self,
+        rec: &rerun::RecordingStream,
+        k: usize,
+        png: Vec<u8>,
+        static_: bool,
+    ) -> rerun::RecordingStreamResult<bool> {
+        if self.last[k].as_ref() == Some(&png) {
+            return Ok(false);
+        }
+        let path = format!("{}/{}", self.path, self.tiles[k].name());
+        log_png(rec, &path, png.clone(), self.draw, static_)?;
+        self.last[k] = Some(png);
+        Ok(true)
+    }
+
+    /// Logs the overview `small` (of `o`'s size, `color` pixels).
+    fn log_overview(
+        &self,
+        rec: &rerun::RecordingStream,
+        o: &Overview,
+        small: &[u8],
+        color: ExtendedColorType,
+        static_: bool,
+    ) -> rerun::RecordingStreamResult<()> {
+        let png = png(small, o.width as u32, o.height as u32, color);
+        let path = format!("{}/{OVERVIEW}", self.path);
+        log_png(rec, &path, png, self.draw - OVERVIEW_DRAW_BELOW, static_)
     }
 
     /// Per tile, the PNG last logged (`None` before the first).
@@ -294,74 +343,36 @@ impl Picture {
         );
         self.place(rec)?;
         let mut logged = 0;
-        for (k, t) in self.tiles.iter().enumerate() {
+        for k in 0..self.tiles.len() {
+            let t = self.tiles[k];
             let png = png(
-                &crop(raw, self.width, channels, t),
+                &crop(raw, self.width, channels, &t),
                 t.w as u32,
                 t.h as u32,
                 color,
             );
-            if self.last[k].as_ref() == Some(&png) {
-                continue;
-            }
-            logged += 1;
-            log_png(
-                rec,
-                &format!("{}/{}", self.path, t.name()),
-                png.clone(),
-                self.draw,
-                static_,
-            )?;
-            self.last[k] = Some(png);
+            logged += usize::from(self.log_tile(rec, k, png, static_)?);
         }
         if let (Some(o), true) = (self.overview, logged > 0) {
             let small = o.downsample(raw, self.width, self.height, channels);
-            let png = png(&small, o.width as u32, o.height as u32, color);
-            let draw = self.draw - OVERVIEW_DRAW_BELOW;
-            log_png(
-                rec,
-                &format!("{}/{OVERVIEW}", self.path),
-                png,
-                draw,
-                static_,
-            )?;
+            self.log_overview(rec, &o, &small, color, static_)?;
         }
         Ok(logged)
     }
 }
 
 impl Picture {
-    /// [`Picture::log`] of an RGBA picture given by its pixels, without
-    /// building it whole: `pixel(x, y)` is the pixel at column `x`, row `y`
-    /// from the north edge. Only the tiles never logged and those
-    /// overlapping `within` (`[x0, y0, x1, y1)`, the pixels that may have
-    /// changed; `None`: all) are built, encoded and compared, and only the
-    /// overview blocks overlapping it are recomputed. On a 40 M-cell map,
-    /// where the belief changes around the vessel only, that is a tile or
-    /// two instead of the whole picture (160 MB of RGBA) at every update.
-    pub fn log_fn(
-        &mut self,
-        rec: &rerun::RecordingStream,
-        pixel: impl Fn(usize, usize) -> [u8; 4],
-        within: Option<[usize; 4]>,
-        static_: bool,
-    ) -> rerun::RecordingStreamResult<usize> {
-        let tile = |t: &Tile| {
-            let mut raw = Vec::with_capacity(t.w * t.h * 4);
-            for y in t.y0..t.y0 + t.h {
-                for x in t.x0..t.x0 + t.w {
-                    raw.extend_from_slice(&pixel(x, y));
-                }
-            }
-            raw
-        };
-        self.log_tiles(rec, tile, &pixel, within, static_)
-    }
-
-    /// [`Picture::log_fn`] with the tiles built by `tile` (a tile's RGBA
-    /// pixels, row by row: it may prepare what its pixels share, as the
-    /// belief's dilated new shore) and the overview's blocks read through
-    /// `pixel`; both must agree.
+    /// [`Picture::log`] of an RGBA picture given by its tiles, without
+    /// building it whole: `tile(t)` is tile `t`'s pixels row by row (it may
+    /// prepare what its pixels share, as the belief's dilated new shore),
+    /// `pixel(x, y)` the pixel at column `x`, row `y` from the north edge
+    /// (for the overview's blocks; both must agree). Only the tiles never
+    /// logged and those overlapping `within` (`[x0, y0, x1, y1)`, the
+    /// pixels that may have changed; `None`: all) are built, encoded and
+    /// compared, and only the overview blocks overlapping it are
+    /// recomputed. On a 40 M-cell map, where the belief changes around the
+    /// vessel only, that is a tile or two instead of the whole picture
+    /// (160 MB of RGBA) at every update.
     pub fn log_tiles(
         &mut self,
         rec: &rerun::RecordingStream,
@@ -373,31 +384,22 @@ impl Picture {
         self.place(rec)?;
         let color = ExtendedColorType::Rgba8;
         let mut logged = 0;
-        for (k, t) in self.tiles.iter().enumerate() {
+        for k in 0..self.tiles.len() {
+            let t = self.tiles[k];
             if self.last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
                 continue;
             }
-            let raw = tile(t);
+            let raw = tile(&t);
             let png = png(&raw, t.w as u32, t.h as u32, color);
-            if self.last[k].as_ref() == Some(&png) {
-                continue;
-            }
-            logged += 1;
-            log_png(
-                rec,
-                &format!("{}/{}", self.path, t.name()),
-                png.clone(),
-                self.draw,
-                static_,
-            )?;
-            self.last[k] = Some(png);
+            logged += usize::from(self.log_tile(rec, k, png, static_)?);
         }
         if let (Some(o), true) = (self.overview, logged > 0) {
             let (w, h) = (self.width, self.height);
-            let small = self
+            let first = self.overview_raw.is_none();
+            let mut small = self
                 .overview_raw
-                .get_or_insert_with(|| vec![0; o.width * o.height * 4]);
-            let first = !std::mem::replace(&mut self.overview_built, true);
+                .take()
+                .unwrap_or_else(|| vec![0; o.width * o.height * 4]);
             let k = o.factor;
             let [bx0, by0, bx1, by1] = match within {
                 Some([x0, y0, x1, y1]) if !first => [
@@ -410,35 +412,13 @@ impl Picture {
             };
             for oy in by0..by1 {
                 for ox in bx0..bx1 {
-                    let (mut sum, mut n) = ([0u64; 4], 0u64);
-                    for y in oy * k..((oy + 1) * k).min(h) {
-                        for x in ox * k..((ox + 1) * k).min(w) {
-                            let p = pixel(x, y);
-                            let a = p[3] as u64;
-                            for c in 0..3 {
-                                sum[c] += p[c] as u64 * a;
-                            }
-                            sum[3] += a;
-                            n += 1;
-                        }
-                    }
                     let out = &mut small[(oy * o.width + ox) * 4..][..4];
-                    let a = sum[3];
-                    for c in 0..3 {
-                        out[c] = (sum[c] + a / 2).checked_div(a).unwrap_or(0) as u8;
-                    }
-                    out[3] = ((a + n / 2) / n.max(1)) as u8;
+                    o.block(ox, oy, w, h, 4, pixel, out);
                 }
             }
-            let png = png(small, o.width as u32, o.height as u32, color);
-            let draw = self.draw - OVERVIEW_DRAW_BELOW;
-            log_png(
-                rec,
-                &format!("{}/{OVERVIEW}", self.path),
-                png,
-                draw,
-                static_,
-            )?;
+            let logged_overview = self.log_overview(rec, &o, &small, color, static_);
+            self.overview_raw = Some(small);
+            logged_overview?;
         }
         Ok(logged)
     }

@@ -70,7 +70,7 @@ fn an_update_relogs_only_the_tiles_that_changed_and_the_overview() {
     assert_eq!(steps, [0, 1, 3]);
 }
 
-/// `Picture::log_fn` (pixels computed per tile, only the tiles and overview
+/// `Picture::log_tiles` (pixels computed per tile, only the tiles and overview
 /// blocks within the changed window rebuilt) logs exactly what `log` of the
 /// whole picture logs: the same tiles at the same steps, the same PNG bytes,
 /// the same overview.
@@ -113,14 +113,17 @@ fn logging_from_pixels_within_a_window_equals_logging_the_whole_picture() {
         whole.set_time_sequence(paths::STEP, step as i64);
         parts.set_time_sequence(paths::STEP, step as i64);
         let n = a.log(&whole, img.as_raw(), rgba, false).unwrap();
-        let m = b
-            .log_fn(
-                &parts,
-                |x, y| img.get_pixel(x as u32, y as u32).0,
-                *within,
-                false,
-            )
-            .unwrap();
+        let pixel = |x: usize, y: usize| img.get_pixel(x as u32, y as u32).0;
+        let tile = |t: &rhplan::viz::grids::Tile| {
+            let mut raw = Vec::new();
+            for y in t.y0..t.y0 + t.h {
+                for x in t.x0..t.x0 + t.w {
+                    raw.extend_from_slice(&pixel(x, y));
+                }
+            }
+            raw
+        };
+        let m = b.log_tiles(&parts, tile, &pixel, *within, false).unwrap();
         counts.push((n, m));
         assert!(a.last_logged() == b.last_logged(), "step {step}");
     }
