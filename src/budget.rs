@@ -408,18 +408,10 @@ pub const LIMIT_ENV: &str = "RHPLAN_MEMORY_LIMIT";
 pub const DEFAULT_PERCENT: u64 = 50;
 
 impl Limit {
-    /// The limit the latest [`Limit::resolve`] of this process found (the
-    /// command's `--memory-limit`; `main` resolves the one without a flag
-    /// at start), as [`crate::input::memory_limit`] holds it for the
-    /// picture decoders.
-    pub fn in_force() -> Limit {
-        let (bytes, source) = crate::input::memory_limit();
-        Limit { bytes, source }
-    }
-
     /// The limit `--memory-limit` (`flag`), else `RHPLAN_MEMORY_LIMIT`,
     /// else [`DEFAULT_PERCENT`] of the RAM; it becomes the limit in force
-    /// ([`Limit::in_force`], which caps the pictures decoded).
+    /// ([`crate::input::memory_limit`], which caps the pictures decoded;
+    /// `main` resolves the one without a flag at start).
     pub fn resolve(flag: Option<&str>) -> anyhow::Result<Limit> {
         let limit = Self::resolved(flag)?;
         crate::input::set_memory_limit(limit.bytes, &limit.source);

@@ -1223,17 +1223,26 @@ impl Scenario {
     /// moved and `--scenario DIR/scenario.toml` runs from anywhere, with
     /// the same track as `--scenario random-SEED`.
     pub fn write_river(river: &GeneratedRiver, dir: &Path) -> anyhow::Result<Scenario> {
+        let (s, _) = Scenario::of_river(river)?;
+        s.write_with_pictures(&river.imagery, &river.truth, dir)
+    }
+
+    /// Writes `imagery.png`, `truth.png` and a `scenario.toml` of this
+    /// scenario reading them into `dir`; returns the written scenario.
+    fn write_with_pictures(
+        &self,
+        imagery: &RgbImage,
+        truth: &image::GrayImage,
+        dir: &Path,
+    ) -> anyhow::Result<Scenario> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let (mut s, _) = Scenario::of_river(river)?;
-        let (imagery, truth) = (dir.join("imagery.png"), dir.join("truth.png"));
-        river
-            .imagery
-            .save(&imagery)
-            .with_context(|| format!("writing {}", imagery.display()))?;
-        river
-            .truth
-            .save(&truth)
-            .with_context(|| format!("writing {}", truth.display()))?;
+        for (file, res) in [
+            ("imagery.png", imagery.save(dir.join("imagery.png"))),
+            ("truth.png", truth.save(dir.join("truth.png"))),
+        ] {
+            res.with_context(|| format!("writing {}", dir.join(file).display()))?;
+        }
+        let mut s = self.clone();
         s.map.imagery = "imagery.png".into();
         s.map.truth = "truth.png".into();
         let toml = dir.join("scenario.toml");
@@ -1258,21 +1267,7 @@ impl Scenario {
                 self.map.imagery
             );
         };
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for (file, res) in [
-            ("imagery.png", imagery.save(dir.join("imagery.png"))),
-            ("truth.png", truth.save(dir.join("truth.png"))),
-        ] {
-            res.with_context(|| format!("writing {}", dir.join(file).display()))?;
-        }
-        let mut s = self.clone();
-        s.map.imagery = "imagery.png".into();
-        s.map.truth = "truth.png".into();
-        let toml = dir.join("scenario.toml");
-        std::fs::write(&toml, s.to_toml())
-            .with_context(|| format!("writing {}", toml.display()))?;
-        s.base_dir = Some(dir.to_path_buf());
-        Ok(s)
+        self.write_with_pictures(&imagery, &truth, dir)
     }
 }
 
@@ -1377,7 +1372,7 @@ impl Scenario {
             if name == "long-river" {
                 let (rows, cols) = crate::generate::long::dimensions(self.map.cell_size);
                 let dim = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
-                return self.checked_dimensions(dim(cols), dim(rows)).map(Some);
+                return Ok(Some((dim(cols), dim(rows))));
             }
             return Ok(random_river_seed(name).map(|seed| {
                 let spec = crate::generate::RiverSpec::random(seed);
@@ -1401,7 +1396,7 @@ impl Scenario {
                 return Ok(None);
             }
             if let Ok(Some(g)) = crate::geo::read_georef_file("map.imagery", p) {
-                return self.checked_dimensions(g.width, g.height).map(Some);
+                return Ok(Some((g.width, g.height)));
             }
             let mut magic = [0u8; 4];
             let tiff = std::fs::File::open(p)
@@ -1412,10 +1407,7 @@ impl Scenario {
                 let dims = std::fs::File::open(p)
                     .ok()
                     .and_then(|f| crate::geo::tiff_dimensions(std::io::BufReader::new(f)));
-                return match dims {
-                    Some((w, h)) => self.checked_dimensions(w, h).map(Some),
-                    None => Ok(None),
-                };
+                return Ok(dims);
             }
             let mut head = Vec::new();
             let read = std::fs::File::open(p).and_then(|f| {
@@ -1433,12 +1425,7 @@ impl Scenario {
         let Ok((w, h)) = reader.into_dimensions() else {
             return Ok(None);
         };
-        self.checked_dimensions(w, h).map(Some)
-    }
-
-    /// `(w, h)` (the memory estimate, not a pixel cap, limits the map).
-    fn checked_dimensions(&self, w: u32, h: u32) -> anyhow::Result<(u32, u32)> {
-        Ok((w, h))
+        Ok(Some((w, h)))
     }
 
     /// The map's georeference: `map.imagery`'s GeoTIFF tags (read alone,

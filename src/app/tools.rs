@@ -64,15 +64,18 @@ pub fn generate(
     use crate::generate;
     // The pictures are written whole: a signal lets them finish (see main).
     let _writing = super::signals::writing();
-    if let Some(seed) = river {
-        let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
-        let r = generate::random_river(&generate::RiverSpec::random(seed));
-        Scenario::write_river(&r, &dir).map_err(Failure::Runtime)?;
+    let written = |dir: &Path| {
         outln!(
             "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
             dir.display()
         );
-        return Ok(ExitCode::SUCCESS);
+        Ok(ExitCode::SUCCESS)
+    };
+    if let Some(seed) = river {
+        let dir = out.unwrap_or_else(|| PathBuf::from(format!("random-{seed}")));
+        let r = generate::random_river(&generate::RiverSpec::random(seed));
+        Scenario::write_river(&r, &dir).map_err(Failure::Runtime)?;
+        return written(&dir);
     }
     if let Some(n) = scenario.as_deref().filter(|n| *n == "long-river") {
         // Drawn at load time, not committed: written as a scenario
@@ -80,11 +83,7 @@ pub fn generate(
         let dir = out.unwrap_or_else(|| PathBuf::from(n));
         let s = Scenario::builtin(n).map_err(Failure::Input)?;
         s.write_generated(&dir).map_err(Failure::Runtime)?;
-        outln!(
-            "wrote {0}/imagery.png, truth.png and scenario.toml (run it: rhplan run --scenario {0}/scenario.toml)",
-            dir.display()
-        );
-        return Ok(ExitCode::SUCCESS);
+        return written(&dir);
     }
     let names: Vec<&str> = match &scenario {
         Some(n) if generate::BUILTIN_PICTURES.contains(&n.as_str()) => vec![n.as_str()],

@@ -732,27 +732,20 @@ impl Simulation {
     fn update_level_set(&mut self, obs: &mut dyn Observer, reason: UpdateReason) -> f64 {
         let t0 = Instant::now();
         let slowness = self.layers.slowness();
-        match self.setup.replanning.level_set_update {
-            LevelSetUpdate::Full => {
+        // Incremental: the level set's record of its slowness is exact for
+        // the simulation's three values (a palette) and gives it back;
+        // without one (never seen) Q is recomputed in full, as under Full.
+        let old = match self.setup.replanning.level_set_update {
+            LevelSetUpdate::Full => None,
+            LevelSetUpdate::Incremental => self.level_set.marched_slowness(),
+        };
+        self.last_update = match old {
+            Some(old) => Some(self.level_set.update_in_place(&old, &slowness)),
+            None => {
                 self.level_set = LevelSet::compute(&slowness, self.setup.mission.goal);
-                self.last_update = None;
+                None
             }
-            LevelSetUpdate::Incremental => {
-                // The simulation's slowness has three values, so the level
-                // set's record of it is exact (a palette) and gives it back;
-                // without one (never seen) Q is recomputed in full.
-                match self.level_set.marched_slowness() {
-                    Some(old) => {
-                        let stats = self.level_set.update_in_place(&old, &slowness);
-                        self.last_update = Some(stats);
-                    }
-                    None => {
-                        self.level_set = LevelSet::compute(&slowness, self.setup.mission.goal);
-                        self.last_update = None;
-                    }
-                }
-            }
-        }
+        };
         let took = ms(t0.elapsed());
         self.level_set_version = self.map_version;
         self.level_set_t = self.t;

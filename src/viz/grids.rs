@@ -192,6 +192,18 @@ impl<T: Texel> Tracker<T> {
     }
 }
 
+/// Widens the pixel rectangle `window` (`[x0, y0, x1, y1)`, `None`: empty)
+/// to hold `rect`.
+pub fn widen(window: &mut Option<[usize; 4]>, rect: [usize; 4]) {
+    let w = window.get_or_insert(rect);
+    *w = [
+        w[0].min(rect[0]),
+        w[1].min(rect[1]),
+        w[2].max(rect[2]),
+        w[3].max(rect[3]),
+    ];
+}
+
 /// The little-endian bytes of `vals`.
 pub fn bytes<T: Texel>(vals: &[T]) -> Vec<u8> {
     let mut out = Vec::with_capacity(std::mem::size_of_val(vals));
@@ -394,8 +406,7 @@ impl Values {
         let rows = self.rows;
         for &(r, c) in scan.cells.iter().flatten() {
             let (x, y) = (c, rows - 1 - r);
-            let w = self.window.get_or_insert([x, y, x + 1, y + 1]);
-            *w = [w[0].min(x), w[1].min(y), w[2].max(x + 1), w[3].max(y + 1)];
+            widen(&mut self.window, [x, y, x + 1, y + 1]);
         }
     }
 

@@ -1209,13 +1209,7 @@ impl Observer for RerunObserver {
                     x + m + 1,
                     y + m + 1,
                 ];
-                let w = self.belief_window.get_or_insert(rect);
-                *w = [
-                    w[0].min(rect[0]),
-                    w[1].min(rect[1]),
-                    w[2].max(rect[2]),
-                    w[3].max(rect[3]),
-                ];
+                grids::widen(&mut self.belief_window, rect);
             }
         }
         self.belief_if_changed(sim, false);
