@@ -27,7 +27,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
-use rhplan::levelset::{fast_marching, LevelSet, Order};
+use rhplan::levelset::{fast_marching, ClassGrid, LevelSet, Order};
 use rhplan::map::Layers;
 
 /// Slowness of water (cost per meter).
@@ -230,6 +230,11 @@ fn scenarios(c: &mut Criterion) {
         }
         c.bench_function(&format!("fmm_scenario/{}", s.name), |b| {
             b.iter(|| fast_marching(black_box(&slow), goal, Order::Second))
+        });
+        // The same march on the one-byte palette a run marches on.
+        let classes = ClassGrid::of(&slow).unwrap();
+        c.bench_function(&format!("fmm_scenario_classes/{}", s.name), |b| {
+            b.iter(|| LevelSet::compute_classes(black_box(classes.clone()), s.goal()))
         });
     }
 }

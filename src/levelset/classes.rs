@@ -1,77 +1,297 @@
-//! The level set's record of the slowness it was marched on, one byte a
-//! cell.
+//! Slowness maps of a few values, one byte a cell: the [`ClassGrid`] a
+//! caller marches on, and the level set's record of the slowness it was
+//! marched on.
 
 use crate::grid::Grid;
 
 /// Distinct slowness values a palette holds.
-const PALETTE: usize = 256;
+pub const PALETTE: usize = 256;
 
-/// The slowness a [`LevelSet`](super::LevelSet) was computed on, kept to
-/// check an update's `old_slowness` ([`Fallback::OldMap`](super::Fallback))
-/// and to tell the risk classes apart when sampling (a corner of another
-/// slowness than the sampled cell's is extrapolated, not blended).
+/// A slowness map of at most [`PALETTE`] distinct values, kept as a palette
+/// and one byte a cell: `get(k) = values[codes[k]]`, bit for bit.
 ///
 /// A planner's slowness takes a handful of values (water, the near-land
-/// band, land): they are kept exactly, as a palette and one byte a cell.
-/// Only a slowness of more than 256 distinct values (one read from a
-/// `.npy`) falls back to an f32 copy, four bytes a cell, compared as f32.
-#[derive(Clone, Debug)]
-pub(super) enum Classes {
-    /// Every cell's value is `values[codes[k]]`, bit for bit.
-    Palette { codes: Vec<u8>, values: Vec<f64> },
-    /// Each cell's value rounded to f32.
-    F32(Vec<f32>),
+/// band, land, the inflation ring), so this is the same map as the
+/// `Grid<f64>` at an eighth of the memory; [`LevelSet::compute_classes`]
+/// and [`LevelSet::update_classes`] march on it directly and give the same
+/// bits as [`LevelSet::compute`] on [`ClassGrid::to_grid`].
+///
+/// [`LevelSet::compute_classes`]: super::LevelSet::compute_classes
+/// [`LevelSet::update_classes`]: super::LevelSet::update_classes
+/// [`LevelSet::compute`]: super::LevelSet::compute
+///
+/// ```
+/// use rhplan::grid::Grid;
+/// use rhplan::levelset::ClassGrid;
+/// let mut f = Grid::new(2, 3, 0.5, 1.0);
+/// f.set(1, 2, f64::INFINITY);
+/// let c = ClassGrid::of(&f).unwrap();
+/// assert_eq!(c.classes(), 2);
+/// assert_eq!(c.get(5), f64::INFINITY);
+/// assert_eq!(c.to_grid(), f);
+/// ```
+#[derive(Clone)]
+pub struct ClassGrid {
+    /// Per cell, its value's index in `values`.
+    codes: Grid<u8>,
+    /// The distinct values (bit for bit), then NaN up to [`PALETTE`], so that
+    /// any byte indexes it.
+    values: Box<[f64; PALETTE]>,
+    /// How many of `values` are the map's.
+    len: usize,
 }
 
-impl PartialEq for Classes {
-    /// The same map recorded: every cell's value equal bit for bit (a
-    /// palette's order and unused entries do not matter).
-    fn eq(&self, other: &Self) -> bool {
-        match (self, other) {
-            (
-                Classes::Palette {
-                    codes: a,
-                    values: va,
-                },
-                Classes::Palette {
-                    codes: b,
-                    values: vb,
-                },
-            ) => {
-                a.len() == b.len()
-                    && a.iter()
-                        .zip(b)
-                        .all(|(&x, &y)| va[x as usize].to_bits() == vb[y as usize].to_bits())
-            }
-            (Classes::F32(a), Classes::F32(b)) => {
-                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-            }
-            _ => false,
-        }
+impl std::fmt::Debug for ClassGrid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClassGrid")
+            .field("rows", &self.codes.rows())
+            .field("cols", &self.codes.cols())
+            .field("cell", &self.codes.cell())
+            .field("values", &&self.values[..self.len])
+            .finish()
     }
 }
 
-impl Classes {
-    /// The record of `slowness`.
-    pub(super) fn of(slowness: &[f64]) -> Classes {
-        let mut values: Vec<f64> = Vec::new();
-        let mut codes = Vec::with_capacity(slowness.len());
+impl PartialEq for ClassGrid {
+    /// The same map: the same shape and every cell's value equal bit for
+    /// bit (a palette's order and unused entries do not matter).
+    fn eq(&self, other: &Self) -> bool {
+        let (a, b) = (&self.codes, &other.codes);
+        a.rows() == b.rows()
+            && a.cols() == b.cols()
+            && a.cell().to_bits() == b.cell().to_bits()
+            && a.data()
+                .iter()
+                .zip(b.data())
+                .all(|(&x, &y)| self.value(x).to_bits() == other.value(y).to_bits())
+    }
+}
+
+impl ClassGrid {
+    /// The map of `rows` × `cols` cells of side `cell` whose cell `k` (row
+    /// major) has slowness `value(k)`; `None` when it takes more than
+    /// [`PALETTE`] distinct values (bit for bit).
+    ///
+    /// ```
+    /// use rhplan::levelset::ClassGrid;
+    /// let c = ClassGrid::from_fn(3, 4, 1.0, |k| if k % 4 == 0 { 2.0 } else { 1.0 }).unwrap();
+    /// assert_eq!((c.classes(), c.get(4), c.get(5)), (2, 2.0, 1.0));
+    /// assert!(ClassGrid::from_fn(1, 300, 1.0, |k| k as f64).is_none());
+    /// ```
+    pub fn from_fn(
+        rows: usize,
+        cols: usize,
+        cell: f64,
+        value: impl Fn(usize) -> f64,
+    ) -> Option<ClassGrid> {
+        let mut values = Box::new([f64::NAN; PALETTE]);
+        let mut len = 0usize;
+        let mut codes = Vec::with_capacity(rows * cols);
         let mut last = 0usize;
-        for &f in slowness {
-            let code = if values.get(last).is_some_and(|v| v.to_bits() == f.to_bits()) {
+        for k in 0..rows * cols {
+            let f = value(k);
+            let bits = f.to_bits();
+            let code = if len > 0 && values[last].to_bits() == bits {
                 last
-            } else if let Some(i) = values.iter().position(|v| v.to_bits() == f.to_bits()) {
+            } else if let Some(i) = values[..len].iter().position(|v| v.to_bits() == bits) {
                 i
-            } else if values.len() < PALETTE {
-                values.push(f);
-                values.len() - 1
+            } else if len < PALETTE {
+                values[len] = f;
+                len += 1;
+                len - 1
             } else {
-                return Classes::F32(slowness.iter().map(|&f| f as f32).collect());
+                return None;
             };
             last = code;
             codes.push(code as u8);
         }
-        Classes::Palette { codes, values }
+        Some(ClassGrid {
+            codes: Grid::from_vec(rows, cols, cell, codes)?,
+            values,
+            len,
+        })
+    }
+
+    /// `slowness` as a palette, when it has at most [`PALETTE`] distinct
+    /// values.
+    pub fn of(slowness: &Grid<f64>) -> Option<ClassGrid> {
+        let d = slowness.data();
+        Self::from_fn(slowness.rows(), slowness.cols(), slowness.cell(), |k| d[k])
+    }
+
+    /// The map as an f64 grid (8 bytes a cell).
+    pub fn to_grid(&self) -> Grid<f64> {
+        let data = self.codes.data().iter().map(|&c| self.value(c)).collect();
+        Grid::from_vec(self.rows(), self.cols(), self.cell(), data)
+            .expect("the codes have the grid's shape")
+    }
+
+    /// Rows.
+    pub fn rows(&self) -> usize {
+        self.codes.rows()
+    }
+
+    /// Columns.
+    pub fn cols(&self) -> usize {
+        self.codes.cols()
+    }
+
+    /// Cell side, meters.
+    pub fn cell(&self) -> f64 {
+        self.codes.cell()
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.codes.len()
+    }
+
+    /// True when the map has no cells.
+    pub fn is_empty(&self) -> bool {
+        self.codes.is_empty()
+    }
+
+    /// Number of distinct values.
+    pub fn classes(&self) -> usize {
+        self.len
+    }
+
+    /// The slowness of cell `k` (row major).
+    #[inline]
+    pub fn get(&self, k: usize) -> f64 {
+        self.value(self.codes.data()[k])
+    }
+
+    /// The value of palette entry `code`.
+    #[inline(always)]
+    fn value(&self, code: u8) -> f64 {
+        self.values[code as usize]
+    }
+
+    /// The per-cell codes.
+    pub(super) fn codes(&self) -> &[u8] {
+        self.codes.data()
+    }
+
+    /// The palette's values.
+    pub(super) fn values(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    /// The code of `f` (bit for bit), adding it to the palette when there
+    /// is room.
+    fn code_of(&mut self, f: f64) -> Option<u8> {
+        match self
+            .values()
+            .iter()
+            .position(|v| v.to_bits() == f.to_bits())
+        {
+            Some(i) => Some(i as u8),
+            None if self.len < PALETTE => {
+                self.values[self.len] = f;
+                self.len += 1;
+                Some((self.len - 1) as u8)
+            }
+            None => None,
+        }
+    }
+}
+
+/// A slowness map the marches read: a `Grid<f64>` or a [`ClassGrid`].
+pub(super) trait Field {
+    fn rows(&self) -> usize;
+    fn cols(&self) -> usize;
+    fn cell(&self) -> f64;
+    /// The slowness of cell `k` (row major).
+    fn at(&self, k: usize) -> f64;
+    /// The address of cell `k`'s storage, for a prefetch hint.
+    fn addr(&self, k: usize) -> *const u8;
+    /// The slowness of the cells of row `i`.
+    fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_;
+}
+
+impl Field for Grid<f64> {
+    #[inline(always)]
+    fn rows(&self) -> usize {
+        Grid::rows(self)
+    }
+    #[inline(always)]
+    fn cols(&self) -> usize {
+        Grid::cols(self)
+    }
+    #[inline(always)]
+    fn cell(&self) -> f64 {
+        Grid::cell(self)
+    }
+    #[inline(always)]
+    fn at(&self, k: usize) -> f64 {
+        self.data()[k]
+    }
+    #[inline(always)]
+    fn addr(&self, k: usize) -> *const u8 {
+        self.data().as_ptr().wrapping_add(k).cast()
+    }
+    #[inline(always)]
+    fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
+        let c = Grid::cols(self);
+        self.data()[i * c..(i + 1) * c].iter().copied()
+    }
+}
+
+impl Field for ClassGrid {
+    #[inline(always)]
+    fn rows(&self) -> usize {
+        ClassGrid::rows(self)
+    }
+    #[inline(always)]
+    fn cols(&self) -> usize {
+        ClassGrid::cols(self)
+    }
+    #[inline(always)]
+    fn cell(&self) -> f64 {
+        ClassGrid::cell(self)
+    }
+    #[inline(always)]
+    fn at(&self, k: usize) -> f64 {
+        self.get(k)
+    }
+    #[inline(always)]
+    fn addr(&self, k: usize) -> *const u8 {
+        self.codes().as_ptr().wrapping_add(k)
+    }
+    #[inline(always)]
+    fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
+        let c = ClassGrid::cols(self);
+        self.codes()[i * c..(i + 1) * c]
+            .iter()
+            .map(|&code| self.value(code))
+    }
+}
+
+/// The slowness a [`LevelSet`](super::LevelSet) was computed on, kept to
+/// check an update's `old_slowness` ([`Fallback::OldMap`](super::Fallback)),
+/// to find the cells an update changed, and to tell the risk classes apart
+/// when sampling (a corner of another slowness than the sampled cell's is
+/// extrapolated, not blended).
+///
+/// A palette ([`ClassGrid`]) keeps the map exactly, one byte a cell. Only a
+/// slowness of more than 256 distinct values (one read from a `.npy`)
+/// falls back to an f32 copy, four bytes a cell, compared as f32.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Classes {
+    /// The map, exactly.
+    Palette(ClassGrid),
+    /// Each cell's value rounded to f32.
+    F32(Vec<f32>),
+}
+
+impl Classes {
+    /// The record of `slowness`.
+    pub(super) fn of(slowness: &Grid<f64>) -> Classes {
+        match ClassGrid::of(slowness) {
+            Some(c) => Classes::Palette(c),
+            None => Classes::F32(slowness.data().iter().map(|&f| f as f32).collect()),
+        }
     }
 
     /// A key of cell `k`'s class: equal for two cells exactly when their
@@ -79,7 +299,8 @@ impl Classes {
     #[inline]
     pub(super) fn key(&self, k: usize) -> u32 {
         match self {
-            Classes::Palette { codes, .. } => u32::from(codes[k]),
+            // A palette's values are distinct.
+            Classes::Palette(c) => u32::from(c.codes()[k]),
             Classes::F32(v) => v[k].to_bits(),
         }
     }
@@ -88,12 +309,12 @@ impl Classes {
     /// fallback).
     pub(super) fn matches(&self, slowness: &[f64]) -> bool {
         match self {
-            Classes::Palette { codes, values } => {
-                codes.len() == slowness.len()
-                    && codes
+            Classes::Palette(c) => {
+                c.len() == slowness.len()
+                    && c.codes()
                         .iter()
                         .zip(slowness)
-                        .all(|(&c, f)| values[c as usize].to_bits() == f.to_bits())
+                        .all(|(&code, f)| c.value(code).to_bits() == f.to_bits())
             }
             Classes::F32(v) => {
                 v.len() == slowness.len()
@@ -111,31 +332,22 @@ impl Classes {
     /// an updated record always reads as the fresh one would (a palette
     /// exactly when the map has at most 256 values).
     pub(super) fn set_all(&mut self, changed: &[usize], new: &[f64]) -> bool {
-        let Classes::Palette { codes, values } = self else {
+        let Classes::Palette(c) = self else {
             return false;
         };
         for &k in changed {
-            let f = new[k];
-            let code = match values.iter().position(|v| v.to_bits() == f.to_bits()) {
-                Some(i) => i,
-                None if values.len() < PALETTE => {
-                    values.push(f);
-                    values.len() - 1
-                }
-                None => return false,
+            let Some(code) = c.code_of(new[k]) else {
+                return false;
             };
-            codes[k] = code as u8;
+            c.codes.data_mut()[k] = code;
         }
         true
     }
 
     /// The recorded map as a grid, when it is exact (a palette).
-    pub(super) fn grid(&self, rows: usize, cols: usize, cell: f64) -> Option<Grid<f64>> {
+    pub(super) fn grid(&self) -> Option<Grid<f64>> {
         match self {
-            Classes::Palette { codes, values } => {
-                let data = codes.iter().map(|&c| values[c as usize]).collect();
-                Grid::from_vec(rows, cols, cell, data)
-            }
+            Classes::Palette(c) => Some(c.to_grid()),
             Classes::F32(_) => None,
         }
     }
@@ -145,10 +357,14 @@ impl Classes {
 mod tests {
     use super::*;
 
+    fn row(v: &[f64]) -> Grid<f64> {
+        Grid::from_vec(1, v.len(), 1.0, v.to_vec()).unwrap()
+    }
+
     #[test]
     fn a_palette_is_exact_and_falls_back_to_f32_past_256_values() {
         let few = [1.0, 1.0 + 1e-12, 2001.0, 1.0, f64::INFINITY, 1.0 + 1e-12];
-        let c = Classes::of(&few);
+        let c = Classes::of(&row(&few));
         assert!(matches!(c, Classes::Palette { .. }));
         assert!(c.matches(&few));
         // 1 and 1 + 1e-12 are the same f32 but different classes here.
@@ -157,30 +373,61 @@ mod tests {
         let mut other = few;
         other[1] = 1.0;
         assert!(!c.matches(&other));
-        assert_eq!(c.grid(2, 3, 1.0).unwrap().data(), &few);
+        assert_eq!(c.grid().unwrap().data(), &few);
         let mut d = c.clone();
         let mut want = few;
         want[2] = 7.5;
         assert!(d.set_all(&[2], &want));
         assert!(d.matches(&want) && !d.matches(&few));
         // Equal to the record made afresh, whatever the palette's order.
-        assert_eq!(d, Classes::of(&want));
+        assert_eq!(d, Classes::of(&row(&want)));
         assert_ne!(d, c);
 
         let many: Vec<f64> = (0..300).map(|k| 1.0 + k as f64).collect();
-        let m = Classes::of(&many);
+        let m = Classes::of(&row(&many));
         assert!(matches!(m, Classes::F32(_)));
         assert!(m.matches(&many));
-        assert!(m.grid(1, 300, 1.0).is_none());
+        assert!(m.grid().is_none());
         // A full palette given a new value cannot take it (the caller makes
         // the record afresh); an f32 copy never updates in place.
         let full: Vec<f64> = (0..256).map(|k| k as f64).collect();
-        let mut p = Classes::of(&full);
+        let mut p = Classes::of(&row(&full));
         assert!(matches!(p, Classes::Palette { .. }));
         let mut want = full.clone();
         want[0] = 1000.5;
         assert!(!p.set_all(&[0], &want));
-        assert!(Classes::of(&want).matches(&want));
-        assert!(!Classes::of(&many).set_all(&[0], &many));
+        assert!(Classes::of(&row(&want)).matches(&want));
+        assert!(!Classes::of(&row(&many)).set_all(&[0], &many));
+    }
+
+    #[test]
+    fn a_class_grid_reads_back_its_map_bit_for_bit() {
+        // −0 and +0, NaN and the infinities are distinct values.
+        let v = [0.0, -0.0, f64::NAN, f64::INFINITY, 1.5, -0.0, 1.5, 3.0];
+        let g = Grid::from_vec(2, 4, 0.25, v.to_vec()).unwrap();
+        let c = ClassGrid::of(&g).unwrap();
+        assert_eq!(c.classes(), 6);
+        for (k, f) in v.iter().enumerate() {
+            assert_eq!(c.get(k).to_bits(), f.to_bits(), "cell {k}");
+            assert_eq!(Field::at(&c, k).to_bits(), f.to_bits());
+        }
+        assert_eq!((c.rows(), c.cols(), c.cell()), (2, 4, 0.25));
+        let back = c.to_grid();
+        assert!(back
+            .data()
+            .iter()
+            .zip(&v)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        // Equal whatever the palette's order; unequal on one cell's bits.
+        let rev = ClassGrid::from_fn(2, 4, 0.25, |k| v[7 - k]).unwrap();
+        let same = ClassGrid::from_fn(2, 4, 0.25, |k| v[k]).unwrap();
+        assert_eq!(c, same);
+        assert_ne!(c, rev);
+        let mut w = v;
+        w[0] = -0.0;
+        assert_ne!(
+            c,
+            ClassGrid::of(&Grid::from_vec(2, 4, 0.25, w.to_vec()).unwrap()).unwrap()
+        );
     }
 }

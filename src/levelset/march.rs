@@ -3,6 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey};
+use super::classes::Field;
 use super::stencil::{two_axis_update, AxisTerm, FhOver};
 use super::{passable, Order};
 
@@ -91,9 +92,9 @@ fn accepted_or_inf(v: f64) -> f64 {
 /// and only the latest one is live. A cell is relaxed at most once per
 /// accepted 4-neighbour, so it gets at most 4 entries and the count mod 4
 /// ([`PUSH_BITS`](super::band::PUSH_BITS)) tells them apart.
-pub(super) struct Marcher<'a> {
-    /// The slowness grid (unpadded), for the source initialization.
-    slowness: &'a Grid<f64>,
+pub(super) struct Marcher<'a, S: Field> {
+    /// The slowness (unpadded), for the source initialization.
+    slowness: &'a S,
     /// Cell side in meters (a non-negative finite number, never −0).
     h: f64,
     /// Difference order.
@@ -126,10 +127,10 @@ pub(super) struct Marcher<'a> {
     monotone: bool,
 }
 
-impl<'a> Marcher<'a> {
+impl<'a, S: Field> Marcher<'a, S> {
     /// A marcher over `slowness` with every passable cell Far at `Q = +∞`
     /// and every other cell (obstacles and ghosts) Blocked.
-    fn new(slowness: &'a Grid<f64>, order: Order) -> Self {
+    fn new(slowness: &'a S, order: Order) -> Self {
         let (rows, cols) = (slowness.rows(), slowness.cols());
         // `+ 0.0` turns a cell size of −0 into +0, so that −F h ≤ −0.
         let h = slowness.cell() + 0.0;
@@ -145,11 +146,11 @@ impl<'a> Marcher<'a> {
         };
         let mut passable_cells = 0;
         ghosts(&mut value, &mut state, PAD * width + PAD);
-        for row in slowness.data().chunks_exact(cols) {
+        for i in 0..rows {
             let start = value.len();
             ghosts(&mut value, &mut state, cols);
             let cells = value[start..].iter_mut().zip(&mut state[start..]);
-            for ((v, s), &f) in cells.zip(row) {
+            for ((v, s), f) in cells.zip(slowness.row(i)) {
                 // An obstacle keeps +∞, which the stencil reads as "not
                 // accepted" as well (it is never a first neighbour).
                 if passable(f) {
@@ -217,7 +218,7 @@ impl<'a> Marcher<'a> {
     /// second-order stencil.
     fn init_source(&mut self, (si, sj): (usize, usize)) {
         let (rows, cols, h) = (self.slowness.rows(), self.slowness.cols(), self.h);
-        let fs = *self.slowness.get(si, sj);
+        let fs = self.slowness.at(si * cols + sj);
         self.accept(self.pidx(si, sj), 0.0);
         let r = SOURCE_INIT_RADIUS as usize;
         let (i_range, j_range) = (
@@ -258,7 +259,8 @@ impl<'a> Marcher<'a> {
     fn box_uniform(&self, a: (usize, usize), b: (usize, usize), f: f64) -> bool {
         let (i0, i1) = (a.0.min(b.0), a.0.max(b.0));
         let (j0, j1) = (a.1.min(b.1), a.1.max(b.1));
-        (i0..=i1).all(|i| (j0..=j1).all(|j| *self.slowness.get(i, j) == f))
+        let cols = self.slowness.cols();
+        (i0..=i1).all(|i| (j0..=j1).all(|j| self.slowness.at(i * cols + j) == f))
     }
 
     /// Pops the band until it is empty, accepting the smallest cell each time.
@@ -447,13 +449,13 @@ pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order)
 /// [`fast_marching`], and whether the march accepted its cells in
 /// increasing (Q, index) order (see [`Marcher::monotone`]); `false` for the
 /// degenerate grids that are not marched.
-pub(super) fn march(
-    slowness: &Grid<f64>,
+pub(super) fn march<S: Field>(
+    slowness: &S,
     source: (usize, usize),
     order: Order,
 ) -> (Grid<f64>, bool) {
     let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
-    if slowness.is_empty() {
+    if rows == 0 || cols == 0 {
         return (Grid::new(rows, cols, h, f64::INFINITY), false);
     }
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));

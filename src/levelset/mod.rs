@@ -33,14 +33,15 @@ mod stencil;
 #[cfg(test)]
 mod tests;
 
+pub use classes::ClassGrid;
 pub use march::fast_marching;
 
 use crate::grid::{Grid, Pos};
 
-use classes::Classes;
+use classes::{Classes, Field};
 use march::march;
-use repair::{changed_q_cells, fast_marching_repair, scan_maps};
-use sample::{clamped_cell, upwind_derivative};
+use repair::{changed_q_cells, fast_marching_repair, scan_classes, scan_maps};
+use sample::{clamped_rc, upwind_derivative};
 
 /// Accuracy of the upwind finite differences used by [`fast_marching`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -193,21 +194,46 @@ impl LevelSet {
     /// assert!((ls.value(Pos::new(81.0, 51.0)) - 30.0).abs() < 1e-9);
     /// ```
     pub fn compute(slowness: &Grid<f64>, goal: Pos) -> LevelSet {
-        if slowness.is_empty() {
-            return Self::from_parts(
-                Grid::new(
-                    slowness.rows(),
-                    slowness.cols(),
-                    slowness.cell(),
-                    f64::INFINITY,
-                ),
-                goal,
-            );
+        let mut ls = Self::compute_on(slowness, goal);
+        if ls.march.is_some() {
+            ls.slowness = Some(Classes::of(slowness));
         }
-        let (i, j) = clamped_cell(slowness, goal);
+        ls
+    }
+
+    /// [`LevelSet::compute`] on a palette map, one byte a cell: the same
+    /// bits as `LevelSet::compute(&slowness.to_grid(), goal)`, without the
+    /// f64 grid. The level set keeps `slowness` as its record of the map,
+    /// which [`LevelSet::update_classes`] compares the next map with.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::{ClassGrid, LevelSet};
+    /// let mut f = Grid::new(40, 50, 0.5, 1.0);
+    /// f.set(20, 30, f64::INFINITY);
+    /// let goal = Pos::new(3.0, 4.0);
+    /// let ls = LevelSet::compute_classes(ClassGrid::of(&f).unwrap(), goal);
+    /// assert_eq!(ls.q(), LevelSet::compute(&f, goal).q());
+    /// ```
+    pub fn compute_classes(slowness: ClassGrid, goal: Pos) -> LevelSet {
+        let mut ls = Self::compute_on(&slowness, goal);
+        if ls.march.is_some() {
+            ls.slowness = Some(Classes::Palette(slowness));
+        }
+        ls
+    }
+
+    /// The march of [`LevelSet::compute`] on any slowness field (the caller
+    /// adds the record of the map when it was marched).
+    fn compute_on<S: Field>(slowness: &S, goal: Pos) -> LevelSet {
+        let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+        if rows == 0 || cols == 0 {
+            return Self::from_parts(Grid::new(rows, cols, h, f64::INFINITY), goal);
+        }
+        let (i, j) = clamped_rc(rows, cols, h, goal);
         let (q, monotone) = march(slowness, (i, j), Order::Second);
-        let mut ls = Self::from_parts(q, slowness.center(i, j));
-        ls.slowness = Some(Classes::of(slowness.data()));
+        let source = q.center(i, j);
+        let mut ls = Self::from_parts(q, source);
         ls.march = Some(MarchInfo {
             goal,
             cell: (i, j),
@@ -293,73 +319,160 @@ impl LevelSet {
         old_slowness: &Grid<f64>,
         new_slowness: &Grid<f64>,
     ) -> UpdateStats {
-        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize| {
-            let goal = ls.march.map_or(ls.source, |m| m.goal);
-            let new = LevelSet::compute(new_slowness, goal);
-            let stats = UpdateStats {
-                changed_cells: changed,
-                recomputed_cells: new_slowness.len(),
-                changed_q_cells: changed_q_cells(&ls.q, &new.q),
-                full_recompute: Some(reason),
-            };
-            *ls = new;
-            stats
-        };
-        let same_shape = |g: &Grid<f64>| {
-            g.rows() == self.q.rows()
-                && g.cols() == self.q.cols()
-                && g.cell().to_bits() == self.q.cell().to_bits()
-        };
         let n = new_slowness.len();
-        if !(same_shape(old_slowness) && same_shape(new_slowness)) {
+        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize| {
+            let new = LevelSet::compute(new_slowness, ls.goal());
+            ls.replace(new, reason, changed)
+        };
+        if !(self.same_shape(old_slowness) && self.same_shape(new_slowness)) {
             return full(self, Fallback::Shape, n);
         }
-        let (Some(info), Some(copy)) = (self.march, &self.slowness) else {
-            return full(self, Fallback::NotMarched, n);
+        let info = match self.repairable() {
+            Ok(info) => info,
+            Err(reason) => return full(self, reason, n),
+        };
+        let (changed, flags) = scan_maps(old_slowness.data(), new_slowness.data());
+        let record = self
+            .slowness
+            .as_ref()
+            .expect("a marched level set has its record");
+        if !record.matches(old_slowness.data()) {
+            return full(self, Fallback::OldMap, changed.len());
+        }
+        match self.repair(info, old_slowness, new_slowness, &changed, flags) {
+            Ok(stats) => {
+                if let Some(copy) = &mut self.slowness {
+                    if !copy.set_all(&changed, new_slowness.data()) {
+                        *copy = Classes::of(new_slowness);
+                    }
+                }
+                stats
+            }
+            Err(reason) => full(self, reason, changed.len()),
+        }
+    }
+
+    /// [`LevelSet::update_in_place`] from the map this level set was
+    /// computed on (its record) to the palette map `new_slowness`, which
+    /// becomes the record: the same bits as `LevelSet::compute_classes(
+    /// new_slowness, goal)`, and no f64 grid is made. It recomputes in full
+    /// ([`Fallback::OldMap`]) when the record is not a palette (a level set
+    /// of [`LevelSet::compute`] on a map of more than 256 values).
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Pos};
+    /// use rhplan::levelset::{ClassGrid, LevelSet};
+    /// let old = Grid::new(60, 60, 1.0, 1.0);
+    /// let goal = Pos::new(10.5, 10.5);
+    /// let mut ls = LevelSet::compute_classes(ClassGrid::of(&old).unwrap(), goal);
+    /// let mut new = old.clone();
+    /// new.set(40, 40, f64::INFINITY);
+    /// let stats = ls.update_classes(ClassGrid::of(&new).unwrap());
+    /// assert_eq!((stats.full_recompute, stats.changed_cells), (None, 1));
+    /// assert_eq!(ls.q(), LevelSet::compute(&new, goal).q());
+    /// ```
+    pub fn update_classes(&mut self, new_slowness: ClassGrid) -> UpdateStats {
+        let n = new_slowness.len();
+        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize, new: ClassGrid| {
+            let fresh = LevelSet::compute_classes(new, ls.goal());
+            ls.replace(fresh, reason, changed)
+        };
+        if !self.same_shape(&new_slowness) {
+            return full(self, Fallback::Shape, n, new_slowness);
+        }
+        let info = match self.repairable() {
+            Ok(info) => info,
+            Err(reason) => return full(self, reason, n, new_slowness),
+        };
+        // Taken out for the repair; the new map replaces it either way.
+        let Some(Classes::Palette(old)) = self.slowness.take() else {
+            return full(self, Fallback::OldMap, n, new_slowness);
+        };
+        let (changed, flags) = scan_classes(&old, &new_slowness);
+        match self.repair(info, &old, &new_slowness, &changed, flags) {
+            Ok(stats) => {
+                self.slowness = Some(Classes::Palette(new_slowness));
+                stats
+            }
+            Err(reason) => full(self, reason, changed.len(), new_slowness),
+        }
+    }
+
+    /// The goal this level set was computed for.
+    fn goal(&self) -> Pos {
+        self.march.map_or(self.source, |m| m.goal)
+    }
+
+    /// True when `g` has Q's shape (rows, columns and cell size, bit for
+    /// bit).
+    fn same_shape(&self, g: &impl Field) -> bool {
+        g.rows() == self.q.rows()
+            && g.cols() == self.q.cols()
+            && g.cell().to_bits() == self.q.cell().to_bits()
+    }
+
+    /// How this level set was marched, when it can be repaired.
+    fn repairable(&self) -> Result<MarchInfo, Fallback> {
+        let (Some(info), Some(_)) = (self.march, &self.slowness) else {
+            return Err(Fallback::NotMarched);
         };
         let h = self.q.cell();
         if self.q.is_empty() || !(h.is_finite() && h >= 0.0) {
-            return full(self, Fallback::NotMarched, n);
+            return Err(Fallback::NotMarched);
         }
-        let (changed, flags) = scan_maps(old_slowness.data(), new_slowness.data());
-        if !copy.matches(old_slowness.data()) {
-            return full(self, Fallback::OldMap, changed.len());
-        }
+        Ok(info)
+    }
+
+    /// Replaces this level set by `new`, recomputed in full for `reason`
+    /// (`changed` cells of the map differ).
+    fn replace(&mut self, new: LevelSet, reason: Fallback, changed: usize) -> UpdateStats {
+        let stats = UpdateStats {
+            changed_cells: changed,
+            recomputed_cells: new.q.len(),
+            changed_q_cells: changed_q_cells(&self.q, &new.q),
+            full_recompute: Some(reason),
+        };
+        *self = new;
+        stats
+    }
+
+    /// Repairs Q in place from the map `old` to `new`, which differ at the
+    /// cells `changed` (`flags` from the scan); the caller updates the
+    /// record when it succeeds.
+    fn repair(
+        &mut self,
+        info: MarchInfo,
+        old: &impl Field,
+        new: &impl Field,
+        changed: &[usize],
+        flags: Vec<u8>,
+    ) -> Result<UpdateStats, Fallback> {
         if changed.is_empty() {
-            return UpdateStats::default();
+            return Ok(UpdateStats::default());
         }
         if !info.monotone {
-            return full(self, Fallback::OldOrder, changed.len());
+            return Err(Fallback::OldOrder);
         }
-        let repaired = fast_marching_repair(
+        let (region, changed_q) = fast_marching_repair(
             self.q.data_mut(),
-            old_slowness,
-            new_slowness,
+            old,
+            new,
             info.cell,
             Order::Second,
-            &changed,
+            changed,
             flags,
-        );
-        let (region, changed_q) = match repaired {
-            Ok(r) => r,
-            Err(reason) => return full(self, reason, changed.len()),
-        };
-        if let Some(copy) = &mut self.slowness {
-            if !copy.set_all(&changed, new_slowness.data()) {
-                *copy = Classes::of(new_slowness.data());
-            }
-        }
+        )?;
         // The repair checked that the new march is monotone.
         self.march = Some(MarchInfo {
             monotone: true,
             ..info
         });
-        UpdateStats {
+        Ok(UpdateStats {
             changed_cells: changed.len(),
             recomputed_cells: region,
             changed_q_cells: changed_q.len(),
             full_recompute: None,
-        }
+        })
     }
 
     /// Wraps an already computed Q; the source
@@ -420,9 +533,7 @@ impl LevelSet {
     /// assert_eq!(ls.marched_slowness(), Some(f));
     /// ```
     pub fn marched_slowness(&self) -> Option<Grid<f64>> {
-        self.slowness
-            .as_ref()?
-            .grid(self.q.rows(), self.q.cols(), self.q.cell())
+        self.slowness.as_ref()?.grid()
     }
 
     /// The Q grid.

@@ -3,6 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
+use super::classes::{ClassGrid, Field};
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS};
 use super::stencil::{two_axis_update, FhOver};
 use super::{passable, Fallback, Order};
@@ -77,7 +78,7 @@ impl RowCol {
 }
 
 /// The exact repair of a monotone march (see [`fast_marching_repair`]).
-struct Repair<'a> {
+struct Repair<'a, S: Field> {
     rows: usize,
     cols: usize,
     /// Row and column of a cell index.
@@ -86,7 +87,7 @@ struct Repair<'a> {
     h: f64,
     order: Order,
     /// The new slowness.
-    slowness: &'a [f64],
+    slowness: &'a S,
     /// Old Q outside R and at cells of R not accepted yet; new Q at
     /// accepted cells of R.
     q: &'a mut [f64],
@@ -119,7 +120,7 @@ fn repair_live(flags: &[u8], tent: &[f64], key: BandKey) -> bool {
     }
 }
 
-impl<'a> Repair<'a> {
+impl<'a, S: Field> Repair<'a, S> {
     /// The cells at distance `d` along the axes of `k`: south, north, west,
     /// east (`None` outside the grid).
     #[inline]
@@ -199,7 +200,7 @@ impl<'a> Repair<'a> {
         let (i, j) = self.div.rc(k);
         let north = self.axis(k, i, self.rows, self.cols, r);
         let east = self.axis(k, j, self.cols, 1, r);
-        let fh = self.slowness[k] * self.h + 0.0;
+        let fh = self.slowness.at(k) * self.h + 0.0;
         two_axis_update(self.order, north, east, fh, FhOver::new(fh))
     }
 
@@ -326,7 +327,7 @@ impl<'a> Repair<'a> {
         for d in [k.wrapping_sub(c), k, k + c] {
             prefetch_line(q.wrapping_add(d));
             prefetch_line(self.flags.as_ptr().wrapping_add(d));
-            prefetch_line(self.slowness.as_ptr().wrapping_add(d));
+            prefetch_line(self.slowness.addr(d));
             prefetch_line(self.tent.as_ptr().wrapping_add(d));
         }
     }
@@ -375,17 +376,17 @@ impl<'a> Repair<'a> {
 /// The cells [`Marcher::init_source`](super::march::Marcher::init_source) sets for `source` (in the grid):
 /// the source, and the disc cells whose box to the source has the source's
 /// slowness, in row-major order.
-fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
+fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
     let (rows, cols) = (slowness.rows(), slowness.cols());
     let r = SOURCE_INIT_RADIUS as usize;
-    let fs = *slowness.get(si, sj);
+    let fs = slowness.at(si * cols + sj);
     let mut disc = Vec::new();
     for i in si.saturating_sub(r)..(si + r + 1).min(rows) {
         for j in sj.saturating_sub(r)..(sj + r + 1).min(cols) {
             let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
             let dist = (di * di + dj * dj).sqrt();
             let uniform = (i.min(si)..=i.max(si))
-                .all(|a| (j.min(sj)..=j.max(sj)).all(|b| *slowness.get(a, b) == fs));
+                .all(|a| (j.min(sj)..=j.max(sj)).all(|b| slowness.at(a * cols + b) == fs));
             if (i, j) == (si, sj)
                 || (passable(fs) && dist > 0.0 && dist <= SOURCE_INIT_RADIUS && uniform)
             {
@@ -437,10 +438,10 @@ fn source_disc(slowness: &Grid<f64>, (si, sj): (usize, usize)) -> Vec<usize> {
 /// that alters the source initialization disc, a push at or below the
 /// current time (the new march would not be monotone), or R passing half
 /// of a large grid.
-pub(super) fn fast_marching_repair(
+pub(super) fn fast_marching_repair<S: Field>(
     q: &mut [f64],
-    old_slowness: &Grid<f64>,
-    new_slowness: &Grid<f64>,
+    old_slowness: &impl Field,
+    new_slowness: &S,
     source: (usize, usize),
     order: Order,
     changed: &[usize],
@@ -460,7 +461,7 @@ pub(super) fn fast_marching_repair(
     let disc = source_disc(new_slowness, source);
     let same_source = {
         let k = source.0 * cols + source.1;
-        old_slowness.data()[k].to_bits() == new_slowness.data()[k].to_bits()
+        old_slowness.at(k).to_bits() == new_slowness.at(k).to_bits()
     };
     if changed.iter().any(|&k| in_box(k))
         && (disc != source_disc(old_slowness, source) || (disc.len() > 1 && !same_source))
@@ -474,7 +475,7 @@ pub(super) fn fast_marching_repair(
         div: RowCol::new(cols, n),
         h: new_slowness.cell() + 0.0,
         order,
-        slowness: new_slowness.data(),
+        slowness: new_slowness,
         q,
         flags,
         tent: vec![0.0; n],
@@ -544,6 +545,48 @@ pub(super) fn scan_maps(old: &[f64], new: &[f64]) -> (Vec<usize>, Vec<u8>) {
             changed.extend(
                 cells
                     .filter(|(_, (x, y))| x.to_bits() != y.to_bits())
+                    .map(|(k, _)| b * BLOCK + k),
+            );
+        }
+    }
+    (changed, flags)
+}
+
+/// [`scan_maps`] for two palette maps of the same shape: the cells whose
+/// values differ bit for bit, and the repair's initial flags for `new`.
+/// Where both palettes list their values in the same order (a map rebuilt
+/// from the same classes), it compares the code bytes alone.
+pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> (Vec<usize>, Vec<u8>) {
+    const NONE: u16 = u16::MAX;
+    // The old code of each new code's value (palette values are distinct).
+    let mut to_old = [NONE; super::classes::PALETTE];
+    for (c, v) in new.values().iter().enumerate() {
+        if let Some(o) = old.values().iter().position(|w| w.to_bits() == v.to_bits()) {
+            to_old[c] = o as u16;
+        }
+    }
+    let mut wall = [0u8; super::classes::PALETTE];
+    for (c, &v) in new.values().iter().enumerate() {
+        wall[c] = if passable(v) { 0 } else { WALL };
+    }
+    let same_order = (0..new.values().len()).all(|c| to_old[c] == c as u16);
+    let (o, n) = (old.codes(), new.codes());
+    let flags: Vec<u8> = n.iter().map(|&c| wall[c as usize]).collect();
+    let mut changed = Vec::new();
+    const BLOCK: usize = 256;
+    for (b, (ob, nb)) in o.chunks(BLOCK).zip(n.chunks(BLOCK)).enumerate() {
+        let differ = |(x, y): (&u8, &u8)| {
+            if same_order {
+                x != y
+            } else {
+                to_old[*y as usize] != u16::from(*x)
+            }
+        };
+        if ob.iter().zip(nb).any(differ) {
+            let cells = ob.iter().zip(nb).enumerate();
+            changed.extend(
+                cells
+                    .filter(|&(_, p)| differ(p))
                     .map(|(k, _)| b * BLOCK + k),
             );
         }

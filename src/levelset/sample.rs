@@ -18,9 +18,14 @@ const MAX_PATH_POINTS: usize = 1 << 20;
 
 /// The cell containing `p`, clamped into a non-empty grid.
 pub(super) fn clamped_cell<T>(grid: &Grid<T>, p: Pos) -> (usize, usize) {
-    let h = grid.cell();
-    let r = (p.x / h).floor().clamp(0.0, (grid.rows() - 1) as f64);
-    let c = (p.y / h).floor().clamp(0.0, (grid.cols() - 1) as f64);
+    clamped_rc(grid.rows(), grid.cols(), grid.cell(), p)
+}
+
+/// [`clamped_cell`] of a (non-empty) grid of `rows` × `cols` cells of side
+/// `h`.
+pub(super) fn clamped_rc(rows: usize, cols: usize, h: f64, p: Pos) -> (usize, usize) {
+    let r = (p.x / h).floor().clamp(0.0, (rows - 1) as f64);
+    let c = (p.y / h).floor().clamp(0.0, (cols - 1) as f64);
     // `as` saturates and maps NaN to 0, so this never panics.
     (r as usize, c as usize)
 }

@@ -30,6 +30,7 @@ pub mod near_land;
 use image::{GrayImage, RgbImage};
 
 use crate::grid::Grid;
+use crate::levelset::ClassGrid;
 use near_land::NearLand;
 
 /// Parameters of the water classifier that turns imagery into a prior map.
@@ -311,16 +312,31 @@ impl Layers {
     /// The level-set slowness F = 1 + κ·q/ν on the current map, with the
     /// land price on the inflation ring (see the module docs).
     pub fn slowness(&self) -> Grid<f64> {
+        let f = self.slowness_fn();
+        let data = (0..self.q.len()).map(f).collect();
+        Grid::from_vec(self.q.rows(), self.q.cols(), self.q.cell(), data).expect("one value a cell")
+    }
+
+    /// [`Layers::slowness`] as a palette, one byte a cell (the same values
+    /// bit for bit): what the level set is marched on. `None` only if q
+    /// took more than 255 values.
+    pub fn slowness_classes(&self) -> Option<ClassGrid> {
+        let (rows, cols, cell) = (self.q.rows(), self.q.cols(), self.q.cell());
+        ClassGrid::from_fn(rows, cols, cell, self.slowness_fn())
+    }
+
+    /// The slowness of cell `k` (row major).
+    fn slowness_fn(&self) -> impl Fn(usize) -> f64 + '_ {
         let per_meter = self.params.risk_scale / self.speed;
         let inflated = 1.0 + self.params.land * per_meter;
-        let mut out = Grid::new(self.q.rows(), self.q.cols(), self.q.cell(), inflated);
-        for (k, v) in out.data_mut().iter_mut().enumerate() {
+        move |k| {
             let (r, c) = self.q.rc(k);
             if self.is_level_set_water(r, c) {
-                *v = 1.0 + self.q.data()[k] as f64 * per_meter;
+                1.0 + self.q.data()[k] as f64 * per_meter
+            } else {
+                inflated
             }
         }
-        out
     }
 
     /// Cells connected to `from` through level-set water (4-neighbours).

@@ -102,8 +102,7 @@ impl Simulation {
             )
             .with_goal(self.setup.mission.goal);
             let t0 = std::time::Instant::now();
-            let slowness = self.layers.slowness();
-            self.level_set = crate::levelset::LevelSet::compute(&slowness, self.setup.mission.goal);
+            self.level_set = super::level_set_of(&self.layers, self.setup.mission.goal);
             self.last_update = None;
             let took = super::ms(t0.elapsed());
             self.level_set_version = self.map_version;

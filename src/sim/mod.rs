@@ -582,7 +582,7 @@ impl Simulation {
         };
         let count = (setup.horizon.t / setup.horizon.delta).round() as usize;
         let t0 = Instant::now();
-        let level_set = LevelSet::compute(&layers.slowness(), goal);
+        let level_set = level_set_of(&layers, goal);
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
             min_clearance: clearance(&maps.truth, start, CLEARANCE_CAP),
@@ -731,18 +731,19 @@ impl Simulation {
     /// Recomputes Q on the current map.
     fn update_level_set(&mut self, obs: &mut dyn Observer, reason: UpdateReason) -> f64 {
         let t0 = Instant::now();
-        let slowness = self.layers.slowness();
-        // Incremental: the level set's record of its slowness is exact for
-        // the simulation's three values (a palette) and gives it back;
-        // without one (never seen) Q is recomputed in full, as under Full.
-        let old = match self.setup.replanning.level_set_update {
+        // Incremental: the slowness takes a few values (a palette, one byte
+        // a cell), and the level set's record of the last one is exact, so
+        // the update compares the two and repairs Q; a map of more values
+        // (never seen) is recomputed in full, as under Full.
+        let goal = self.setup.mission.goal;
+        let new = match self.setup.replanning.level_set_update {
             LevelSetUpdate::Full => None,
-            LevelSetUpdate::Incremental => self.level_set.marched_slowness(),
+            LevelSetUpdate::Incremental => self.layers.slowness_classes(),
         };
-        self.last_update = match old {
-            Some(old) => Some(self.level_set.update_in_place(&old, &slowness)),
+        self.last_update = match new {
+            Some(new) => Some(self.level_set.update_classes(new)),
             None => {
-                self.level_set = LevelSet::compute(&slowness, self.setup.mission.goal);
+                self.level_set = level_set_of(&self.layers, goal);
                 None
             }
         };
@@ -1033,6 +1034,15 @@ impl<'a> ForkTracker<'a> {
             self.report.first_difference_step = Some(sim.step + 1);
         }
         self.report
+    }
+}
+
+/// The level set of `layers`' slowness for `goal`, marched on its palette
+/// (one byte a cell) when it has one.
+pub(crate) fn level_set_of(layers: &Layers, goal: Pos) -> LevelSet {
+    match layers.slowness_classes() {
+        Some(classes) => LevelSet::compute_classes(classes, goal),
+        None => LevelSet::compute(&layers.slowness(), goal),
     }
 }
 

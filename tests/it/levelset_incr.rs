@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
-use rhplan::levelset::{Fallback, LevelSet, UpdateStats};
+use rhplan::levelset::{ClassGrid, Fallback, LevelSet, UpdateStats};
 use rhplan::map::Layers;
 use rhplan::rng::{below, seeded, unit};
 
@@ -243,7 +243,9 @@ proptest! {
 
     /// Random maps and goals, chains of one to three random local edits:
     /// each `update` (of the previous update's result) equals `compute` on
-    /// the new map, whether it repaired or fell back.
+    /// the new map, whether it repaired or fell back. Where both maps have
+    /// at most 256 values, `update_classes` on their palettes does the
+    /// same, with the same stats.
     #[test]
     fn update_equals_compute_on_random_edits(
         kind in map_kind(),
@@ -259,11 +261,21 @@ proptest! {
         let goal_cell = g.cell_of(goal).unwrap_or((rows - 1, cols - 1));
         let pts = samples(&g, 64, seed ^ 1);
         let mut ls = LevelSet::compute(&g, goal);
+        let of = |g: &Grid<f64>| ClassGrid::of(g).map(|c| LevelSet::compute_classes(c, goal));
+        let mut lc = of(&g);
         for (n, &e) in edits.iter().enumerate() {
             let new = apply(&g, goal_cell, e, seed.wrapping_add(n as u64));
             let (up, stats) = ls.update(&g, &new);
             let full = LevelSet::compute(&new, goal);
             assert_same_level_set(&up, &full, &pts, &format!("edit {n} {e:?}: {stats:?}"));
+            match (&mut lc, ClassGrid::of(&new)) {
+                (Some(l), Some(c)) => {
+                    let sc = l.update_classes(c);
+                    assert_same_level_set(l, &full, &pts, &format!("classes, edit {n} {e:?}"));
+                    prop_assert_eq!(sc, stats);
+                }
+                _ => lc = of(&new),
+            }
             prop_assert!(stats.recomputed_cells <= g.len());
             if stats.full_recompute.is_none() {
                 prop_assert!(stats.changed_q_cells <= stats.recomputed_cells);
@@ -295,16 +307,25 @@ fn with_truth_near(prior: &Grid<bool>, truth: &Grid<bool>, center: Pos, radius: 
 }
 
 /// Updates the riverine level set from the prior to `land` and checks it
-/// against a full compute; returns the stats.
+/// against a full compute, on the f64 maps and on the layers' palettes
+/// (what a run marches on); returns the stats.
 fn riverine_update(goal: Pos, prior: &Layers, land: &Grid<bool>) -> UpdateStats {
     let old = prior.slowness();
-    let new = Layers::new(land, *prior.params(), prior.speed())
-        .with_goal(goal)
-        .slowness();
+    let layers = Layers::new(land, *prior.params(), prior.speed()).with_goal(goal);
+    let new = layers.slowness();
     let ls = LevelSet::compute(&old, goal);
     let (up, stats) = ls.update(&old, &new);
     let full = LevelSet::compute(&new, goal);
-    assert_same_level_set(&up, &full, &samples(&new, 2000, 7), &format!("{stats:?}"));
+    let pts = samples(&new, 2000, 7);
+    assert_same_level_set(&up, &full, &pts, &format!("{stats:?}"));
+    let (old_c, new_c) = (
+        prior.slowness_classes().unwrap(),
+        layers.slowness_classes().unwrap(),
+    );
+    assert!(old_c.to_grid() == old && new_c.to_grid() == new);
+    let mut lc = LevelSet::compute_classes(old_c, goal);
+    assert_eq!(lc.update_classes(new_c), stats);
+    assert_same_level_set(&lc, &full, &pts, "classes");
     println!("{stats:?} of {} cells", new.len());
     stats
 }
