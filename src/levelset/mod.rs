@@ -470,7 +470,7 @@ impl LevelSet {
         Ok(UpdateStats {
             changed_cells: changed.len(),
             recomputed_cells: region,
-            changed_q_cells: changed_q.len(),
+            changed_q_cells: changed_q,
             full_recompute: None,
         })
     }

@@ -94,12 +94,15 @@ struct Repair<'a, S: Field> {
     /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`], [`WALL`].
     flags: Vec<u8>,
     /// Per cell of R: the tentative value of its last relaxation (`+∞`
-    /// before the first).
+    /// before the first) until it is accepted ([`DONE`]), then its old Q
+    /// (to put back if the repair fails): an accepted cell's tentative
+    /// value is never read again.
     tent: Vec<f64>,
-    /// The cells of R, in the order they joined it.
-    region: Vec<usize>,
-    /// The cells whose Q has changed so far, with their old Q.
-    changed_q: Vec<(usize, f64)>,
+    /// The cells of R (indices below 2³², 4 bytes each), in the order they
+    /// joined it.
+    region: Vec<u32>,
+    /// How many cells' Q has changed so far.
+    changed_q: usize,
     /// The tentative values of the cells of R ([`CELL_ENTRY`]).
     band: Band,
     /// Event and sentinel entries, at old keys: a band of their own, as
@@ -238,7 +241,8 @@ impl<'a, S: Field> Repair<'a, S> {
     fn enter(&mut self, d: usize) {
         self.flags[d] |= IN_R;
         self.tent[d] = f64::INFINITY;
-        self.region.push(d);
+        // Below 2³²: larger grids are not repaired.
+        self.region.push(d as u32);
     }
 
     /// Sets up the cell `d` that joined R at time `t` (before anything
@@ -356,9 +360,8 @@ impl<'a, S: Field> Repair<'a, S> {
                 CELL_ENTRY => {
                     let q_old = self.q[k];
                     let t_old = time(q_old, k);
-                    if q_old.to_bits() != key.q().to_bits() {
-                        self.changed_q.push((k, q_old));
-                    }
+                    self.changed_q += usize::from(q_old.to_bits() != key.q().to_bits());
+                    self.tent[k] = q_old;
                     self.q[k] = key.q();
                     self.flags[k] |= DONE;
                     if t < t_old {
@@ -403,7 +406,7 @@ fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
 /// obstacles of the new map and nothing else): `q` becomes
 /// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
 /// size of the repair region R (the cells whose Q was recomputed) and the
-/// cells whose Q changed; on an error `q` is left as it was.
+/// number of cells whose Q changed; on an error `q` is left as it was.
 ///
 /// Preconditions: the grids have the same shape, a valid cell size and at
 /// least one cell, and the old march was monotone ([`Marcher::monotone`](super::march::Marcher::monotone)),
@@ -446,7 +449,7 @@ pub(super) fn fast_marching_repair<S: Field>(
     order: Order,
     changed: &[usize],
     flags: Vec<u8>,
-) -> Result<(usize, Vec<usize>), Fallback> {
+) -> Result<(usize, usize), Fallback> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     let r = SOURCE_INIT_RADIUS as usize;
@@ -469,6 +472,9 @@ pub(super) fn fast_marching_repair<S: Field>(
         return Err(Fallback::SourceDisc);
     }
     let n = rows * cols;
+    if u32::try_from(n).is_err() {
+        return Err(Fallback::Large);
+    }
     let mut rep = Repair {
         rows,
         cols,
@@ -480,7 +486,7 @@ pub(super) fn fast_marching_repair<S: Field>(
         flags,
         tent: vec![0.0; n],
         region: Vec::with_capacity(changed.len() * 4),
-        changed_q: Vec::new(),
+        changed_q: 0,
         band: Band::default(),
         old_band: Band::default(),
         limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
@@ -506,23 +512,22 @@ pub(super) fn fast_marching_repair<S: Field>(
         done = rep.run();
     }
     if let Err(why) = done {
-        for &(k, v) in &rep.changed_q {
-            rep.q[k] = v;
+        for &k in &rep.region {
+            let k = k as usize;
+            if rep.flags[k] & DONE != 0 {
+                rep.q[k] = rep.tent[k];
+            }
         }
         return Err(why);
     }
     for &k in &rep.region {
+        let k = k as usize;
         if rep.flags[k] & DONE == 0 {
             let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
-            if v.to_bits() != f64::INFINITY.to_bits() {
-                rep.changed_q.push((k, v));
-            }
+            rep.changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
         }
     }
-    Ok((
-        rep.region.len(),
-        rep.changed_q.iter().map(|&(k, _)| k).collect(),
-    ))
+    Ok((rep.region.len(), rep.changed_q))
 }
 
 /// The cells where the slowness `old` and `new` differ bit for bit, and

@@ -572,15 +572,9 @@ fn repair_matches_the_full_march_bit_for_bit() {
                         );
                         assert!(full_monotone, "case {case} step {step}");
                         let differ = (0..g.len())
-                            .filter(|&k| q.data()[k].to_bits() != full.data()[k].to_bits());
-                        assert!(
-                            differ.eq(changed_q.iter().copied()) || {
-                                let mut c = changed_q.clone();
-                                c.sort_unstable();
-                                c.iter().copied().eq((0..g.len())
-                                    .filter(|&k| q.data()[k].to_bits() != full.data()[k].to_bits()))
-                            }
-                        );
+                            .filter(|&k| q.data()[k].to_bits() != full.data()[k].to_bits())
+                            .count();
+                        assert_eq!(differ, changed_q, "case {case} step {step}");
                         repaired += 1;
                         smaller += usize::from(region < g.len());
                     }
