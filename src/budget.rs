@@ -10,7 +10,7 @@
 //! The peak is the resident layers of a running simulation
 //! ([`crate::sim::Simulation::new`]) plus the largest transient on top of
 //! them: a level-set recomputation that falls back to a full march holds a
-//! new slowness grid, a whole new level set next to the old one, and the
+//! new slowness palette, a whole new level set next to the old one, and the
 //! march's narrow band (an allowance: the code does not bound it tightly)
 //! (the initial classification and march peak lower; see [`Estimate::of`]). A
 //! recorded run adds the imagery the recording shows, the value layers'
@@ -117,7 +117,11 @@ pub const LAYERS: &[Layer] = &[
     ),
     layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
     layer("distance to land, f32 (Layers::near)", F32, Phase::Resident),
-    layer("running cost q, f32 (Layers::q)", F32, Phase::Resident),
+    layer(
+        "running cost q, u8 palette (Layers::q)",
+        U8,
+        Phase::Resident,
+    ),
     layer("level set Q, f64", F64, Phase::Resident),
     layer(
         "the level set's record of its slowness, u8 (levelset::Classes)",
@@ -125,17 +129,16 @@ pub const LAYERS: &[Layer] = &[
         Phase::Resident,
     ),
     // Simulation::update_level_set at its peak, an incremental update that
-    // falls back to a full march: the old slowness rebuilt from the level
-    // set's record, the new one, and the march's padded f64 value array
-    // (unpadded in place, it becomes the new Q) and u8 state array.
+    // falls back to a full march: the new slowness as a palette, one byte a
+    // cell (Layers::slowness_classes; it becomes the level set's record,
+    // the old record is dropped), and the march's padded f64 value array
+    // (unpadded in place, it becomes the new Q) and u8 state array, next to
+    // the old Q. (A repair holds less: a u8 flag a cell, and an f64
+    // tentative value and a u32 index a repaired cell, at most half of
+    // them.)
     layer(
-        "old slowness, f64 (LevelSet::marched_slowness)",
-        F64,
-        Phase::Recompute,
-    ),
-    layer(
-        "new slowness, f64 (Layers::slowness)",
-        F64,
+        "new slowness, u8 palette (Layers::slowness_classes)",
+        U8,
         Phase::Recompute,
     ),
     layer(
@@ -143,7 +146,6 @@ pub const LAYERS: &[Layer] = &[
         F64 + U8,
         Phase::Recompute,
     ),
-    layer("new record of the slowness, u8", U8, Phase::Recompute),
     // The march's narrow band (levelset::band) holds 16-byte BandKey
     // entries for the cells queued and not yet accepted. The code does not
     // bound it below 4 entries a cell; land is passable at a high
@@ -527,20 +529,20 @@ mod tests {
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
         // The counts, by hand from the types, in bits: prior, truth,
-        // belief land 8 each, the packed prior 1; near and q 32 each; Q 64;
-        // the slowness record 8.
-        assert_eq!(bits_per_cell(Phase::Resident), 3 * 8 + 1 + 2 * 32 + 64 + 8);
-        // Old and new slowness, the march's value (the new Q) and state,
-        // the new record, and the band.
-        assert_eq!(bits_per_cell(Phase::Recompute), 2 * 64 + 72 + 8 + 128);
+        // belief land 8 each, the packed prior 1; near 32; q's palette 8;
+        // Q 64; the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 3 * 8 + 1 + 32 + 8 + 64 + 8);
+        // The new slowness's palette, the march's value (the new Q) and
+        // state, and the band.
+        assert_eq!(bits_per_cell(Phase::Recompute), 8 + 72 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (161 + 336_u64).div_ceil(8));
+        assert_eq!(plain, (137 + 208_u64).div_ceil(8));
         // Recorded: the imagery (3) and Rerun's queue of the value layers'
         // first logging (12).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            (161 + 336 + 24 + 96_u64).div_ceil(8)
+            (137 + 208 + 24 + 96_u64).div_ceil(8)
         );
     }
 

@@ -185,6 +185,250 @@ impl Grid<f64> {
     }
 }
 
+/// Distinct values a [`ClassGrid`] holds.
+pub const PALETTE: usize = 256;
+
+/// A grid of at most [`PALETTE`] distinct f64 values, kept as a palette and
+/// one byte a cell: `get(k) = values[codes[k]]`, bit for bit.
+///
+/// A planner's per-cell layers take a handful of values: the running cost q
+/// (water, the near-land band, land) and the slowness marched on (those and
+/// the inflation ring). So this is the same map as a `Grid<f64>` at an
+/// eighth of the memory; [`LevelSet::compute_classes`] and
+/// [`LevelSet::update_classes`] march on it directly and give the same bits
+/// as [`LevelSet::compute`] on [`ClassGrid::to_grid`].
+///
+/// [`LevelSet::compute_classes`]: crate::levelset::LevelSet::compute_classes
+/// [`LevelSet::update_classes`]: crate::levelset::LevelSet::update_classes
+/// [`LevelSet::compute`]: crate::levelset::LevelSet::compute
+///
+/// ```
+/// use rhplan::grid::Grid;
+/// use rhplan::grid::ClassGrid;
+/// let mut f = Grid::new(2, 3, 0.5, 1.0);
+/// f.set(1, 2, f64::INFINITY);
+/// let c = ClassGrid::of(&f).unwrap();
+/// assert_eq!(c.classes(), 2);
+/// assert_eq!(c.get(5), f64::INFINITY);
+/// assert_eq!(c.to_grid(), f);
+/// ```
+#[derive(Clone)]
+pub struct ClassGrid {
+    /// Per cell, its value's index in `values`.
+    codes: Grid<u8>,
+    /// The distinct values (bit for bit), then NaN up to [`PALETTE`], so that
+    /// any byte indexes it.
+    values: Box<[f64; PALETTE]>,
+    /// How many of `values` are the map's.
+    len: usize,
+}
+
+impl std::fmt::Debug for ClassGrid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClassGrid")
+            .field("rows", &self.codes.rows())
+            .field("cols", &self.codes.cols())
+            .field("cell", &self.codes.cell())
+            .field("values", &&self.values[..self.len])
+            .finish()
+    }
+}
+
+impl PartialEq for ClassGrid {
+    /// The same map: the same shape and every cell's value equal bit for
+    /// bit (a palette's order and unused entries do not matter).
+    fn eq(&self, other: &Self) -> bool {
+        let (a, b) = (&self.codes, &other.codes);
+        a.rows() == b.rows()
+            && a.cols() == b.cols()
+            && a.cell().to_bits() == b.cell().to_bits()
+            && a.data()
+                .iter()
+                .zip(b.data())
+                .all(|(&x, &y)| self.value(x).to_bits() == other.value(y).to_bits())
+    }
+}
+
+impl ClassGrid {
+    /// The map of `rows` × `cols` cells of side `cell` whose cell `k` (row
+    /// major) has slowness `value(k)`; `None` when it takes more than
+    /// [`PALETTE`] distinct values (bit for bit).
+    ///
+    /// ```
+    /// use rhplan::grid::ClassGrid;
+    /// let c = ClassGrid::from_fn(3, 4, 1.0, |k| if k % 4 == 0 { 2.0 } else { 1.0 }).unwrap();
+    /// assert_eq!((c.classes(), c.get(4), c.get(5)), (2, 2.0, 1.0));
+    /// assert!(ClassGrid::from_fn(1, 300, 1.0, |k| k as f64).is_none());
+    /// ```
+    pub fn from_fn(
+        rows: usize,
+        cols: usize,
+        cell: f64,
+        value: impl Fn(usize) -> f64,
+    ) -> Option<ClassGrid> {
+        let mut values = Box::new([f64::NAN; PALETTE]);
+        let mut len = 0usize;
+        let mut codes = Vec::with_capacity(rows * cols);
+        let mut last = 0usize;
+        for k in 0..rows * cols {
+            let f = value(k);
+            let bits = f.to_bits();
+            let code = if len > 0 && values[last].to_bits() == bits {
+                last
+            } else if let Some(i) = values[..len].iter().position(|v| v.to_bits() == bits) {
+                i
+            } else if len < PALETTE {
+                values[len] = f;
+                len += 1;
+                len - 1
+            } else {
+                return None;
+            };
+            last = code;
+            codes.push(code as u8);
+        }
+        Some(ClassGrid {
+            codes: Grid::from_vec(rows, cols, cell, codes)?,
+            values,
+            len,
+        })
+    }
+
+    /// `slowness` as a palette, when it has at most [`PALETTE`] distinct
+    /// values.
+    pub fn of(slowness: &Grid<f64>) -> Option<ClassGrid> {
+        let d = slowness.data();
+        Self::from_fn(slowness.rows(), slowness.cols(), slowness.cell(), |k| d[k])
+    }
+
+    /// The map as an f64 grid (8 bytes a cell).
+    pub fn to_grid(&self) -> Grid<f64> {
+        let data = self.codes.data().iter().map(|&c| self.value(c)).collect();
+        Grid::from_vec(self.rows(), self.cols(), self.cell(), data)
+            .expect("the codes have the grid's shape")
+    }
+
+    /// Rows.
+    pub fn rows(&self) -> usize {
+        self.codes.rows()
+    }
+
+    /// Columns.
+    pub fn cols(&self) -> usize {
+        self.codes.cols()
+    }
+
+    /// Cell side, meters.
+    pub fn cell(&self) -> f64 {
+        self.codes.cell()
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.codes.len()
+    }
+
+    /// True when the map has no cells.
+    pub fn is_empty(&self) -> bool {
+        self.codes.is_empty()
+    }
+
+    /// Number of distinct values.
+    pub fn classes(&self) -> usize {
+        self.len
+    }
+
+    /// The slowness of cell `k` (row major).
+    #[inline]
+    pub fn get(&self, k: usize) -> f64 {
+        self.value(self.codes.data()[k])
+    }
+
+    /// The value of palette entry `code`.
+    #[inline(always)]
+    pub(crate) fn value(&self, code: u8) -> f64 {
+        self.values[code as usize]
+    }
+
+    /// The per-cell codes.
+    pub(crate) fn codes(&self) -> &[u8] {
+        self.codes.data()
+    }
+
+    /// The palette's values.
+    pub(crate) fn values(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    /// A grid of `rows` × `cols` cells of side `cell`, every one `fill`.
+    pub fn new(rows: usize, cols: usize, cell: f64, fill: f64) -> ClassGrid {
+        let mut values = Box::new([f64::NAN; PALETTE]);
+        values[0] = fill;
+        ClassGrid {
+            codes: Grid::new(rows, cols, cell, 0),
+            values,
+            len: 1,
+        }
+    }
+
+    /// The value of cell `(row, col)`.
+    #[inline]
+    pub fn at(&self, row: usize, col: usize) -> f64 {
+        self.value(*self.codes.get(row, col))
+    }
+
+    /// Sets cell `(row, col)` to `v`; false (and nothing set) when `v` would
+    /// be a value past the palette's [`PALETTE`].
+    ///
+    /// ```
+    /// use rhplan::grid::ClassGrid;
+    /// let mut g = ClassGrid::new(1, 300, 1.0, 0.0);
+    /// assert!((1..256).all(|k| g.set(0, k, k as f64)));
+    /// assert!(!g.set(0, 256, 256.0));
+    /// assert!(g.set(0, 256, 7.0));
+    /// assert_eq!((g.at(0, 256), g.at(0, 299), g.classes()), (7.0, 0.0, 256));
+    /// ```
+    pub fn set(&mut self, row: usize, col: usize, v: f64) -> bool {
+        match self.code_of(v) {
+            Some(code) => {
+                let k = self.codes.idx(row, col);
+                self.codes.data_mut()[k] = code;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The grid's geometry (rows, columns, cell size, cell centers), its
+    /// cells holding the palette codes.
+    pub fn geometry(&self) -> &Grid<u8> {
+        &self.codes
+    }
+
+    /// The per-cell codes, to write (each below [`ClassGrid::classes`]).
+    pub(crate) fn codes_mut(&mut self) -> &mut [u8] {
+        self.codes.data_mut()
+    }
+
+    /// The code of `f` (bit for bit), adding it to the palette when there
+    /// is room.
+    pub(crate) fn code_of(&mut self, f: f64) -> Option<u8> {
+        match self
+            .values()
+            .iter()
+            .position(|v| v.to_bits() == f.to_bits())
+        {
+            Some(i) => Some(i as u8),
+            None if self.len < PALETTE => {
+                self.values[self.len] = f;
+                self.len += 1;
+                Some((self.len - 1) as u8)
+            }
+            None => None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,7 +4,7 @@
 //! fixture is built by the scenario layer and the simulation, so the unit
 //! tests of the core see exactly what a run sees.
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{ClassGrid, Grid, Pos};
 use crate::levelset::LevelSet;
 use crate::planner::CostInputs;
 
@@ -13,7 +13,7 @@ use crate::planner::CostInputs;
 /// [`CostField::inputs`] as often as it likes.
 pub struct CostField {
     /// Running cost per cell.
-    pub q: Grid<f32>,
+    pub q: ClassGrid,
     /// The level set Q.
     pub level_set: LevelSet,
     /// The goal.
@@ -30,7 +30,7 @@ impl CostField {
     pub fn open_water(rows: usize, cols: usize, goal: Pos) -> Self {
         let slow = Grid::new(rows, cols, 1.0, 1.0);
         Self {
-            q: Grid::new(rows, cols, 1.0, 0.0f32),
+            q: ClassGrid::new(rows, cols, 1.0, 0.0),
             level_set: LevelSet::compute(&slow, goal),
             goal,
             goal_radius: 10.0,

@@ -33,7 +33,7 @@ mod stencil;
 #[cfg(test)]
 mod tests;
 
-pub use classes::ClassGrid;
+pub use crate::grid::ClassGrid;
 pub use march::fast_marching;
 
 use crate::grid::{Grid, Pos};

@@ -3,10 +3,11 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
-use super::classes::{ClassGrid, Field};
+use super::classes::Field;
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS};
 use super::stencil::{two_axis_update, FhOver};
 use super::{passable, Fallback, Order};
+use crate::grid::ClassGrid;
 
 /// Repair flag: the cell is in the repair region R.
 const IN_R: u8 = 1;
@@ -564,13 +565,13 @@ pub(super) fn scan_maps(old: &[f64], new: &[f64]) -> (Vec<usize>, Vec<u8>) {
 pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> (Vec<usize>, Vec<u8>) {
     const NONE: u16 = u16::MAX;
     // The old code of each new code's value (palette values are distinct).
-    let mut to_old = [NONE; super::classes::PALETTE];
+    let mut to_old = [NONE; crate::grid::PALETTE];
     for (c, v) in new.values().iter().enumerate() {
         if let Some(o) = old.values().iter().position(|w| w.to_bits() == v.to_bits()) {
             to_old[c] = o as u16;
         }
     }
-    let mut wall = [0u8; super::classes::PALETTE];
+    let mut wall = [0u8; crate::grid::PALETTE];
     for (c, &v) in new.values().iter().enumerate() {
         wall[c] = if passable(v) { 0 } else { WALL };
     }

@@ -29,8 +29,8 @@ pub mod near_land;
 
 use image::{GrayImage, RgbImage};
 
+use crate::grid::ClassGrid;
 use crate::grid::Grid;
-use crate::levelset::ClassGrid;
 use near_land::NearLand;
 
 /// Parameters of the water classifier that turns imagery into a prior map.
@@ -218,8 +218,10 @@ impl Default for CostParams {
 pub struct Layers {
     /// Distance to the nearest land cell, capped a little beyond the band.
     pub near: NearLand,
-    /// Running cost q per cell (per second).
-    pub q: Grid<f32>,
+    /// Running cost q per cell (per second): water, the near-land band or
+    /// land, each an f32 of the parameters (as f64), as a palette of one
+    /// byte a cell.
+    pub q: ClassGrid,
     params: CostParams,
     /// Vessel speed ν, m/s: the level set charges q/ν per meter.
     speed: f64,
@@ -233,19 +235,19 @@ impl Layers {
     pub fn new(land: &Grid<bool>, params: CostParams, speed: f64) -> Self {
         let cap = params.near_land_distance.max(params.inflate) + 2.0 * land.cell();
         let near = NearLand::new(land, cap);
-        let mut q = Grid::new(land.rows(), land.cols(), land.cell(), 0.0f32);
         let mut layers = Self {
             near,
-            q: q.clone(),
+            q: ClassGrid::new(0, 0, land.cell(), 0.0),
             params,
             speed,
             keep_open: None,
         };
-        for (k, v) in q.data_mut().iter_mut().enumerate() {
+        let (rows, cols) = (land.rows(), land.cols());
+        layers.q = ClassGrid::from_fn(rows, cols, land.cell(), |k| {
             let (r, c) = land.rc(k);
-            *v = layers.q_of(land, r, c);
-        }
-        layers.q = q;
+            layers.q_of(land, r, c)
+        })
+        .expect("q takes three values");
         layers
     }
 
@@ -266,14 +268,16 @@ impl Layers {
         self.speed
     }
 
-    fn q_of(&self, land: &Grid<bool>, r: usize, c: usize) -> f32 {
-        if *land.get(r, c) {
+    /// q of cell `(r, c)`: the parameter as f32 (q's precision), as f64.
+    fn q_of(&self, land: &Grid<bool>, r: usize, c: usize) -> f64 {
+        let v = if *land.get(r, c) {
             self.params.land as f32
         } else if (self.near.distance(r, c) as f64) <= self.params.near_land_distance {
             self.params.near_land as f32
         } else {
             0.0
-        }
+        };
+        f64::from(v)
     }
 
     /// Brings the layers up to date after `changed` cells flipped class in
@@ -294,7 +298,8 @@ impl Layers {
         for r in r0..=r1 {
             for c in c0..=c1 {
                 let v = self.q_of(land, r, c);
-                self.q.set(r, c, v);
+                let set = self.q.set(r, c, v);
+                debug_assert!(set, "q takes three values");
             }
         }
     }
@@ -306,7 +311,7 @@ impl Layers {
             || (d > 0.0
                 && self
                     .keep_open
-                    .is_some_and(|(g, rad)| (self.q.center(r, c) - g).norm() <= rad))
+                    .is_some_and(|(g, rad)| (self.q.geometry().center(r, c) - g).norm() <= rad))
     }
 
     /// The level-set slowness F = 1 + κ·q/ν on the current map, with the
@@ -330,9 +335,9 @@ impl Layers {
         let per_meter = self.params.risk_scale / self.speed;
         let inflated = 1.0 + self.params.land * per_meter;
         move |k| {
-            let (r, c) = self.q.rc(k);
+            let (r, c) = self.q.geometry().rc(k);
             if self.is_level_set_water(r, c) {
-                1.0 + self.q.data()[k] as f64 * per_meter
+                1.0 + self.q.get(k) * per_meter
             } else {
                 inflated
             }
@@ -348,7 +353,7 @@ impl Layers {
         let mut stack = vec![from];
         seen.set(from.0, from.1, true);
         while let Some((r, c)) = stack.pop() {
-            for (nr, nc) in self.q.neighbours4(r, c) {
+            for (nr, nc) in self.q.geometry().neighbours4(r, c) {
                 if !*seen.get(nr, nc) && self.is_level_set_water(nr, nc) {
                     seen.set(nr, nc, true);
                     stack.push((nr, nc));
@@ -478,9 +483,9 @@ mod tests {
         layers.update(&land, &changed);
         let fresh = Layers::new(&land, CostParams::default(), 1.5);
         assert_eq!(layers.q, fresh.q);
-        assert_eq!(*layers.q.get(30, 40), 1e6);
-        assert_eq!(*layers.q.get(30, 49), 1e3);
-        assert_eq!(*layers.q.get(30, 52), 0.0);
+        assert_eq!(layers.q.at(30, 40), 1e6);
+        assert_eq!(layers.q.at(30, 49), 1e3);
+        assert_eq!(layers.q.at(30, 52), 0.0);
         assert_eq!(layers.slowness(), fresh.slowness());
     }
 

@@ -6,7 +6,7 @@ pub mod matching;
 
 use rayon::prelude::*;
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{ClassGrid, Pos};
 use crate::levelset::LevelSet;
 use crate::rng;
 use std::ops::ControlFlow;
@@ -33,7 +33,7 @@ pub struct CostInputs<'a> {
     /// Running cost per second, per cell (current fused map). Must be ≥ 0,
     /// like `q_outside` and the level set: the optimizer stops a rollout
     /// once its running cost alone reaches the cost it must beat.
-    pub q: &'a Grid<f32>,
+    pub q: &'a ClassGrid,
     /// Terminal cost W_i(x) = Q_i(Lx).
     pub level_set: &'a LevelSet,
     /// Goal ξ.
@@ -45,7 +45,7 @@ pub struct CostInputs<'a> {
 }
 
 impl CostInputs<'_> {
-    /// q at a world position (the cell it lies in, as [`Grid::cell_of`]
+    /// q at a world position (the cell it lies in, as [`crate::grid::Grid::cell_of`]
     /// finds it).
     ///
     /// The same cell as `cell_of` without its two `floor` calls (library
@@ -59,7 +59,7 @@ impl CostInputs<'_> {
         if r >= 0.0 && c >= 0.0 {
             let (r, c) = (r as usize, c as usize);
             if r < self.q.rows() && c < self.q.cols() {
-                return self.q.data()[r * self.q.cols() + c] as f64;
+                return self.q.get(r * self.q.cols() + c);
             }
         }
         self.q_outside
@@ -579,6 +579,7 @@ pub fn shift_controls(controls: &[f64], count: usize) -> Vec<f64> {
 mod tests {
     use super::hooke_jeeves::HjResult;
     use super::*;
+    use crate::grid::Grid;
     use crate::rng::{below, seeded, unit, Rng};
     use crate::testkit::CostField;
 
@@ -758,16 +759,17 @@ mod tests {
     /// `field`, a quarter of them within 60 m of the goal.
     fn states(field: &CostField, n: usize, rng: &mut Rng) -> Vec<State> {
         let q = &field.q;
+        let g = q.geometry();
         let goal = field.goal;
         let mut out = Vec::new();
         while out.len() < n {
             let p = if out.len() % 4 == 0 {
                 goal + Pos::new(unit(rng) - 0.5, unit(rng) - 0.5) * 120.0
             } else {
-                let e = q.extent();
+                let e = g.extent();
                 Pos::new(unit(rng) * e.x, unit(rng) * e.y)
             };
-            if matches!(q.cell_of(p), Some((r, c)) if *q.get(r, c) < 1e6) {
+            if matches!(g.cell_of(p), Some((r, c)) if q.at(r, c) < 1e6) {
                 out.push(State {
                     s: p.x,
                     e: p.y,
@@ -790,16 +792,17 @@ mod tests {
 
     #[test]
     fn q_at_finds_the_cell_that_cell_of_finds() {
-        let q = Grid::from_vec(3, 5, 0.7, (0..15).map(|v| v as f32).collect()).unwrap();
+        let q = Grid::from_vec(3, 5, 0.7, (0..15).map(f64::from).collect()).unwrap();
+        let classes = ClassGrid::of(&q).unwrap();
         let inputs = CostInputs {
-            q: &q,
+            q: &classes,
             level_set: &LevelSet::compute(&Grid::new(3, 5, 0.7, 1.0), Pos::new(1.0, 1.0)),
             goal: Pos::new(1.0, 1.0),
             goal_radius: 1.0,
             q_outside: -1.0,
         };
         let reference = |p: Pos| match q.cell_of(p) {
-            Some((r, c)) => *q.get(r, c) as f64,
+            Some((r, c)) => *q.get(r, c),
             None => -1.0,
         };
         let edges = [

@@ -806,7 +806,7 @@ impl Simulation {
     /// (land inflated as for Q) reaches no water cell within `inflate + 2h`
     /// of the vehicle (the vehicle itself may sit inside the inflation).
     pub fn goal_unreachable(&self) -> bool {
-        let q = &self.layers.q;
+        let q = self.layers.q.geometry();
         let (Some(goal), Some((r0, c0))) = (
             q.cell_of(self.setup.mission.goal),
             q.cell_of(self.state.position()),

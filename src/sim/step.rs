@@ -88,7 +88,7 @@ impl Simulation {
             if self.setup.replanning.policy.has_stall_rule() {
                 let grid = &self.layers.q;
                 self.changed_since_q
-                    .extend(changed.iter().map(|&(r, c)| grid.center(r, c)));
+                    .extend(changed.iter().map(|&(r, c)| grid.geometry().center(r, c)));
             }
         }
         times.fuse_ms = ms(t0.elapsed());
@@ -391,7 +391,7 @@ impl Simulation {
             let reach = self.setup.vehicle.speed * plan.segments.horizon()
                 + self.setup.cost.near_land_distance;
             let near = start.changed.iter().any(|&(r, c)| {
-                (self.layers.q.center(r, c) - start.state.position()).norm() <= reach
+                (self.layers.q.geometry().center(r, c) - start.state.position()).norm() <= reach
             });
             let cause = if self.stats.level_set_updates > start.updates_before {
                 RiseCause::LevelSetUpdate

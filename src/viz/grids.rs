@@ -434,7 +434,8 @@ impl Values {
         self.logged = Some(step);
         let rows = self.rows;
         let q = &sim.layers().q;
-        self.risk.log(rec, |x, y| *q.get(rows - 1 - y, x), reach)?;
+        self.risk
+            .log(rec, |x, y| q.at(rows - 1 - y, x) as f32, reach)?;
         let b = sim.belief();
         let at = |x: usize, y: usize| b.mass(rows - 1 - y, x);
         self.land

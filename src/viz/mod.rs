@@ -664,7 +664,7 @@ impl RerunObserver {
                 [110, 110, 110, 255] // newly found shore (gray, as in the paper)
             } else if land {
                 [60, 45, 30, 90]
-            } else if *q.get(i, j) >= near {
+            } else if q.at(i, j) as f32 >= near {
                 [255, 140, 0, 70] // within 10 m of land: q = 1e3
             } else if *a.prior.get(i, j) {
                 [120, 220, 255, 160] // prior land found to be water

@@ -128,7 +128,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     let risk = &sim.layers().q;
     for r in 0..rows {
         for c in 0..cols {
-            assert_eq!(at(&stored_risk, cell_pixel(r, c)), *risk.get(r, c) as f64);
+            assert_eq!(at(&stored_risk, cell_pixel(r, c)), risk.at(r, c));
         }
     }
     let cost = sim.setup().cost;

@@ -173,7 +173,7 @@ proptest! {
                     ridges += 1;
                     continue;
                 }
-                let q = *layers.q.get(r, c) as f64;
+                let q = layers.q.at(r, c);
                 let g = ls.gradient(p);
                 let margin = nu * g.norm() - q;
                 worst = worst.min(margin);
