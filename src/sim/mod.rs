@@ -1055,6 +1055,12 @@ fn is_land(truth: &Grid<bool>, p: Pos) -> bool {
 }
 
 /// Distance from `p` to the nearest true land cell (its square), capped.
+///
+/// Rows are searched outwards from `p`'s, and in each row only the columns
+/// that could still beat the best distance so far: the minimum is that of
+/// the whole `cap` window (the skipped cells are no nearer), at a cost that
+/// grows with the clearance rather than with the cap (on a 0.14 m grid the
+/// 50 m window is 500 k cells a step).
 fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
     let h = truth.cell();
     let reach = (cap / h).ceil() as isize;
@@ -1062,21 +1068,35 @@ fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
         return 0.0;
     };
     let mut best = cap;
-    for dr in -reach..=reach {
-        let rr = r as isize + dr;
+    let band = |rr: isize| {
         // Distance from p to the row band of cells rr.
         let lo = rr as f64 * h;
-        let dy = (lo - p.x).max(p.x - (lo + h)).max(0.0);
-        if dy >= best {
-            continue;
+        (lo - p.x).max(p.x - (lo + h)).max(0.0)
+    };
+    for k in 0..=reach {
+        // Each side's rows only get further from p.
+        if band(r as isize - k) >= best && band(r as isize + k) >= best {
+            break;
         }
-        for dc in -reach..=reach {
-            let cc = c as isize + dc;
-            let lo = cc as f64 * h;
-            let dx = (lo - p.y).max(p.y - (lo + h)).max(0.0);
-            let d = (dx * dx + dy * dy).sqrt();
-            if d < best && (!truth.contains(rr, cc) || *truth.get(rr as usize, cc as usize)) {
-                best = d;
+        for dr in if k == 0 { [0, 0] } else { [-k, k] }
+            .into_iter()
+            .take(1 + usize::from(k > 0))
+        {
+            let rr = r as isize + dr;
+            let dy = band(rr);
+            if dy >= best {
+                continue;
+            }
+            // Only columns whose band lies within `best` of p can beat it.
+            let span = ((best / h).ceil() as isize + 1).min(reach);
+            for dc in -span..=span {
+                let cc = c as isize + dc;
+                let lo = cc as f64 * h;
+                let dx = (lo - p.y).max(p.y - (lo + h)).max(0.0);
+                let d = (dx * dx + dy * dy).sqrt();
+                if d < best && (!truth.contains(rr, cc) || *truth.get(rr as usize, cc as usize)) {
+                    best = d;
+                }
             }
         }
     }
@@ -1110,6 +1130,54 @@ mod tests {
         // Inside land: 0. Capped far away (grid edge counts as land: 20.5 m).
         assert_eq!(clearance(&g, Pos::new(20.5, 30.5), 100.0), 0.0);
         assert!((clearance(&g, Pos::new(25.0, 10.0), 5.0) - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn clearance_is_the_minimum_over_the_whole_window_bit_for_bit() {
+        // The search outwards with pruning against every cell of the cap
+        // window, on random maps, cells and points (the grid edge included).
+        let brute = |truth: &Grid<bool>, p: Pos, cap: f64| {
+            let h = truth.cell();
+            let reach = (cap / h).ceil() as isize;
+            let Some((r, c)) = truth.cell_of(p) else {
+                return 0.0;
+            };
+            let mut best = cap;
+            for dr in -reach..=reach {
+                for dc in -reach..=reach {
+                    let (rr, cc) = (r as isize + dr, c as isize + dc);
+                    let (lr, lc) = (rr as f64 * h, cc as f64 * h);
+                    let dy = (lr - p.x).max(p.x - (lr + h)).max(0.0);
+                    let dx = (lc - p.y).max(p.y - (lc + h)).max(0.0);
+                    let d = (dx * dx + dy * dy).sqrt();
+                    if d < best && (!truth.contains(rr, cc) || *truth.get(rr as usize, cc as usize))
+                    {
+                        best = d;
+                    }
+                }
+            }
+            best
+        };
+        let rng = &mut crate::rng::seeded(5);
+        for case in 0..300 {
+            let h = [1.0, 0.25, 0.7][case % 3];
+            let (rows, cols) = (
+                5 + crate::rng::below(rng, 60),
+                5 + crate::rng::below(rng, 60),
+            );
+            let mut g = Grid::new(rows, cols, h, false);
+            let per_mille = [2, 20, 200][(case / 3) % 3];
+            for k in 0..g.len() {
+                if crate::rng::below(rng, 1000) < per_mille {
+                    g.data_mut()[k] = true;
+                }
+            }
+            let e = g.extent();
+            let p = Pos::new(crate::rng::unit(rng) * e.x, crate::rng::unit(rng) * e.y);
+            let cap = [3.0, 10.0, 100.0][crate::rng::below(rng, 3)];
+            let (a, b) = (clearance(&g, p, cap), brute(&g, p, cap));
+            assert_eq!(a.to_bits(), b.to_bits(), "case {case}: {a} vs {b}");
+        }
     }
 
     /// A 120 × 400 m water map walled by land, start at (60, 100), with
