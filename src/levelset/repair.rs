@@ -99,9 +99,10 @@ struct Repair<'a, S: Field> {
     /// (to put back if the repair fails): an accepted cell's tentative
     /// value is never read again.
     tent: Vec<f64>,
-    /// The cells of R (indices below 2³², 4 bytes each), in the order they
-    /// joined it.
-    region: Vec<u32>,
+    /// How many cells R holds (its cells are the [`IN_R`] flags: a pass
+    /// over the flags at the end finds them, where a list would take 4
+    /// bytes a cell of R).
+    region: usize,
     /// How many cells' Q has changed so far.
     changed_q: usize,
     /// The tentative values of the cells of R ([`CELL_ENTRY`]).
@@ -242,8 +243,7 @@ impl<'a, S: Field> Repair<'a, S> {
     fn enter(&mut self, d: usize) {
         self.flags[d] |= IN_R;
         self.tent[d] = f64::INFINITY;
-        // Below 2³²: larger grids are not repaired.
-        self.region.push(d as u32);
+        self.region += 1;
     }
 
     /// Sets up the cell `d` that joined R at time `t` (before anything
@@ -254,7 +254,7 @@ impl<'a, S: Field> Repair<'a, S> {
     /// (`relaxed_now`: the cell is relaxed at `t` right after, which
     /// replaces that tentative value, so it is not computed.)
     fn seed(&mut self, d: usize, t: u128, relaxed_now: bool) -> Result<(), Fallback> {
-        if self.region.len() > self.limit {
+        if self.region > self.limit {
             return Err(Fallback::Large);
         }
         if self.flags[d] & WALL == 0 {
@@ -473,9 +473,6 @@ pub(super) fn fast_marching_repair<S: Field>(
         return Err(Fallback::SourceDisc);
     }
     let n = rows * cols;
-    if u32::try_from(n).is_err() {
-        return Err(Fallback::Large);
-    }
     let mut rep = Repair {
         rows,
         cols,
@@ -486,7 +483,7 @@ pub(super) fn fast_marching_repair<S: Field>(
         q,
         flags,
         tent: vec![0.0; n],
-        region: Vec::with_capacity(changed.len() * 4),
+        region: 0,
         changed_q: 0,
         band: Band::default(),
         old_band: Band::default(),
@@ -512,23 +509,31 @@ pub(super) fn fast_marching_repair<S: Field>(
     if done.is_ok() {
         done = rep.run();
     }
-    if let Err(why) = done {
-        for &k in &rep.region {
-            let k = k as usize;
-            if rep.flags[k] & DONE != 0 {
-                rep.q[k] = rep.tent[k];
+    // The cells of R, from the flags (a block of 64 with none is skipped at
+    // once): on a failure the accepted ones get their old Q back; else the
+    // ones never accepted are cut off (+∞, as in the full march).
+    let failed = done.is_err();
+    for (b, block) in rep.flags.chunks(64).enumerate() {
+        if block.iter().fold(0, |acc, &f| acc | f) & IN_R == 0 {
+            continue;
+        }
+        for (i, &f) in block.iter().enumerate() {
+            let k = b * 64 + i;
+            if f & IN_R == 0 {
+                continue;
+            }
+            if failed {
+                if f & DONE != 0 {
+                    rep.q[k] = rep.tent[k];
+                }
+            } else if f & DONE == 0 {
+                let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
+                rep.changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
             }
         }
-        return Err(why);
     }
-    for &k in &rep.region {
-        let k = k as usize;
-        if rep.flags[k] & DONE == 0 {
-            let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
-            rep.changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
-        }
-    }
-    Ok((rep.region.len(), rep.changed_q))
+    done?;
+    Ok((rep.region, rep.changed_q))
 }
 
 /// The cells where the slowness `old` and `new` differ bit for bit, and
