@@ -252,6 +252,34 @@ impl Belief {
         )
     }
 
+    /// True when the prior map had `(r, c)` as land (one bit a cell: the
+    /// simulation keeps no other copy of the prior).
+    #[inline]
+    pub fn prior_land(&self, r: usize, c: usize) -> bool {
+        let k = self.land.idx(r, c);
+        self.prior[k / 64] >> (k % 64) & 1 == 1
+    }
+
+    /// The prior map, rebuilt from its bits (one byte a cell, newly
+    /// allocated).
+    ///
+    /// ```
+    /// use rhplan::grid::Grid;
+    /// use rhplan::map::belief::{Belief, FusionParams};
+    /// let mut prior = Grid::new(3, 70, 1.0, false);
+    /// prior.set(2, 69, true);
+    /// let b = Belief::from_prior(&prior, FusionParams::default());
+    /// assert!(b.prior_land(2, 69) && !b.prior_land(2, 68));
+    /// assert_eq!(b.prior_map(), prior);
+    /// ```
+    pub fn prior_map(&self) -> Grid<bool> {
+        let (rows, cols) = (self.land.rows(), self.land.cols());
+        let data = (0..rows * cols)
+            .map(|k| self.prior[k / 64] >> (k % 64) & 1 == 1)
+            .collect();
+        Grid::from_vec(rows, cols, self.land.cell(), data).expect("one bit a cell")
+    }
+
     /// The prior's mass of cell `(r, c)`.
     #[inline]
     fn prior_mass(&self, r: usize, c: usize) -> Mass {

@@ -513,10 +513,19 @@ const CLEARANCE_CAP: f64 = 100.0;
 /// Sub-steps of the fine collision check of each executed segment.
 const FINE_CHECKS: usize = 60;
 
+/// What a simulation keeps of its [`Maps`]: the truth. The prior lives on
+/// as the belief's one bit a cell ([`Belief::prior_land`]), so a run holds
+/// no byte-a-cell copy of it.
+#[derive(Clone)]
+pub struct SimMaps {
+    /// The ground truth the sensor sees and collisions are checked on.
+    pub truth: Grid<bool>,
+}
+
 /// The whole simulated world and planner state.
 pub struct Simulation {
     setup: Setup,
-    maps: Maps,
+    maps: SimMaps,
     planner: LocalPlanner,
     belief: Belief,
     layers: Layers,
@@ -617,7 +626,7 @@ impl Simulation {
             stats,
             outcome: None,
             setup,
-            maps,
+            maps: SimMaps { truth: maps.truth },
         };
         sim.path_risk = sim.compute_path_risk();
         sim
@@ -627,8 +636,8 @@ impl Simulation {
     pub fn setup(&self) -> &Setup {
         &self.setup
     }
-    /// The prior map and the truth.
-    pub fn maps(&self) -> &Maps {
+    /// The truth (the prior is the belief's: [`Belief::prior_land`]).
+    pub fn maps(&self) -> &SimMaps {
         &self.maps
     }
     /// The fused map.

@@ -500,6 +500,8 @@ impl RerunObserver {
         self.log_geo_scenery(sim);
         let scenery = std::sync::Arc::clone(&self.scenery);
         let a = sim.maps();
+        // Rebuilt from the belief's bits for these pictures only.
+        let prior = sim.belief().prior_map();
         let h = a.truth.cell();
         self.f = Frame {
             north: a.truth.extent().x,
@@ -508,7 +510,7 @@ impl RerunObserver {
         self.log_rgb(paths::IMAGERY, &scenery.imagery, order::IMAGERY, h, true);
         self.log_rgba(
             paths::MAP_PRIOR,
-            &mask_picture(&a.prior, [70, 50, 30, 150]),
+            &mask_picture(&prior, [70, 50, 30, 150]),
             order::PRIOR,
             h,
             true,
@@ -520,7 +522,7 @@ impl RerunObserver {
             h,
             true,
         );
-        let unseen = crate::map::unseen_land(&a.prior, &a.truth, 3.0);
+        let unseen = crate::map::unseen_land(&prior, &a.truth, 3.0);
         self.log_rgba(
             paths::MAP_UNSEEN,
             &mask_picture(&unseen, [125, 125, 125, 255]),
@@ -638,14 +640,13 @@ impl RerunObserver {
     /// last logged (all of them the first time): each pixel's colour is
     /// computed where it is drawn, not in a whole-map picture.
     fn log_belief(&mut self, sim: &Simulation) {
-        let a = sim.maps();
         let belief = sim.belief();
         let b = belief.land();
         let q = &sim.layers().q;
         let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
         let magenta = self.style.new_shore_magenta;
-        let new_land = |i: usize, j: usize| *b.get(i, j) && !*a.prior.get(i, j);
+        let new_land = |i: usize, j: usize| *b.get(i, j) && !belief.prior_land(i, j);
         // Newly found shore, dilated by 2 cells onto water when it is to
         // stand out (drawn magenta): `fresh(i, j)`. New land lies only
         // where evidence fell (Belief::sensed_near), so elsewhere the
@@ -657,7 +658,7 @@ impl RerunObserver {
         };
         let colour = |i: usize, j: usize, fresh: &dyn Fn(usize, usize) -> bool| {
             let land = *b.get(i, j);
-            let new = land && !*a.prior.get(i, j);
+            let new = land && !belief.prior_land(i, j);
             if magenta && (new || !land) && fresh(i, j) {
                 [225, 0, 150, 255] // newly sensed shore (magenta)
             } else if new {
@@ -666,7 +667,7 @@ impl RerunObserver {
                 [60, 45, 30, 90]
             } else if q.at(i, j) as f32 >= near {
                 [255, 140, 0, 70] // within 10 m of land: q = 1e3
-            } else if *a.prior.get(i, j) {
+            } else if belief.prior_land(i, j) {
                 [120, 220, 255, 160] // prior land found to be water
             } else {
                 [0, 0, 0, 0]
