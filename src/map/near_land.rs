@@ -7,13 +7,19 @@
 //!
 //! 1. per column, the vertical distance `v` (cells) to the nearest land cell of
 //!    that column, saturated above `R` (two sweeps);
-//! 2. per row, `d² = min_{|k| ≤ R} v(j + k)² + k²`.
+//! 2. per row, `d² = min_{|k| ≤ R} v(j + k)² + k²`, taken as the lower
+//!    envelope of the parabolas `v(k)² + (j − k)²` (Felzenszwalb–Huttenlocher,
+//!    exact integers), which gives the same least in `O(w)` instead of `O(w·R)`.
 //!
 //! Every land cell within the cap lies within `R` cells on both axes, so the
 //! result is exact wherever it is below the cap, and anything found beyond the
-//! cap is stored as the cap. The cost is `O(N·R)` integer operations (≈ 40 M
-//! for a 1.2 M-cell map with a 15-cell cap). A land edit can only change values
-//! within the cap of it, which is what [`NearLand::update`] exploits.
+//! cap is stored as the cap. The cost is `O(N)` integer operations, whatever
+//! the cap (the windowed minimum was `O(N·R)`: ≈ 7·10⁹ for the 50 M-cell map
+//! with its 73-cell cap), over bands of rows in parallel. A land edit can only
+//! change values within the cap of it, which is what [`NearLand::update`]
+//! exploits.
+
+use rayon::prelude::*;
 
 use crate::grid::Grid;
 
@@ -83,59 +89,160 @@ fn radius_cells(cap: f64, h: f64, rows: usize, cols: usize) -> usize {
     }
 }
 
+/// Rows of the window one parallel task computes at least: each band also
+/// sweeps the `saturate` rows on either side for its vertical distances, so
+/// a band of at least twice that keeps the overlap below the band itself.
+const MIN_BAND_ROWS: usize = 64;
+
 /// Capped distances for the cells of `win`, computed from the land inside
-/// `win` only; row-major over the window.
-fn capped_distances(land: &Grid<bool>, win: Window, radius: usize, cap: f64) -> Vec<f32> {
+/// `win` only; row-major over the window. `limit` is the radius
+/// [`radius_cells`] clips to (the grid's longer side).
+///
+/// The window is cut into bands of rows computed in parallel. A band's
+/// vertical distances need the land only `saturate` rows beyond it (the
+/// sweeps saturate there), so each band sweeps its own rows and that margin;
+/// then each row takes the lower envelope of the parabolas
+/// `v(k)² + (j − k)²` (Felzenszwalb–Huttenlocher, in exact integers), which
+/// is the least of them over the whole row in O(w) rather than O(w·R). That
+/// least equals the windowed least `min_{|k| ≤ R}` of the definition
+/// wherever it is below `(R + 1)²` — its column and row offsets are then at
+/// most R — and beyond that both are past the cap. The result does not
+/// depend on the bands: the same bits for any cut and any thread count.
+fn capped_distances(
+    land: &Grid<bool>,
+    win: Window,
+    radius: usize,
+    limit: usize,
+    cap: f64,
+) -> Vec<f32> {
     let (h, w) = (win.height(), win.width());
-    let saturate = (radius as u32).saturating_add(1).min(FAR);
-    // 1. Vertical distance to the nearest land cell in the same column.
-    let mut vert = vec![saturate; h * w];
-    for c in 0..w {
-        let mut run = saturate;
-        for r in 0..h {
-            run = if *land.get(win.r0 + r, win.c0 + c) {
-                0
-            } else {
-                run.saturating_add(1).min(saturate)
-            };
-            vert[r * w + c] = run;
-        }
-        let mut run = saturate;
-        for r in (0..h).rev() {
-            let v = &mut vert[r * w + c];
-            run = if *v == 0 {
-                0
-            } else {
-                run.saturating_add(1).min(saturate)
-            };
-            *v = (*v).min(run);
-        }
-    }
-    // 2. Horizontal envelope within the radius, then meters and the cap.
-    let cell = land.cell();
     let cap32 = cap as f32;
     let mut out = vec![cap32; h * w];
-    for r in 0..h {
-        let row = &vert[r * w..(r + 1) * w];
-        for c in 0..w {
-            let lo = c.saturating_sub(radius);
-            let hi = (c + radius + 1).min(w);
-            let best = (lo..hi)
-                .filter(|&k| row[k] < saturate)
-                .map(|k| {
-                    let (v, dk) = (row[k] as u64, k.abs_diff(c) as u64);
-                    v * v + dk * dk
-                })
-                .min();
-            if let Some(d2) = best {
-                let d = (d2 as f64).sqrt() * cell;
-                if d <= cap {
-                    out[r * w + c] = d as f32;
+    if h == 0 || w == 0 {
+        return out;
+    }
+    let saturate = (radius as u32).saturating_add(1).min(FAR);
+    let margin = saturate as usize;
+    // Every land cell the window's values can see lies within `radius`;
+    // when the radius was clipped to the grid the whole row is in it.
+    let reach2 = if radius >= limit {
+        u64::MAX
+    } else {
+        let r1 = radius as u64 + 1;
+        r1 * r1
+    };
+    let band = (2 * margin).max(MIN_BAND_ROWS);
+    let cell = land.cell();
+    let cols = land.cols();
+    let land = land.data();
+    let land_row = |r: usize| {
+        let start = (win.r0 + r) * cols + win.c0;
+        &land[start..start + w]
+    };
+    out.par_chunks_mut(band * w)
+        .enumerate()
+        .for_each_init(Envelope::default, |env, (b, chunk)| {
+            let (r0, r1) = (b * band, b * band + chunk.len() / w);
+            // 1. Vertical distance to the nearest land cell in the same
+            //    column, from the band's rows and `margin` rows either side.
+            let mut vert = vec![saturate; chunk.len()];
+            let mut run = vec![saturate; w];
+            for r in r0.saturating_sub(margin)..r1 {
+                for (v, &l) in run.iter_mut().zip(land_row(r)) {
+                    *v = if l { 0 } else { (*v + 1).min(saturate) };
+                }
+                if r >= r0 {
+                    vert[(r - r0) * w..(r - r0 + 1) * w].copy_from_slice(&run);
+                }
+            }
+            run.fill(saturate);
+            for r in (r0..(r1 + margin).min(h)).rev() {
+                for (v, &l) in run.iter_mut().zip(land_row(r)) {
+                    *v = if l { 0 } else { (*v + 1).min(saturate) };
+                }
+                if r < r1 {
+                    let row = &mut vert[(r - r0) * w..(r - r0 + 1) * w];
+                    for (v, &up) in row.iter_mut().zip(&run) {
+                        *v = (*v).min(up);
+                    }
+                }
+            }
+            // 2. Horizontal envelope, then meters and the cap.
+            for (row, out) in vert.chunks_exact(w).zip(chunk.chunks_exact_mut(w)) {
+                env.build(row, saturate);
+                env.query(row, |c, d2| {
+                    if d2 < reach2 {
+                        let d = (d2 as f64).sqrt() * cell;
+                        if d <= cap {
+                            out[c] = d as f32;
+                        }
+                    }
+                });
+            }
+        });
+    out
+}
+
+/// The lower envelope of one row's parabolas `v(k)² + (j − k)²`, over the
+/// columns k whose vertical distance `v(k)` is below the saturation.
+#[derive(Default)]
+struct Envelope {
+    /// The columns whose parabola is least somewhere, left to right.
+    apex: Vec<usize>,
+    /// The first column where each is least (at least as small as all others).
+    from: Vec<i64>,
+}
+
+impl Envelope {
+    fn build(&mut self, v: &[u32], saturate: u32) {
+        self.apex.clear();
+        self.from.clear();
+        let f = |k: usize| {
+            let (v, k) = (v[k] as i64, k as i64);
+            v * v + k * k
+        };
+        for (q, &vq) in v.iter().enumerate() {
+            if vq >= saturate {
+                continue;
+            }
+            let fq = f(q);
+            loop {
+                let (Some(&p), Some(&start)) = (self.apex.last(), self.from.last()) else {
+                    self.apex.push(q);
+                    self.from.push(i64::MIN);
+                    break;
+                };
+                // q is at least as near as p from column s on:
+                // f(q) − 2jq ≤ f(p) − 2jp ⇔ j ≥ (f(q) − f(p)) / 2(q − p).
+                let den = 2 * (q - p) as i64;
+                let s = -(f(p) - fq).div_euclid(den);
+                if s <= start {
+                    self.apex.pop();
+                    self.from.pop();
+                } else {
+                    self.apex.push(q);
+                    self.from.push(s);
+                    break;
                 }
             }
         }
     }
-    out
+
+    /// Calls `at(j, d²)` for every column j with a parabola, d² the least.
+    fn query(&self, v: &[u32], mut at: impl FnMut(usize, u64)) {
+        if self.apex.is_empty() {
+            return;
+        }
+        let mut k = 0;
+        for j in 0..v.len() {
+            while k + 1 < self.apex.len() && self.from[k + 1] <= j as i64 {
+                k += 1;
+            }
+            let p = self.apex[k];
+            let (vp, dk) = (v[p] as u64, p.abs_diff(j) as u64);
+            at(j, vp * vp + dk * dk);
+        }
+    }
 }
 
 impl NearLand {
@@ -156,7 +263,7 @@ impl NearLand {
         let cap = cap.max(0.0);
         let (rows, cols) = (land.rows(), land.cols());
         let radius = radius_cells(cap, land.cell(), rows, cols);
-        let data = capped_distances(land, Window::full(rows, cols), radius, cap);
+        let data = capped_distances(land, Window::full(rows, cols), radius, rows.max(cols), cap);
         let dist = Grid::from_vec(rows, cols, land.cell(), data)
             .unwrap_or_else(|| Grid::new(rows, cols, land.cell(), cap as f32));
         NearLand { cap, dist }
@@ -221,7 +328,7 @@ impl NearLand {
         let radius = radius_cells(self.cap, land.cell(), rows, cols);
         let affected = bbox.dilate(radius, rows, cols);
         let support = affected.dilate(radius, rows, cols);
-        let local = capped_distances(land, support, radius, self.cap);
+        let local = capped_distances(land, support, radius, rows.max(cols), self.cap);
         let (dr, dc, sw) = (
             affected.r0 - support.r0,
             affected.c0 - support.c0,
@@ -240,6 +347,61 @@ mod tests {
     use super::*;
 
     use crate::rng::{below, seeded, Rng};
+
+    /// The windowed definition, cell by cell: `min_{|k| ≤ R} v(j + k)² + k²`
+    /// (the transform before the envelope), the reference it must equal bit for bit.
+    fn windowed_reference(land: &Grid<bool>, win: Window, radius: usize, cap: f64) -> Vec<f32> {
+        let (h, w) = (win.height(), win.width());
+        let saturate = (radius as u32).saturating_add(1).min(FAR);
+        // 1. Vertical distance to the nearest land cell in the same column.
+        let mut vert = vec![saturate; h * w];
+        for c in 0..w {
+            let mut run = saturate;
+            for r in 0..h {
+                run = if *land.get(win.r0 + r, win.c0 + c) {
+                    0
+                } else {
+                    run.saturating_add(1).min(saturate)
+                };
+                vert[r * w + c] = run;
+            }
+            let mut run = saturate;
+            for r in (0..h).rev() {
+                let v = &mut vert[r * w + c];
+                run = if *v == 0 {
+                    0
+                } else {
+                    run.saturating_add(1).min(saturate)
+                };
+                *v = (*v).min(run);
+            }
+        }
+        // 2. Horizontal envelope within the radius, then meters and the cap.
+        let cell = land.cell();
+        let cap32 = cap as f32;
+        let mut out = vec![cap32; h * w];
+        for r in 0..h {
+            let row = &vert[r * w..(r + 1) * w];
+            for c in 0..w {
+                let lo = c.saturating_sub(radius);
+                let hi = (c + radius + 1).min(w);
+                let best = (lo..hi)
+                    .filter(|&k| row[k] < saturate)
+                    .map(|k| {
+                        let (v, dk) = (row[k] as u64, k.abs_diff(c) as u64);
+                        v * v + dk * dk
+                    })
+                    .min();
+                if let Some(d2) = best {
+                    let d = (d2 as f64).sqrt() * cell;
+                    if d <= cap {
+                        out[r * w + c] = d as f32;
+                    }
+                }
+            }
+        }
+        out
+    }
 
     fn random_land(
         rows: usize,
@@ -272,6 +434,56 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The envelope equals the windowed minimum bit for bit: on random maps
+    /// of several densities, caps (zero, between cells, clipped to the grid,
+    /// infinite), cell sizes, and on windows of a map as `update` reads them;
+    /// with tall maps so that several bands (and their margins) are cut.
+    #[test]
+    fn envelope_equals_the_windowed_minimum_bit_for_bit() {
+        let rng = &mut seeded(2024);
+        for &(rows, cols, cell, cap, per_mille) in &[
+            (300, 41, 1.0, 6.0, 20),
+            (257, 90, 0.5, 3.3, 5),
+            (150, 150, 2.0, 12.5, 50),
+            (97, 61, 1.0, 0.0, 100),
+            (400, 33, 0.25, 2.999, 3),
+            (70, 80, 1.0, 1e9, 2),
+            (64, 64, 0.5, f64::INFINITY, 1),
+            (333, 17, 1.0 / 7.0, 10.285714285714286, 8),
+            (50, 50, 1.0, 5.0, 0),
+            (50, 50, 1.0, 5.0, 1000),
+        ] {
+            let land = random_land(rows, cols, cell, per_mille, rng);
+            let limit = rows.max(cols);
+            let radius = radius_cells(cap, cell, rows, cols);
+            let full = Window::full(rows, cols);
+            let label = format!("{rows}×{cols} h {cell} cap {cap} ‰{per_mille}");
+            let (got, want) = (
+                capped_distances(&land, full, radius, limit, cap),
+                windowed_reference(&land, full, radius, cap),
+            );
+            assert_eq!(bits(&got), bits(&want), "{label}");
+            for _ in 0..5 {
+                let (r0, c0) = (below(rng, rows), below(rng, cols));
+                let win = Window {
+                    r0,
+                    r1: r0 + 1 + below(rng, rows - r0),
+                    c0,
+                    c1: c0 + 1 + below(rng, cols - c0),
+                };
+                let (got, want) = (
+                    capped_distances(&land, win, radius, limit, cap),
+                    windowed_reference(&land, win, radius, cap),
+                );
+                assert_eq!(bits(&got), bits(&want), "{label} {win:?}");
+            }
+        }
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
     }
 
     #[test]
