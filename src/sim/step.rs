@@ -14,10 +14,25 @@ use super::{
     Simulation, StageTimes, Stall, StepReport, TheoremStep, UpdateReason, Watchdog, CLEARANCE_CAP,
     FINE_CHECKS, THEOREM_TOLERANCE, WATCHDOG_FRACTION, WATCHDOG_STEPS,
 };
-use crate::grid::Pos;
+use crate::grid::{Grid, Pos};
 use crate::planner::matching::{self, MatchingCheck};
 use crate::planner::{shift_controls, Plan, Sample};
 use crate::vehicle::{propagate_segment, State};
+
+/// The least of `m` and the clearances (capped at [`CLEARANCE_CAP`]) of
+/// `points`. Only a clearance below the least so far changes it, so each
+/// search is capped one cell beyond that least: every square it then leaves
+/// out lies farther away (with a cell to spare for the rounding of cap / h),
+/// and the result equals `min(m, clearance(p, CLEARANCE_CAP), …)` bit for
+/// bit while the square scanned shrinks from 100 m to about the least on a
+/// side (~100× fewer cells on a fine map once the track has come near a bank).
+fn least_clearance(truth: &Grid<bool>, m: f64, points: impl Iterator<Item = Pos>) -> f64 {
+    let h = truth.cell();
+    points.fold(m, |m, p| {
+        let cap = (m + h).min(CLEARANCE_CAP);
+        m.min(clearance(truth, p, cap))
+    })
+}
 
 /// What the optimize-and-check stage hands to the apply stage.
 struct Solved {
@@ -260,13 +275,11 @@ impl Simulation {
         if collided {
             self.stats.collisions += 1;
         }
-        for s in &executed {
-            self.stats.min_clearance = self.stats.min_clearance.min(clearance(
-                &self.maps.truth,
-                s.x.position(),
-                CLEARANCE_CAP,
-            ));
-        }
+        self.stats.min_clearance = least_clearance(
+            &self.maps.truth,
+            self.stats.min_clearance,
+            executed.iter().map(|s| s.x.position()),
+        );
         // Constant speed: the arc length is exact.
         self.stats.path_length += self.setup.vehicle.speed * executed_time;
         let theorem = self.theorem_step(j_warm, &plan, &start);
@@ -450,5 +463,51 @@ impl Simulation {
         self.changed_since_q
             .iter()
             .any(|c| (c - p).norm_squared() <= range * range)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{below, seeded};
+
+    /// The capped searches give the least of the full ones, bit for bit, on
+    /// random maps and cell sizes, along random walks that pass near land,
+    /// off the grid and far from it.
+    #[test]
+    fn least_clearance_equals_the_least_of_full_searches() {
+        let rng = &mut seeded(5);
+        for &(n, h, per_mille) in &[
+            (80, 1.0, 4),
+            (120, 0.3, 1),
+            (60, 2.5, 20),
+            (90, 1.0 / 7.0, 2),
+        ] {
+            let data = (0..n * n).map(|_| below(rng, 1000) < per_mille).collect();
+            let truth = Grid::from_vec(n, n, h, data).unwrap();
+            let side = n as f64 * h;
+            let mut m = CLEARANCE_CAP;
+            let mut lowered = 0;
+            let mut p = Pos::new(side / 2.0, side / 2.0);
+            for _ in 0..40 {
+                let step = Pos::new(
+                    below(rng, 2001) as f64 - 1000.0,
+                    below(rng, 2001) as f64 - 1000.0,
+                );
+                let points: Vec<Pos> = (0..6)
+                    .map(|k| p + step * (side * 1e-5 * (k + 1) as f64))
+                    .collect();
+                p = points[5];
+                let want = points
+                    .iter()
+                    .fold(m, |m, &q| m.min(clearance(&truth, q, CLEARANCE_CAP)));
+                let got = least_clearance(&truth, m, points.iter().copied());
+                assert_eq!(got.to_bits(), want.to_bits(), "n {n} h {h}");
+                lowered += usize::from(got < m && got > 0.0);
+                m = got;
+            }
+            // The least came down on the grid several times, not only once.
+            assert!(lowered >= 3, "n {n} h {h}: lowered {lowered} times");
+        }
     }
 }
