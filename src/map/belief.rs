@@ -339,6 +339,13 @@ impl Belief {
     /// ```
     pub fn fuse(&mut self, evidence: &[(usize, usize, Mass)]) -> Vec<(usize, usize)> {
         let (rows, cols) = (self.land.rows(), self.land.cols());
+        // Cells in strictly increasing (row, column) order, as a scan's
+        // evidence comes, are each listed once: no set is needed to find
+        // their first appearance (hashing ~10⁵ cells a scan was most of
+        // the fusion's time on a fine map).
+        let distinct = evidence
+            .windows(2)
+            .all(|w| (w[0].0, w[0].1) < (w[1].0, w[1].1));
         // (linear index, class before this call), in order of first appearance.
         let mut touched: Vec<(usize, bool)> = Vec::new();
         let mut seen = std::collections::HashSet::new();
@@ -347,7 +354,7 @@ impl Belief {
                 continue;
             }
             let i = self.land.idx(r, c);
-            if seen.insert(i) {
+            if distinct || seen.insert(i) {
                 touched.push((i, self.land.data()[i]));
             }
             let (t, k) = self.tile_of(r, c);
@@ -541,6 +548,48 @@ mod tests {
         c.fuse(&[(0, 0, m(1.0, 0.0))]);
         assert_eq!(c.fuse(&[(0, 0, m(0.0, 1.0))]), vec![(0, 0)]);
         assert_eq!(c.mass(0, 0), m(0.0, 1.0));
+    }
+
+    /// Sorted distinct evidence (a scan's) takes the path without the set;
+    /// the same evidence behind one out-of-grid entry that breaks the order
+    /// takes the set: the same flips, masses and classes.
+    #[test]
+    fn sorted_distinct_evidence_fuses_as_the_general_path() {
+        let p = FusionParams::default();
+        let (rows, cols) = (90, 70);
+        let prior = Grid::from_vec(
+            rows,
+            cols,
+            1.0,
+            (0..rows * cols).map(|k| k % 11 < 3).collect(),
+        )
+        .unwrap();
+        let (mut fast, mut general) =
+            (Belief::from_prior(&prior, p), Belief::from_prior(&prior, p));
+        for round in 0..5usize {
+            let mut ev: Vec<(usize, usize, Mass)> = (0..3000)
+                .map(|k: usize| {
+                    let (r, c) = ((k * 31 + round * 7) % rows, (k * 17 + round) % cols);
+                    (
+                        r,
+                        c,
+                        if (k + round).is_multiple_of(4) {
+                            p.hit
+                        } else {
+                            p.free
+                        },
+                    )
+                })
+                .collect();
+            ev.sort_by_key(|&(r, c, _)| (r, c));
+            ev.dedup_by_key(|e| (e.0, e.1));
+            let mut behind = vec![(rows + 1, 0, p.hit)];
+            behind.extend_from_slice(&ev);
+            let flipped = fast.fuse(&ev);
+            assert!(!flipped.is_empty(), "round {round}");
+            assert_eq!(flipped, general.fuse(&behind), "round {round}");
+            assert!(fast == general, "round {round}");
+        }
     }
 
     /// The tiled masses against a dense grid of masses updated by the same
