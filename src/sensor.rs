@@ -8,6 +8,8 @@
 //! computed directly from the boundary index, not accumulated, so entry points
 //! are exact to a few ulp however long the beam.
 
+use rayon::prelude::*;
+
 use crate::grid::{Grid, Pos};
 use crate::map::belief::Mass;
 
@@ -211,8 +213,9 @@ impl LaserScanner {
     pub fn scan(&self, truth: &Grid<bool>, origin: Pos, heading: f64) -> Scan {
         let angles = self.angles(heading);
         let beams: Vec<Beam> = match truth.cell_of(origin) {
+            // The beams are independent: cast in parallel, collected in order.
             Some(start) => angles
-                .iter()
+                .par_iter()
                 .map(|&a| cast(truth, origin, start, Pos::new(a.cos(), a.sin()), self.range))
                 .collect(),
             None => angles
@@ -261,24 +264,28 @@ impl Scan {
     /// assert_eq!(ev[4].2, p.hit);
     /// ```
     pub fn evidence(&self, grid: &Grid<bool>, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
-        let mut marks: Vec<(usize, bool)> = Vec::new();
+        // One key a mark: the linear index, then 0 for a hit and 1 for a
+        // pass, so that sorting puts a cell's hit first and dedup keeps it.
+        let mut marks: Vec<u64> = Vec::new();
         for (b, cells) in self.cells.iter().enumerate() {
             let beam_hit = self.hit.get(b).copied().unwrap_or(false);
             let last = cells.len().wrapping_sub(1);
             for (k, &(r, c)) in cells.iter().enumerate() {
                 if grid.contains(r as isize, c as isize) {
-                    marks.push((grid.idx(r, c), beam_hit && k == last));
+                    let pass = !(beam_hit && k == last);
+                    marks.push((grid.idx(r, c) as u64) << 1 | u64::from(pass));
                 }
             }
         }
-        // Sort by index with hits first, so dedup keeps the hit.
-        marks.sort_unstable_by_key(|&(i, is_hit)| (i, !is_hit));
-        marks.dedup_by_key(|&mut (i, _)| i);
+        // Equal keys are equal marks, so the unstable (parallel) sort gives
+        // one order.
+        marks.par_sort_unstable();
+        marks.dedup_by_key(|m| *m >> 1);
         marks
             .into_iter()
-            .map(|(i, is_hit)| {
-                let (r, c) = grid.rc(i);
-                (r, c, if is_hit { hit } else { free })
+            .map(|m| {
+                let (r, c) = grid.rc((m >> 1) as usize);
+                (r, c, if m & 1 == 0 { hit } else { free })
             })
             .collect()
     }
