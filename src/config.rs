@@ -916,20 +916,35 @@ impl Scenario {
         // truth is the reason, not where the positions fall.
         let geo = self.georef()?;
         // A generated river's two pictures come from one drawing of it.
-        let mut generated = self.generated_pair()?;
-        let imagery = match &mut generated {
-            Some((imagery, _)) => std::mem::take(imagery),
-            None => self.load_image("map.imagery", &self.map.imagery)?.to_rgb8(),
-        };
+        let generated = self.generated_pair()?;
         let h = self.map.cell_size;
-        let prior = crate::map::classify(&imagery, h, &self.map.classifier);
-        let truth = if self.map.truth == "prior" {
-            prior.clone()
-        } else {
-            let truth_img = match generated {
-                Some((_, truth)) => truth,
-                None => self.load_image("map.truth", &self.map.truth)?.to_luma8(),
-            };
+        // The two pictures are read, decoded and made into masks side by
+        // side (on two cores: the imagery's decode and classification, the
+        // truth's decode and mask); an imagery error is still the one told
+        // when both fail.
+        let truth_is_prior = self.map.truth == "prior";
+        let (imagery, truth_img): (anyhow::Result<RgbImage>, anyhow::Result<_>) = match generated {
+            Some((imagery, truth)) => (Ok(imagery), Ok((!truth_is_prior).then_some(truth))),
+            // `into_*`: a picture already in the wanted layout is moved, not copied.
+            None => rayon::join(
+                || {
+                    Ok(self
+                        .load_image("map.imagery", &self.map.imagery)?
+                        .into_rgb8())
+                },
+                || -> anyhow::Result<_> {
+                    if truth_is_prior {
+                        return Ok(None);
+                    }
+                    Ok(Some(
+                        self.load_image("map.truth", &self.map.truth)?.into_luma8(),
+                    ))
+                },
+            ),
+        };
+        let imagery = imagery?;
+        let truth_img = truth_img?;
+        if let Some(truth_img) = &truth_img {
             if imagery.dimensions() != truth_img.dimensions() {
                 bail!(
                     "map.imagery is {}×{} pixels but map.truth is {}×{}: they must match",
@@ -939,8 +954,12 @@ impl Scenario {
                     truth_img.height()
                 );
             }
-            crate::map::mask_from_image(&truth_img, h)
-        };
+        }
+        let (prior, truth) = rayon::join(
+            || crate::map::classify(&imagery, h, &self.map.classifier),
+            || truth_img.map(|t| crate::map::mask_from_image(&t, h)),
+        );
+        let truth = truth.unwrap_or_else(|| prior.clone());
         if prior.data().iter().all(|&land| land) {
             bail!(
                 "map.imagery = {:?}: the prior map has no water (no pixel's blurred blue minus green exceeds map.classifier.threshold = {}): is the picture in colour?",
