@@ -266,7 +266,7 @@ impl Scan {
     pub fn evidence(&self, grid: &Grid<bool>, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
         // One key a mark: the linear index, then 0 for a hit and 1 for a
         // pass, so that sorting puts a cell's hit first and dedup keeps it.
-        let mut marks: Vec<u64> = Vec::new();
+        let mut marks: Vec<u64> = Vec::with_capacity(self.cells.iter().map(Vec::len).sum());
         for (b, cells) in self.cells.iter().enumerate() {
             let beam_hit = self.hit.get(b).copied().unwrap_or(false);
             let last = cells.len().wrapping_sub(1);

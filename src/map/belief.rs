@@ -342,11 +342,14 @@ impl Belief {
         // Cells in strictly increasing (row, column) order, as a scan's
         // evidence comes, are each listed once: no set is needed to find
         // their first appearance (hashing ~10⁵ cells a scan was most of
-        // the fusion's time on a fine map).
+        // the fusion's time on a fine map), and a cell's one entry flips it
+        // or not, so the flips are listed as they happen.
         let distinct = evidence
             .windows(2)
             .all(|w| (w[0].0, w[0].1) < (w[1].0, w[1].1));
-        // (linear index, class before this call), in order of first appearance.
+        let mut flipped = Vec::new();
+        // Otherwise: (linear index, class before this call), in order of
+        // first appearance.
         let mut touched: Vec<(usize, bool)> = Vec::new();
         let mut seen = std::collections::HashSet::new();
         for &(r, c, m) in evidence {
@@ -354,8 +357,9 @@ impl Belief {
                 continue;
             }
             let i = self.land.idx(r, c);
-            if distinct || seen.insert(i) {
-                touched.push((i, self.land.data()[i]));
+            let before = self.land.data()[i];
+            if !distinct && seen.insert(i) {
+                touched.push((i, before));
             }
             let (t, k) = self.tile_of(r, c);
             if self.tiles[t].is_none() {
@@ -368,6 +372,12 @@ impl Belief {
             *cell = combine(*cell, m).unwrap_or(m);
             let class = classify(cell);
             self.land.data_mut()[i] = class;
+            if distinct && class != before {
+                flipped.push((r, c));
+            }
+        }
+        if distinct {
+            return flipped;
         }
         touched
             .into_iter()
