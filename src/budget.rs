@@ -115,7 +115,12 @@ pub const LAYERS: &[Layer] = &[
         Phase::Resident,
     ),
     layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
-    layer("distance to land, f32 (Layers::near)", F32, Phase::Resident),
+    // Two bytes a cell (squared cells) unless the cap passes ~255 cells.
+    layer(
+        "distance to land, u16 squares (Layers::near)",
+        16,
+        Phase::Resident,
+    ),
     layer(
         "running cost q, u8 palette (Layers::q)",
         U8,
@@ -528,20 +533,20 @@ mod tests {
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
         // The counts, by hand from the types, in bits: truth and belief
-        // land 8 each, the packed prior 1; near 32; q's palette 8; Q 64;
-        // the slowness record 8.
-        assert_eq!(bits_per_cell(Phase::Resident), 2 * 8 + 1 + 32 + 8 + 64 + 8);
+        // land 8 each, the packed prior 1; near's squares 16; q's palette
+        // 8; Q 64; the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 2 * 8 + 1 + 16 + 8 + 64 + 8);
         // The new slowness's palette, the march's value (the new Q) and
         // state, and the band.
         assert_eq!(bits_per_cell(Phase::Recompute), 8 + 72 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (129 + 208_u64).div_ceil(8));
+        assert_eq!(plain, (113 + 208_u64).div_ceil(8));
         // Recorded: the imagery (3) and Rerun's queue of the value layers'
         // first logging (12).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            (129 + 208 + 24 + 96_u64).div_ceil(8)
+            (113 + 208 + 24 + 96_u64).div_ceil(8)
         );
     }
 

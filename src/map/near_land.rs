@@ -28,8 +28,23 @@ use crate::grid::Grid;
 #[derive(Clone, Debug, PartialEq)]
 pub struct NearLand {
     cap: f64,
-    dist: Grid<f32>,
+    dist: Store,
 }
+
+/// How [`NearLand`] keeps its distances.
+#[derive(Clone, Debug, PartialEq)]
+enum Store {
+    /// Two bytes a cell: the squared distance in cells (below `(R + 1)²`,
+    /// exact), or [`BEYOND`] past the cap; `meters[d²]` is the distance, the
+    /// very f32 the transform computes for it.
+    Squares { d2: Grid<u16>, meters: Box<[f32]> },
+    /// Four bytes a cell, when the squares could pass 65534 (a cap of more
+    /// than ~255 cells, or one past the grid).
+    Meters(Grid<f32>),
+}
+
+/// The square code of a cell beyond the cap.
+const BEYOND: u16 = u16::MAX;
 
 /// Saturation value of the vertical distance: beyond any useful window.
 const FAR: u32 = u32::MAX / 4;
@@ -115,9 +130,22 @@ fn capped_distances(
     limit: usize,
     cap: f64,
 ) -> Vec<f32> {
+    capped_cells(land, win, radius, limit, cap, cap as f32, |_, d| d as f32)
+}
+
+/// [`capped_distances`], each cell written as `far` beyond the cap and as
+/// `near(d², d)` within it (d² in cells², d in meters).
+fn capped_cells<T: Copy + Send + Sync>(
+    land: &Grid<bool>,
+    win: Window,
+    radius: usize,
+    limit: usize,
+    cap: f64,
+    far: T,
+    near: impl Fn(u64, f64) -> T + Sync,
+) -> Vec<T> {
     let (h, w) = (win.height(), win.width());
-    let cap32 = cap as f32;
-    let mut out = vec![cap32; h * w];
+    let mut out = vec![far; h * w];
     if h == 0 || w == 0 {
         return out;
     }
@@ -174,7 +202,7 @@ fn capped_distances(
                     if d2 < reach2 {
                         let d = (d2 as f64).sqrt() * cell;
                         if d <= cap {
-                            out[c] = d as f32;
+                            out[c] = near(d2, d);
                         }
                     }
                 });
@@ -263,9 +291,29 @@ impl NearLand {
         let cap = cap.max(0.0);
         let (rows, cols) = (land.rows(), land.cols());
         let radius = radius_cells(cap, land.cell(), rows, cols);
-        let data = capped_distances(land, Window::full(rows, cols), radius, rows.max(cols), cap);
-        let dist = Grid::from_vec(rows, cols, land.cell(), data)
-            .unwrap_or_else(|| Grid::new(rows, cols, land.cell(), cap as f32));
+        let h = land.cell();
+        let full = Window::full(rows, cols);
+        let limit = rows.max(cols);
+        let r1 = radius as u64 + 1;
+        let dist = if radius < limit && r1 * r1 <= u64::from(BEYOND) {
+            let cap32 = cap as f32;
+            let meters = (0..=u64::from(BEYOND))
+                .map(|d2| {
+                    if d2 == u64::from(BEYOND) {
+                        cap32
+                    } else {
+                        ((d2 as f64).sqrt() * h) as f32
+                    }
+                })
+                .collect();
+            // Codes below (R + 1)² ≤ BEYOND (see `capped_cells`).
+            let data = capped_cells(land, full, radius, limit, cap, BEYOND, |d2, _| d2 as u16);
+            let d2 = Grid::from_vec(rows, cols, h, data).expect("one code a cell");
+            Store::Squares { d2, meters }
+        } else {
+            let data = capped_distances(land, full, radius, limit, cap);
+            Store::Meters(Grid::from_vec(rows, cols, h, data).expect("one distance a cell"))
+        };
         NearLand { cap, dist }
     }
 
@@ -275,13 +323,29 @@ impl NearLand {
     }
 
     /// Meters from the center of `(r, c)` to the nearest land cell center, at most the cap.
+    #[inline]
     pub fn distance(&self, r: usize, c: usize) -> f32 {
-        *self.dist.get(r, c)
+        match &self.dist {
+            Store::Squares { d2, meters } => meters[usize::from(*d2.get(r, c))],
+            Store::Meters(g) => *g.get(r, c),
+        }
     }
 
-    /// The whole field.
-    pub fn grid(&self) -> &Grid<f32> {
-        &self.dist
+    /// Rows, columns and cell size of the field.
+    fn shape(&self) -> (usize, usize, f64) {
+        match &self.dist {
+            Store::Squares { d2, .. } => (d2.rows(), d2.cols(), d2.cell()),
+            Store::Meters(g) => (g.rows(), g.cols(), g.cell()),
+        }
+    }
+
+    /// The whole field (newly allocated, four bytes a cell).
+    pub fn grid(&self) -> Grid<f32> {
+        let (rows, cols, h) = self.shape();
+        let data = (0..rows * cols)
+            .map(|k| self.distance(k / cols, k % cols))
+            .collect();
+        Grid::from_vec(rows, cols, h, data).expect("one distance a cell")
     }
 
     /// Brings the field up to date after the cells in `changed` switched class
@@ -304,7 +368,7 @@ impl NearLand {
     /// ```
     pub fn update(&mut self, land: &Grid<bool>, changed: &[(usize, usize)]) {
         let (rows, cols) = (land.rows(), land.cols());
-        if rows != self.dist.rows() || cols != self.dist.cols() || land.cell() != self.dist.cell() {
+        if (rows, cols, land.cell()) != self.shape() {
             *self = NearLand::new(land, self.cap);
             return;
         }
@@ -328,17 +392,33 @@ impl NearLand {
         let radius = radius_cells(self.cap, land.cell(), rows, cols);
         let affected = bbox.dilate(radius, rows, cols);
         let support = affected.dilate(radius, rows, cols);
-        let local = capped_distances(land, support, radius, rows.max(cols), self.cap);
-        let (dr, dc, sw) = (
-            affected.r0 - support.r0,
-            affected.c0 - support.c0,
-            support.width(),
-        );
-        for r in 0..affected.height() {
-            let src = &local[(r + dr) * sw + dc..(r + dr) * sw + dc + affected.width()];
-            let start = self.dist.idx(affected.r0 + r, affected.c0);
-            self.dist.data_mut()[start..start + affected.width()].copy_from_slice(src);
+        let (limit, cap) = (rows.max(cols), self.cap);
+        match &mut self.dist {
+            Store::Squares { d2, .. } => {
+                let local =
+                    capped_cells(land, support, radius, limit, cap, BEYOND, |d2, _| d2 as u16);
+                paste(d2, &local, support, affected);
+            }
+            Store::Meters(g) => {
+                let local = capped_distances(land, support, radius, limit, cap);
+                paste(g, &local, support, affected);
+            }
         }
+    }
+}
+
+/// Copies the cells of `affected` from `local` (row-major over `support`,
+/// which contains it) into `grid`.
+fn paste<T: Copy>(grid: &mut Grid<T>, local: &[T], support: Window, affected: Window) {
+    let (dr, dc, sw) = (
+        affected.r0 - support.r0,
+        affected.c0 - support.c0,
+        support.width(),
+    );
+    for r in 0..affected.height() {
+        let src = &local[(r + dr) * sw + dc..(r + dr) * sw + dc + affected.width()];
+        let start = grid.idx(affected.r0 + r, affected.c0);
+        grid.data_mut()[start..start + affected.width()].copy_from_slice(src);
     }
 }
 
@@ -479,6 +559,40 @@ mod tests {
                 );
                 assert_eq!(bits(&got), bits(&want), "{label} {win:?}");
             }
+        }
+    }
+
+    /// Both stores read back the transform's f32 distances bit for bit
+    /// (through `new` and `update`), and a planner's cap takes the two-byte
+    /// one.
+    #[test]
+    fn the_two_byte_squares_read_back_the_distances() {
+        let rng = &mut seeded(7);
+        for &(cell, cap, squares) in &[
+            (1.0, 12.0, true),
+            (1.0 / 7.0, 12.285714285714286, true),
+            (0.05, 12.1, true),
+            (0.04, 12.08, false),
+            (1.0, 1e9, false),
+        ] {
+            let mut land = random_land(300, 260, cell, 1, rng);
+            let mut d = NearLand::new(&land, cap);
+            assert_eq!(
+                matches!(d.dist, Store::Squares { .. }),
+                squares,
+                "{cell} {cap}"
+            );
+            let (rows, cols) = (land.rows(), land.cols());
+            let radius = radius_cells(cap, cell, rows, cols);
+            let want =
+                capped_distances(&land, Window::full(rows, cols), radius, rows.max(cols), cap);
+            assert_eq!(bits(d.grid().data()), bits(&want), "{cell} {cap}");
+            land.set(150, 130, true);
+            d.update(&land, &[(150, 130)]);
+            let fresh =
+                capped_distances(&land, Window::full(rows, cols), radius, rows.max(cols), cap);
+            assert_eq!(bits(d.grid().data()), bits(&fresh), "{cell} {cap} updated");
+            assert_eq!(d, NearLand::new(&land, cap));
         }
     }
 
