@@ -17,13 +17,15 @@ fn main() {
         git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
     let suffix = if dirty { "-dirty" } else { "" };
     println!("cargo:rustc-env=RHPLAN_GIT_COMMIT={commit}{suffix}");
-    for p in [
-        ".git/HEAD",
-        ".git/index",
-        ".git/refs/heads",
-        "src",
-        "Cargo.toml",
-    ] {
+    // Where git keeps them: in a worktree `.git` is a file, and a watched
+    // path that does not exist makes cargo rerun this script (and rebuild
+    // the crate) at every build.
+    let git_path = |p: &str| git(&["rev-parse", "--git-path", p]);
+    let watched = ["HEAD", "index", "refs/heads"]
+        .iter()
+        .filter_map(|p| git_path(p))
+        .filter(|p| std::path::Path::new(p).exists());
+    for p in watched.chain(["src".into(), "Cargo.toml".into()]) {
         println!("cargo:rerun-if-changed={p}");
     }
 }
