@@ -20,6 +20,7 @@ pub mod layout;
 pub mod pictures;
 pub mod recover;
 pub mod sinks;
+pub mod weigh;
 
 use std::sync::Arc;
 

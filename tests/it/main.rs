@@ -21,4 +21,5 @@ mod sim;
 mod sweep;
 mod theorem;
 mod triage;
+mod weigh;
 mod workflow;
