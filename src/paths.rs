@@ -34,23 +34,26 @@ pub const PICTURES: &[&str] = &[
     IMAGERY, MAP_PRIOR, MAP_BELIEF, MAP_TRUTH, MAP_UNSEEN, LEVEL_SET,
 ];
 /// The value layers, numbers the viewer shows on hover: each a grid of
-/// single-channel `DepthImage` tiles (`meter` = 1) at `LAYER/tile_R_C`
-/// (R from the north edge, C from the west edge, at most 256 px a side), each
+/// single-channel `DepthImage` tiles (`meter`: hovering shows the value) at `LAYER/tile_R_C`
+/// (R from the north edge, C from the west edge, at most 512 px a side), each
 /// placed by a static `Transform3D` in the map view's frame; a tile is
 /// logged again only when one of its values changed. Drawn under the
 /// imagery, so the pictures look as before.
 pub const VALUES: &str = "world/values";
-/// Q (f32), at the start and at each update: the cost-to-go the level set
-/// holds, the goal cell 0.
+/// Q (f32, f64 beyond f32's range; 10 fraction bits kept below the price
+/// of one land cell, 4 above: `viz::grids::QCell`), at the start and at
+/// each update: the cost-to-go the level set holds, the goal cell 0, +∞
+/// where unreachable.
 pub const VALUES_Q: &str = "world/values/q_level_set";
 /// The running cost q (f32: 0 on water, 1e3 in the near-land band, 1e6 on
 /// land), with the belief masses.
 pub const VALUES_RISK: &str = "world/values/risk";
-/// The belief mass m({land}) (f32), logged with the belief's cadence.
+/// The belief mass m({land}) (bytes of 1/250 shown as the mass: `meter` =
+/// 250), logged at most every 30 steps and at updates, failures, the end.
 pub const VALUES_LAND: &str = "world/values/belief/land";
-/// The belief mass m({water}) (f32).
+/// The belief mass m({water}) (as m({land})).
 pub const VALUES_WATER: &str = "world/values/belief/water";
-/// The belief mass m({land, water}) (f32, "unknown").
+/// The belief mass m({land, water}) ("unknown", as m({land})).
 pub const VALUES_UNKNOWN: &str = "world/values/belief/unknown";
 /// Gradient-descent path on Q from the vehicle (thin blue).
 pub const PLAN_GLOBAL: &str = "world/plan/global";

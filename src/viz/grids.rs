@@ -3,8 +3,9 @@
 //!
 //! Each grid is cut into tiles of at most [`TILE_PX`] × [`TILE_PX`] pixels
 //! (the viewer rejects textures wider or taller than [`MAX_TEXTURE_PX`]), each
-//! logged as a single-channel `DepthImage` (`meter = 1`, so hovering shows
-//! the stored value itself) at `PATH/tile_R_C`, R counted from the map's
+//! logged as a single-channel `DepthImage` (its `meter` makes hovering show
+//! the value: Q and q as themselves, the masses as bytes of 1/250 with
+//! `meter = 250`) at `PATH/tile_R_C`, R counted from the map's
 //! north edge and C from its west edge. A tile carries a static
 //! `Transform3D` that places it in the map view's frame (x = east, y = meters
 //! south of the north edge): pixel (x, y) of tile (R, C) is the cell at
@@ -17,7 +18,6 @@
 //! 50 M-cell map 600 MB): a changed tile goes unnoticed only if its new
 //! bytes hash to the old value, a chance of 2⁻⁶⁴ per tile and update.
 
-use half::f16;
 use rerun::datatypes::ChannelDatatype;
 
 use crate::paths;
@@ -28,9 +28,12 @@ use crate::sim::Simulation;
 pub const MAX_TEXTURE_PX: usize = 4096;
 
 /// The side of a tile, px: small enough that a local change (a few meters
-/// of newly sensed shore) re-logs a small part of the map, large enough that
-/// a 1 M-cell map is a few dozen tiles.
-pub const TILE_PX: usize = 256;
+/// of newly sensed shore) re-logs a small part of the map, large enough
+/// that a 50 M-cell map is 200 tiles a layer, not 800: each tile is two
+/// chunks (its placement and its first values), and a chunk costs ≈ 3 KB
+/// of schema and file index whatever it holds (at 256 px, 26 MB of a 50
+/// M-cell recording's 130). The built-in maps are 4 × 2 tiles.
+pub const TILE_PX: usize = 512;
 
 /// A rectangle of picture pixels: columns `x0 .. x0 + w` (east), rows
 /// `y0 .. y0 + h` counted from the north edge.
@@ -89,26 +92,101 @@ pub fn tiles(width: usize, height: usize, size: usize) -> Vec<Tile> {
     out
 }
 
-/// A value a tile can hold: sent (and compared, by the hash of the bytes)
-/// as little-endian bytes of a single-channel image.
+/// A value a tile can hold: a tile's values are sent (and compared, by the
+/// hash of the bytes) as the little-endian bytes of a single-channel image
+/// of the type [`Texel::encode`] picks for the tile.
 pub trait Texel: Copy {
-    /// The image channel type.
-    const DATATYPE: ChannelDatatype;
-    /// Appends the value's little-endian bytes.
-    fn put(self, out: &mut Vec<u8>);
+    /// The tile's channel type and its values' bytes, row by row.
+    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>);
 }
 
 impl Texel for f32 {
-    const DATATYPE: ChannelDatatype = ChannelDatatype::F32;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
+        let b = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        (ChannelDatatype::F32, b)
     }
 }
 
-impl Texel for f16 {
-    const DATATYPE: ChannelDatatype = ChannelDatatype::F16;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+impl Texel for u8 {
+    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
+        (ChannelDatatype::U8, vals.to_vec())
+    }
+}
+
+/// Fraction bits Q keeps below the price of one land cell (f16's 10: a
+/// relative error of at most 2⁻¹¹): all the water a route can take.
+pub const Q_WATER_BITS: u32 = 10;
+
+/// Fraction bits Q keeps at or above the price of one land cell,
+/// `(1 + κ·q_land/ν)·h` (2·10⁶ on the built-in maps: Q there is the price
+/// of crossing land, or of water cut off behind it, and only its order
+/// matters): a relative error of at most 2⁻⁵ (3 %). Fewer bits, fewer
+/// distinct values: land's Q, most of a map, compresses 4× better than at
+/// 10 bits (riverine).
+pub const Q_LAND_BITS: u32 = 4;
+
+/// `v` rounded (half up, on the magnitude) to `bits` fraction bits of its
+/// binary significand: within `2^-(bits+1)` of `v`, relatively. 0, ±∞ and
+/// NaN stay as they are; a value that would round past `f64::MAX` is cut
+/// to `bits` instead.
+pub fn round_fraction(v: f64, bits: u32) -> f64 {
+    if v == 0.0 || !v.is_finite() || bits >= 52 {
+        return v;
+    }
+    let drop = 52 - bits;
+    let x = v.to_bits();
+    let keep = !((1u64 << drop) - 1);
+    let up = f64::from_bits((x + (1 << (drop - 1))) & keep);
+    if up.is_finite() {
+        up
+    } else {
+        f64::from_bits(x & keep)
+    }
+}
+
+/// One cell of Q as logged: its value and whether it is below the price
+/// of one land cell (which decides the precision kept, [`Q_WATER_BITS`] or
+/// [`Q_LAND_BITS`]).
+///
+/// A tile is f32 when every rounded finite value fits f32 (then exactly:
+/// at most 11 significant bits; below f32's normal range, 1.2·10⁻³⁸,
+/// subnormal), else f64, so no finite Q ever shows as +∞; an unreachable
+/// cell (+∞) stays +∞.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QCell {
+    /// Q.
+    pub q: f64,
+    /// Q is below the price of one land cell: [`Q_WATER_BITS`] kept.
+    pub fine: bool,
+}
+
+impl QCell {
+    /// Q's cell, `fine` below `land_cell` (the price of one land cell).
+    pub fn new(q: f64, land_cell: f64) -> Self {
+        Self {
+            q,
+            fine: q < land_cell,
+        }
+    }
+
+    /// The value the viewer is sent: Q rounded to the cell's precision.
+    pub fn rounded(self) -> f64 {
+        round_fraction(self.q, if self.fine { Q_WATER_BITS } else { Q_LAND_BITS })
+    }
+}
+
+impl Texel for QCell {
+    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
+        let r: Vec<f64> = vals.iter().map(|c| c.rounded()).collect();
+        if r.iter()
+            .all(|v| !v.is_finite() || v.abs() <= f32::MAX as f64)
+        {
+            let b = r.iter().flat_map(|&v| (v as f32).to_le_bytes()).collect();
+            (ChannelDatatype::F32, b)
+        } else {
+            let b = r.iter().flat_map(|v| v.to_le_bytes()).collect();
+            (ChannelDatatype::F64, b)
+        }
     }
 }
 
@@ -154,20 +232,19 @@ impl<T: Texel> Tracker<T> {
         tile.row * self.width.div_ceil(self.size) + tile.col
     }
 
-    /// The tiles whose values differ (bitwise) from what was last taken, all
-    /// of them the first time, each with its values row by row; they are
-    /// remembered as taken. `value(x, y)` is the picture's pixel (x east,
-    /// y from the north edge). With `within = Some([x0, y0, x1, y1])` only
-    /// the tiles overlapping that pixel rectangle are looked at: the caller
-    /// promises nothing changed outside it (tiles never taken are looked at
-    /// anyway).
+    /// The tiles whose values differ (bitwise, as encoded) from what was
+    /// last taken, all of them the first time, each with its values row
+    /// by row and their encoding ([`Texel::encode`]); they are remembered
+    /// as taken. `value(x, y)` is the picture's pixel (x east, y from the
+    /// north edge). With `within = Some([x0, y0, x1, y1])` only the tiles
+    /// overlapping that pixel rectangle are looked at: the caller promises
+    /// nothing changed outside it (tiles never taken are looked at anyway).
     pub fn take_changed(
         &mut self,
         value: impl Fn(usize, usize) -> T,
         within: Option<[usize; 4]>,
-    ) -> Vec<(Tile, Vec<T>)> {
+    ) -> Vec<Taken<T>> {
         let mut out = Vec::new();
-        let mut buf = Vec::new();
         for (k, tile) in self.tiles.iter().enumerate() {
             let seen = self.last[k].is_some();
             if seen && within.is_some_and(|r| !tile.overlaps(r)) {
@@ -179,17 +256,36 @@ impl<T: Texel> Tracker<T> {
                     vals.push(value(x, y));
                 }
             }
-            buf.clear();
-            vals.iter().for_each(|v| v.put(&mut buf));
-            let hash = xxhash_rust::xxh3::xxh3_64(&buf);
+            let (datatype, bytes) = T::encode(&vals);
+            // Seeded by the channel type: equal bytes of another type differ.
+            let seed = datatype as u64;
+            let hash = xxhash_rust::xxh3::xxh3_64_with_seed(&bytes, seed);
             if self.last[k] == Some(hash) {
                 continue;
             }
             self.last[k] = Some(hash);
-            out.push((*tile, vals));
+            out.push(Taken {
+                tile: *tile,
+                vals,
+                datatype,
+                bytes,
+            });
         }
         out
     }
+}
+
+/// A tile [`Tracker::take_changed`] took: its values and their encoding.
+#[derive(Clone, Debug)]
+pub struct Taken<T> {
+    /// The tile.
+    pub tile: Tile,
+    /// Its values, row by row.
+    pub vals: Vec<T>,
+    /// The channel type sent.
+    pub datatype: ChannelDatatype,
+    /// The bytes sent.
+    pub bytes: Vec<u8>,
 }
 
 /// Widens the pixel rectangle `window` (`[x0, y0, x1, y1)`, `None`: empty)
@@ -204,22 +300,16 @@ pub fn widen(window: &mut Option<[usize; 4]>, rect: [usize; 4]) {
     ];
 }
 
-/// The little-endian bytes of `vals`.
-pub fn bytes<T: Texel>(vals: &[T]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(std::mem::size_of_val(vals));
-    for &v in vals {
-        v.put(&mut out);
-    }
-    out
-}
-
 /// How a value layer is drawn and where it goes.
 #[derive(Clone, Copy, Debug)]
 pub struct Look {
     /// Colormap of the values.
     pub colormap: rerun::components::Colormap,
-    /// The values mapped to the colormap's ends.
+    /// The stored values mapped to the colormap's ends.
     pub range: [f64; 2],
+    /// Stored units per shown unit: the viewer shows a stored value
+    /// divided by this on hover (1: the value itself).
+    pub meter: f32,
     /// Draw order (the value layers go under the pictures).
     pub draw_order: f32,
 }
@@ -268,7 +358,13 @@ impl<T: Texel> Layer<T> {
         within: Option<[usize; 4]>,
     ) -> rerun::RecordingStreamResult<usize> {
         let changed = self.tracker.take_changed(value, within);
-        for (tile, vals) in &changed {
+        for Taken {
+            tile,
+            datatype,
+            bytes,
+            ..
+        } in changed.iter()
+        {
             let path = format!("{}/{}", self.path, tile.name());
             let k = self.tracker.index(tile);
             if !self.placed[k] {
@@ -281,11 +377,11 @@ impl<T: Texel> Layer<T> {
                 )?;
             }
             let img = rerun::DepthImage::from_data_type_and_bytes(
-                bytes(vals),
+                bytes.clone(),
                 [tile.w as u32, tile.h as u32],
-                T::DATATYPE,
+                *datatype,
             )
-            .with_meter(1.0)
+            .with_meter(self.look.meter)
             .with_colormap(self.look.colormap)
             .with_depth_range(self.look.range)
             .with_draw_order(self.look.draw_order);
@@ -293,6 +389,24 @@ impl<T: Texel> Layer<T> {
         }
         Ok(changed.len())
     }
+}
+
+/// The price of one land cell in Q, `(1 + κ·q_land/ν)·h`: from it on Q
+/// keeps [`Q_LAND_BITS`].
+pub fn land_cell_price(sim: &Simulation) -> f64 {
+    let c = sim.setup().cost;
+    (1.0 + c.risk_scale * c.land / sim.vehicle().speed) * sim.layers().q.cell()
+}
+
+/// A belief mass is sent as a whole number of `1 / MASS_STEPS` (a byte,
+/// with `meter = MASS_STEPS`, so the viewer shows the mass itself): within
+/// `1 / (2 · MASS_STEPS)` = 0.002 of it. The masses the prior and the
+/// sensor start from (.6, .4, .8, .7, …) are whole steps.
+pub const MASS_STEPS: u8 = 250;
+
+/// `m` (in [0, 1]) in whole [`MASS_STEPS`], rounded.
+pub fn mass_step(m: f32) -> u8 {
+    (m.clamp(0.0, 1.0) * MASS_STEPS as f32).round() as u8
 }
 
 /// Draw orders of the value layers: all under the imagery (0), so the map
@@ -310,11 +424,11 @@ mod order {
 /// and the belief masses as the vessel senses, with the same cadence as the
 /// belief picture (at most every `every` steps, and whenever forced).
 pub struct Values {
-    q_level_set: Layer<f16>,
+    q_level_set: Layer<QCell>,
     risk: Layer<f32>,
-    land: Layer<f16>,
-    water: Layer<f16>,
-    unknown: Layer<f16>,
+    land: Layer<u8>,
+    water: Layer<u8>,
+    unknown: Layer<u8>,
     /// Picture rows (= grid rows).
     rows: usize,
     /// Pixels beyond a fused cell that q can change in.
@@ -335,43 +449,30 @@ impl Values {
         let q = &sim.layers().q;
         let (w, h, cell) = (q.cols(), q.rows(), q.cell());
         let viridis = rerun::components::Colormap::Viridis;
-        let look = |range: [f64; 2], draw_order: f32| Look {
+        let look = |range: [f64; 2], meter: f32, draw_order: f32| Look {
             colormap: viridis,
             range,
+            meter,
             draw_order,
         };
         let cost = sim.setup().cost;
+        let mass = |path, draw| {
+            let m = MASS_STEPS as f64;
+            Layer::new(path, w, h, cell, look([0.0, m], MASS_STEPS as f32, draw))
+        };
         Self {
-            q_level_set: Layer::new(paths::VALUES_Q, w, h, cell, look([0.0, 1.0], order::Q)),
+            q_level_set: Layer::new(paths::VALUES_Q, w, h, cell, look([0.0, 1.0], 1.0, order::Q)),
             // Water 0, the band 1e3 at the top of the scale, land beyond it.
             risk: Layer::new(
                 paths::VALUES_RISK,
                 w,
                 h,
                 cell,
-                look([0.0, cost.near_land], order::RISK),
+                look([0.0, cost.near_land], 1.0, order::RISK),
             ),
-            land: Layer::new(
-                paths::VALUES_LAND,
-                w,
-                h,
-                cell,
-                look([0.0, 1.0], order::LAND),
-            ),
-            water: Layer::new(
-                paths::VALUES_WATER,
-                w,
-                h,
-                cell,
-                look([0.0, 1.0], order::WATER),
-            ),
-            unknown: Layer::new(
-                paths::VALUES_UNKNOWN,
-                w,
-                h,
-                cell,
-                look([0.0, 1.0], order::UNKNOWN),
-            ),
+            land: mass(paths::VALUES_LAND, order::LAND),
+            water: mass(paths::VALUES_WATER, order::WATER),
+            unknown: mass(paths::VALUES_UNKNOWN, order::UNKNOWN),
             rows: h,
             reach: (sim.layers().near.cap() / cell).ceil() as usize + 2,
             window: None,
@@ -395,8 +496,9 @@ impl Values {
             self.q_level_set.set_range([0.0, qmax]);
         }
         let rows = self.rows;
-        self.q_level_set
-            .log(rec, |x, y| f16::from_f64(*q.get(rows - 1 - y, x)), None)?;
+        let land_cell = land_cell_price(sim);
+        let cell = |x: usize, y: usize| QCell::new(*q.get(rows - 1 - y, x), land_cell);
+        self.q_level_set.log(rec, cell, None)?;
         Ok(())
     }
 
@@ -438,11 +540,11 @@ impl Values {
         let b = sim.belief();
         let at = |x: usize, y: usize| b.mass(rows - 1 - y, x);
         self.land
-            .log(rec, |x, y| f16::from_f32(at(x, y).land), within)?;
+            .log(rec, |x, y| mass_step(at(x, y).land), within)?;
         self.water
-            .log(rec, |x, y| f16::from_f32(at(x, y).water), within)?;
+            .log(rec, |x, y| mass_step(at(x, y).water), within)?;
         self.unknown
-            .log(rec, |x, y| f16::from_f32(at(x, y).unknown), within)?;
+            .log(rec, |x, y| mass_step(at(x, y).unknown), within)?;
         Ok(())
     }
 }
@@ -495,7 +597,7 @@ mod tests {
         let mut t = Tracker::<f32>::new(w, h, 16);
         let first = t.take_changed(|x, y| g[y * w + x], None);
         assert_eq!(first.len(), t.tiles().len());
-        for (tile, vals) in &first {
+        for Taken { tile, vals, .. } in &first {
             assert_eq!(vals.len(), tile.w * tile.h);
             assert_eq!(vals[0], g[tile.y0 * w + tile.x0]);
             assert_eq!(
@@ -519,10 +621,10 @@ mod tests {
             g[y * w + x] += 1.0;
             let changed = t.take_changed(|x, y| g[y * w + x], None);
             assert_eq!(changed.len(), 1, "({x}, {y})");
-            let tile = changed[0].0;
+            let tile = changed[0].tile;
             assert_eq!((tile.col, tile.row), (x / 16, y / 16));
             assert_eq!(
-                changed[0].1[(y - tile.y0) * tile.w + x - tile.x0],
+                changed[0].vals[(y - tile.y0) * tile.w + x - tile.x0],
                 g[y * w + x]
             );
             assert!(t.take_changed(|x, y| g[y * w + x], None).is_empty());
@@ -553,16 +655,126 @@ mod tests {
         // Only the window's tile is looked at: the change at (2, 2) waits.
         let near = t.take_changed(|x, y| g[y * w + x], Some([35, 35, 45, 45]));
         assert_eq!(near.len(), 1);
-        assert_eq!((near[0].0.col, near[0].0.row), (2, 2));
+        assert_eq!((near[0].tile.col, near[0].tile.row), (2, 2));
         let rest = t.take_changed(|x, y| g[y * w + x], None);
         assert_eq!(rest.len(), 1);
-        assert_eq!((rest[0].0.col, rest[0].0.row), (0, 0));
+        assert_eq!((rest[0].tile.col, rest[0].tile.row), (0, 0));
     }
 
     #[test]
-    fn bytes_are_little_endian_values() {
-        let b = bytes(&[1.0f32, -2.5]);
-        assert_eq!(b.len(), 8);
+    fn tiles_are_sent_as_little_endian_values_of_their_type() {
+        let (d, b) = f32::encode(&[1.0, -2.5]);
+        assert_eq!((d, b.len()), (ChannelDatatype::F32, 8));
         assert_eq!(f32::from_le_bytes(b[4..8].try_into().unwrap()), -2.5);
+        assert_eq!(u8::encode(&[3, 250]), (ChannelDatatype::U8, vec![3, 250]));
+    }
+
+    /// What the viewer shows on hover for pixel `k` of a tile sent as
+    /// `(datatype, bytes)` with `meter`: the stored value / meter.
+    fn shown((d, b): &(ChannelDatatype, Vec<u8>), k: usize, meter: f64) -> f64 {
+        let v = match d {
+            ChannelDatatype::F32 => f32::from_le_bytes(b[4 * k..][..4].try_into().unwrap()) as f64,
+            ChannelDatatype::F64 => f64::from_le_bytes(b[8 * k..][..8].try_into().unwrap()),
+            ChannelDatatype::U8 => b[k] as f64,
+            other => panic!("{other:?}"),
+        };
+        v / meter
+    }
+
+    #[test]
+    fn q_keeps_its_whole_finite_range_within_the_stated_tolerance_and_infinity() {
+        // f16 made every Q above 65504 +∞: the land's (≈ 2e6 a meter in),
+        // and a long river's water (1e5 and more).
+        let qs = [
+            0.0,
+            1e-3,
+            0.7,
+            1.0,
+            1234.567,
+            65504.0,
+            65520.0,
+            123_456.7,
+            2.5e6,
+            8.8e8,
+            3.0e38,
+            f64::INFINITY,
+        ];
+        for fine in [true, false] {
+            let cells: Vec<QCell> = qs.iter().map(|&q| QCell { q, fine }).collect();
+            let sent = QCell::encode(&cells);
+            assert_eq!(sent.0, ChannelDatatype::F32, "all fit f32");
+            let bits = if fine { Q_WATER_BITS } else { Q_LAND_BITS };
+            let tol = 2f64.powi(-(bits as i32 + 1));
+            for (k, &q) in qs.iter().enumerate() {
+                let s = shown(&sent, k, 1.0);
+                if q.is_infinite() {
+                    assert_eq!(s, f64::INFINITY);
+                } else {
+                    assert!(s.is_finite(), "Q {q} shows as {s}");
+                    assert!((s - q).abs() <= tol * q, "Q {q} shows as {s} (fine {fine})");
+                }
+            }
+        }
+        // Beyond f32's range the tile is f64, still within the tolerance.
+        let big = [QCell::new(1.0, 2e6), QCell::new(7.7e120, 2e6)];
+        assert_eq!((big[0].fine, big[1].fine), (true, false));
+        let sent = QCell::encode(&big);
+        assert_eq!(sent.0, ChannelDatatype::F64);
+        assert_eq!(shown(&sent, 0, 1.0), 1.0);
+        let s = shown(&sent, 1, 1.0);
+        assert!(
+            (s / 7.7e120 - 1.0).abs() <= 2f64.powi(-(Q_LAND_BITS as i32 + 1)),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn rounding_to_fraction_bits_is_to_the_nearest_and_keeps_the_special_values() {
+        assert_eq!(
+            round_fraction(1.0 + 2f64.powi(-11), 10),
+            1.0 + 2f64.powi(-10)
+        );
+        assert_eq!(round_fraction(1.0 + 2f64.powi(-12), 10), 1.0);
+        assert_eq!(round_fraction(2047.0, 10), 2047.0); // 11 significant bits
+        assert_eq!(round_fraction(2047.5, 10), 2048.0); // carries into the exponent
+        assert_eq!(round_fraction(-3.0, 0), -4.0);
+        assert_eq!(
+            round_fraction(f64::MAX, 4),
+            f64::from_bits(f64::MAX.to_bits() & !((1 << 48) - 1))
+        );
+        for v in [0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(round_fraction(v, 5).to_bits(), v.to_bits());
+        }
+        assert!(round_fraction(f64::NAN, 5).is_nan());
+        // Within 2^-(bits+1) relatively, over many magnitudes.
+        let mut v = 1e-30;
+        while v < 1e300 {
+            for bits in [Q_LAND_BITS, Q_WATER_BITS] {
+                let r = round_fraction(v, bits);
+                assert!(
+                    (r - v).abs() <= 2f64.powi(-(bits as i32 + 1)) * v,
+                    "{v} {bits}"
+                );
+            }
+            v *= 1.37;
+        }
+    }
+
+    #[test]
+    fn masses_are_whole_steps_within_half_a_step() {
+        for k in 0..=1000 {
+            let m = k as f32 / 1000.0;
+            let sent = (ChannelDatatype::U8, vec![mass_step(m)]);
+            let s = shown(&sent, 0, MASS_STEPS as f64);
+            assert!(
+                (s - m as f64).abs() <= 0.5 / MASS_STEPS as f64 + 1e-7,
+                "{m}: {s}"
+            );
+        }
+        for m in [0.0f32, 0.2, 0.3, 0.4, 0.6, 0.7, 0.8, 1.0] {
+            let s = mass_step(m) as f64 / MASS_STEPS as f64;
+            assert!((s - m as f64).abs() < 1e-7, "{m} is a whole step");
+        }
+        assert_eq!((mass_step(-0.1), mass_step(1.5)), (0, MASS_STEPS));
     }
 }

@@ -11,8 +11,16 @@ use rhplan::sim::{self, RunOptions, Simulation, Summary};
 use rhplan::viz::grids::MAX_TEXTURE_PX;
 use rhplan::viz::{sinks, RerunObserver, Scenery};
 
-/// f16's relative rounding error (half an ulp: 2⁻¹¹).
-const F16_REL: f64 = 1.0 / 2048.0;
+use rhplan::viz::grids::{MASS_STEPS, Q_LAND_BITS, Q_WATER_BITS};
+
+/// Q's relative rounding error on the level set's water (2⁻¹¹) and on land.
+const Q_WATER_REL: f64 = 1.0 / (2u64 << Q_WATER_BITS) as f64;
+const Q_LAND_REL: f64 = 1.0 / (2u64 << Q_LAND_BITS) as f64;
+/// A mass's rounding error: half a step.
+const MASS_TOL: f64 = 0.5 / MASS_STEPS as f64 + 1e-9;
+/// Water at or above this Q is cut off from the goal (as the level-set
+/// picture draws it).
+const Q_CUT_OFF: f64 = 1e5;
 
 fn record_riverine() -> (Simulation, Summary, Decoded) {
     let scenario = Scenario::builtin("riverine").unwrap();
@@ -24,6 +32,15 @@ fn record_riverine() -> (Simulation, Summary, Decoded) {
     assert!(obs.error().is_none(), "{:?}", obs.error());
     drop(obs);
     (sim, summary, decode(storage.take()))
+}
+
+/// The meter a tile was logged with, read back from its channel type: the
+/// masses are bytes of 1/MASS_STEPS (meter = MASS_STEPS), the rest values.
+fn meter(img: &rhplan::rrd::LoggedImage) -> f64 {
+    match img.datatype {
+        rerun::datatypes::ChannelDatatype::U8 => MASS_STEPS as f64,
+        _ => 1.0,
+    }
 }
 
 /// The tiles of a layer: entity path → (images in log order, placement).
@@ -54,7 +71,8 @@ fn assemble(rec: &Decoded, layer: &str, w: usize, h: usize) -> Vec<f64> {
                     out[k].is_nan(),
                     "{path} overlaps another tile at ({x}, {y})"
                 );
-                out[k] = img.value(x, y).unwrap();
+                // What the viewer shows on hover: the value / meter.
+                out[k] = img.value(x, y).unwrap() / meter(img);
             }
         }
     }
@@ -87,26 +105,45 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
         }
     }
 
-    // Q: the last logged Q is the simulation's final one, to f16 precision
-    // (Q beyond f16's range, on land, overflows to +∞).
+    // Q: the last logged Q is the simulation's final one, within 2⁻¹¹
+    // below the price of one land cell (all water a route takes) and 2⁻⁵
+    // above, finite wherever Q is (f16 made every Q above 65504, the
+    // land's, +∞).
     let stored_q = assemble(&rec, paths::VALUES_Q, cols, rows);
-    let mut max_rel: f64 = 0.0;
+    let land_cell = rhplan::viz::grids::land_cell_price(&sim);
+    assert!(land_cell > 1e6, "{land_cell}");
+    let (mut max_fine, mut max_coarse, mut above_f16) = (0f64, 0f64, 0usize);
     for r in 0..rows {
         for c in 0..cols {
             let (v, s) = (*q.get(r, c), at(&stored_q, cell_pixel(r, c)));
-            if v <= 65504.0 {
-                max_rel = max_rel.max(if v == 0.0 {
-                    s.abs()
-                } else {
-                    ((s - v) / v).abs()
-                });
+            if v.is_infinite() {
+                assert_eq!(s, f64::INFINITY, "unreachable at ({r}, {c})");
+                continue;
+            }
+            assert!(s.is_finite(), "Q {v} at ({r}, {c}) shows as {s}");
+            above_f16 += usize::from(v > 65504.0);
+            let rel = if v == 0.0 {
+                s.abs()
             } else {
-                assert_eq!(s, f64::INFINITY, "Q {v} at ({r}, {c})");
+                ((s - v) / v).abs()
+            };
+            if v < land_cell {
+                max_fine = max_fine.max(rel);
+            } else {
+                max_coarse = max_coarse.max(rel);
+            }
+            if sim.layers().is_level_set_water(r, c) && v < Q_CUT_OFF {
+                assert!(v < land_cell, "water Q {v} at ({r}, {c})");
             }
         }
     }
-    println!("Q as f16: max relative error {max_rel:.3e} over the cells with Q ≤ 65504");
-    assert!(max_rel <= F16_REL, "{max_rel}");
+    println!(
+        "Q: max relative error {max_fine:.3e} below {land_cell:e}, {max_coarse:.3e} above; \
+         {above_f16} cells above f16's 65504"
+    );
+    assert!(above_f16 > 100_000, "riverine's land Q is above 65504");
+    assert!(max_fine <= Q_WATER_REL, "{max_fine}");
+    assert!(max_coarse <= Q_LAND_REL, "{max_coarse}");
     let goal = sim.setup().mission.goal;
     let start = sim.setup().mission.start;
     let (gr, gc) = q.cell_of(goal).unwrap();
@@ -118,7 +155,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     let q_start = at(&stored_q, cell_pixel(sr, sc));
     assert!(*q.get(sr, sc) > 1000.0, "{}", q.get(sr, sc));
     assert!(
-        (q_start - q.get(sr, sc)).abs() <= F16_REL * q.get(sr, sc),
+        (q_start - q.get(sr, sc)).abs() <= Q_WATER_REL * q.get(sr, sc),
         "stored {q_start}, Q {}",
         q.get(sr, sc)
     );
@@ -146,7 +183,8 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     let distinct: BTreeSet<u64> = stored_risk.iter().map(|v| v.to_bits()).collect();
     assert_eq!(distinct.len(), 3, "q takes 0, 1e3 and 1e6");
 
-    // The masses: the final belief to f16 precision, summing to 1.
+    // The masses: the final belief within half a step of 1/MASS_STEPS,
+    // summing to 1 within three.
     let land = assemble(&rec, paths::VALUES_LAND, cols, rows);
     let water = assemble(&rec, paths::VALUES_WATER, cols, rows);
     let unknown = assemble(&rec, paths::VALUES_UNKNOWN, cols, rows);
@@ -156,12 +194,10 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
             let k = cell_pixel(r, c);
             let stored = [at(&land, k), at(&water, k), at(&unknown, k)];
             for (s, v) in stored.iter().zip([m.land, m.water, m.unknown]) {
-                // Relative in f16's normal range, half the subnormal step below.
-                let tol = F16_REL * v as f64 + 2f64.powi(-25);
-                assert!((s - v as f64).abs() <= tol, "({r}, {c}): {s} vs {v}");
+                assert!((s - v as f64).abs() <= MASS_TOL, "({r}, {c}): {s} vs {v}");
             }
             let sum: f64 = stored.iter().sum();
-            assert!((sum - 1.0).abs() <= 3.0 * F16_REL, "({r}, {c}): sum {sum}");
+            assert!((sum - 1.0).abs() <= 3.0 * MASS_TOL, "({r}, {c}): sum {sum}");
         }
     }
     let m = belief.mass(shore.0, shore.1);
