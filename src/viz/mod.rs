@@ -42,6 +42,13 @@ use crate::sim::{
 /// failed checks, updates and the end).
 const BELIEF_EVERY: u64 = 3;
 
+/// The value layers of the belief (the masses, the risk q) are logged at
+/// most every this many steps (and always at failed checks, updates and
+/// the end). They are numbers to hover, drawn under the pictures; a sensed
+/// tile is re-logged whole, and on a 50 M-cell map the masses re-logged
+/// every [`BELIEF_EVERY`] steps were 70 MB of a 130 MB recording.
+const VALUES_EVERY: u64 = 30;
+
 /// Paper colors.
 mod color {
     pub const LOCAL: [u8; 3] = [220, 25, 25];
@@ -360,6 +367,8 @@ pub struct RerunObserver {
     belief_window: Option<[usize; 4]>,
     /// The step it was last logged at.
     belief_logged: Option<u64>,
+    /// The step the belief's overview was last logged at.
+    belief_overview_logged: Option<u64>,
     /// Q, q and the belief masses as numbers (set up at the start).
     values: Option<grids::Values>,
     /// The picture layers' tiles as last logged, by path.
@@ -397,6 +406,7 @@ impl RerunObserver {
             belief_dirty: false,
             belief_window: None,
             belief_logged: None,
+            belief_overview_logged: None,
             values: None,
             pictures: std::collections::HashMap::new(),
             error: None,
@@ -628,8 +638,12 @@ impl RerunObserver {
         let due = self
             .belief_logged
             .is_none_or(|last| step >= last + BELIEF_EVERY);
-        if self.belief_dirty && (force || due) {
-            self.log_belief(sim);
+        let pending = self
+            .pictures
+            .get(paths::MAP_BELIEF)
+            .is_some_and(|p| p.overview_pending());
+        if (self.belief_dirty && (force || due)) || (force && pending) {
+            self.log_belief(sim, force);
             self.belief_dirty = false;
             self.belief_logged = Some(step);
         }
@@ -638,7 +652,9 @@ impl RerunObserver {
     /// Logs the belief picture's tiles that may have changed since it was
     /// last logged (all of them the first time): each pixel's colour is
     /// computed where it is drawn, not in a whole-map picture.
-    fn log_belief(&mut self, sim: &Simulation) {
+    /// The overview (a map larger than a tile) is logged at most every
+    /// [`VALUES_EVERY`] steps unless `force`.
+    fn log_belief(&mut self, sim: &Simulation, force: bool) {
         let a = sim.maps();
         let belief = sim.belief();
         let b = belief.land();
@@ -714,15 +730,24 @@ impl RerunObserver {
             }
             raw
         };
-        let within = self.belief_window.take();
+        // No window: nothing changed (all tiles are looked at the first time).
+        let within = Some(self.belief_window.take().unwrap_or([0; 4]));
         let path = paths::MAP_BELIEF;
         let mut pic = self
             .pictures
             .remove(path)
             .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, b.cell(), order::BELIEF));
+        let step = sim.steps();
+        let due = force
+            || self
+                .belief_overview_logged
+                .is_none_or(|last| step >= last + VALUES_EVERY);
         let r = pic
-            .log_tiles(&self.rec, tile, &pixel, within, false)
+            .log_tiles(&self.rec, tile, &pixel, within, false, due)
             .map(|_| ());
+        if due {
+            self.belief_overview_logged = Some(step);
+        }
         self.pictures.insert(path, pic);
         self.ok(r);
     }
@@ -1086,10 +1111,10 @@ impl Observer for RerunObserver {
         }
         self.log_scenery(sim);
         if self.style.values {
-            self.values = Some(grids::Values::new(sim, BELIEF_EVERY));
+            self.values = Some(grids::Values::new(sim, VALUES_EVERY));
         }
         self.log_values(|v, rec| v.belief(rec, sim, true));
-        self.log_belief(sim);
+        self.log_belief(sim, true);
         self.log_track_rows(sim);
         if let Some(fork) = self.scenery.fork.clone() {
             self.log_fork(&fork);

@@ -203,6 +203,8 @@ pub struct Picture {
     overview_raw: Option<Vec<u8>>,
     /// The placements have been logged.
     placed: bool,
+    /// [`Picture::log_tiles`] changed the overview without logging it.
+    overview_pending: bool,
 }
 
 impl Picture {
@@ -240,6 +242,7 @@ impl Picture {
             overview: Overview::of(width, height),
             overview_raw: None,
             placed: false,
+            overview_pending: false,
         }
     }
 
@@ -302,6 +305,11 @@ impl Picture {
         let png = png(small, o.width as u32, o.height as u32, color);
         let path = format!("{}/{OVERVIEW}", self.path);
         log_png(rec, &path, png, self.draw - OVERVIEW_DRAW_BELOW, static_)
+    }
+
+    /// [`Picture::log_tiles`] has an overview not logged yet.
+    pub fn overview_pending(&self) -> bool {
+        self.overview_pending
     }
 
     /// Per tile, the PNG last logged (`None` before the first).
@@ -372,7 +380,11 @@ impl Picture {
     /// compared, and only the overview blocks overlapping it are
     /// recomputed. On a 40 M-cell map, where the belief changes around the
     /// vessel only, that is a tile or two instead of the whole picture
-    /// (160 MB of RGBA) at every update.
+    /// (160 MB of RGBA) at every update. With `overview_due` false the
+    /// overview's blocks are brought up to date but it is not logged: it is
+    /// logged at the next call with `overview_due` (the belief's overview,
+    /// a 2048 px PNG, re-logged with its tiles every few steps was 3 MB of
+    /// a 50 M-cell recording).
     pub fn log_tiles(
         &mut self,
         rec: &rerun::RecordingStream,
@@ -380,6 +392,7 @@ impl Picture {
         pixel: &impl Fn(usize, usize) -> [u8; 4],
         within: Option<[usize; 4]>,
         static_: bool,
+        overview_due: bool,
     ) -> rerun::RecordingStreamResult<usize> {
         self.place(rec)?;
         let color = ExtendedColorType::Rgba8;
@@ -393,7 +406,7 @@ impl Picture {
             let png = png(&raw, t.w as u32, t.h as u32, color);
             logged += usize::from(self.log_tile(rec, k, png, static_)?);
         }
-        if let (Some(o), true) = (self.overview, logged > 0) {
+        if let (Some(o), true) = (self.overview, logged > 0 || self.overview_pending) {
             let (w, h) = (self.width, self.height);
             let first = self.overview_raw.is_none();
             let mut small = self
@@ -410,13 +423,21 @@ impl Picture {
                 ],
                 _ => [0, 0, o.width, o.height],
             };
-            for oy in by0..by1 {
-                for ox in bx0..bx1 {
-                    let out = &mut small[(oy * o.width + ox) * 4..][..4];
-                    o.block(ox, oy, w, h, 4, pixel, out);
+            if logged > 0 {
+                for oy in by0..by1 {
+                    for ox in bx0..bx1 {
+                        let out = &mut small[(oy * o.width + ox) * 4..][..4];
+                        o.block(ox, oy, w, h, 4, pixel, out);
+                    }
                 }
             }
-            let logged_overview = self.log_overview(rec, &o, &small, color, static_);
+            let logged_overview = if overview_due || first {
+                self.overview_pending = false;
+                self.log_overview(rec, &o, &small, color, static_)
+            } else {
+                self.overview_pending = true;
+                Ok(())
+            };
             self.overview_raw = Some(small);
             logged_overview?;
         }

@@ -123,7 +123,9 @@ fn logging_from_pixels_within_a_window_equals_logging_the_whole_picture() {
             }
             raw
         };
-        let m = b.log_tiles(&parts, tile, &pixel, *within, false).unwrap();
+        let m = b
+            .log_tiles(&parts, tile, &pixel, *within, false, true)
+            .unwrap();
         counts.push((n, m));
         assert!(a.last_logged() == b.last_logged(), "step {step}");
     }
