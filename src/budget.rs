@@ -87,8 +87,8 @@ const RGB: u64 = 3 * U8;
 /// `levelset::band::BandKey`, a `u128`.
 const BAND_KEY: u64 = 128;
 /// The value layers a recording logs (`viz::grids::Values`): Q and the
-/// three masses as f16, the risk q as f32.
-const VALUES: u64 = 4 * 16 + F32;
+/// risk q as f32, the three masses as bytes.
+const VALUES: u64 = 2 * F32 + 3 * U8;
 
 /// Every per-cell layer, from the code that allocates it. The belief's
 /// fused masses are not among them: they are kept only for the tiles the
@@ -543,10 +543,10 @@ mod tests {
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
         assert_eq!(plain, (113 + 208_u64).div_ceil(8));
         // Recorded: the imagery (3) and Rerun's queue of the value layers'
-        // first logging (12).
+        // first logging (11).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            (113 + 208 + 24 + 96_u64).div_ceil(8)
+            (113 + 208 + 24 + 88_u64).div_ceil(8)
         );
     }
 

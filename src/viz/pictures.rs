@@ -16,10 +16,11 @@
 //! **overview** at `PATH/overview`: at most [`OVERVIEW_PX`] on its long
 //! side, a box average (alpha-weighted, so a translucent mask keeps its
 //! colour), scaled by a static `Transform3D` so that it covers the map's
-//! extent exactly. It is drawn at [`OVERVIEW_DRAW_BELOW`] under its layer's
-//! tiles and under the value layers, so wherever the tiles load they cover
-//! it (the imagery tiles are opaque), and it is what remains when they do
-//! not. A picture that fits one tile (the built-in maps) is one tile and no
+//! extent exactly. It is drawn at [`overview_draw_order`]: under every
+//! picture tile, so wherever the tiles are drawn they cover it (the imagery
+//! tiles are opaque), and over the value layers (drawn 20 below its layer,
+//! as it was, the overview lay under them, so a tile not drawn showed the
+//! value layers' colormap, not the overview). A picture that fits one tile (the built-in maps) is one tile and no
 //! overview: the same single PNG as before, at `PATH/tile_0_0`.
 //!
 //! An update (the belief, the level set) re-encodes every tile, compares
@@ -48,10 +49,18 @@ pub const BELIEF_TILE_PX: usize = 512;
 /// The overview's long side is at most this, px.
 pub const OVERVIEW_PX: usize = 2048;
 
-/// An overview is drawn this much below its layer's draw order: under
-/// every tile of every picture layer (at 0–4) and under the value layers
-/// (−5 to −1).
-pub const OVERVIEW_DRAW_BELOW: f32 = 20.0;
+/// The draw order of the overview of a picture layer drawn at `draw` (0–4):
+/// between the value layers (−5 to −1) and every picture tile (0 and up),
+/// the overviews in their layers' order.
+///
+/// ```
+/// use rhplan::viz::pictures::overview_draw_order;
+/// assert!(-1.0 < overview_draw_order(0.0) && overview_draw_order(4.0) < 0.0);
+/// assert!(overview_draw_order(2.0) < overview_draw_order(3.0));
+/// ```
+pub fn overview_draw_order(draw: f32) -> f32 {
+    -0.95 + draw / 100.0
+}
 
 /// The entity name of a picture's overview below its layer.
 pub const OVERVIEW: &str = "overview";
@@ -304,7 +313,7 @@ impl Picture {
     ) -> rerun::RecordingStreamResult<()> {
         let png = png(small, o.width as u32, o.height as u32, color);
         let path = format!("{}/{OVERVIEW}", self.path);
-        log_png(rec, &path, png, self.draw - OVERVIEW_DRAW_BELOW, static_)
+        log_png(rec, &path, png, overview_draw_order(self.draw), static_)
     }
 
     /// [`Picture::log_tiles`] has an overview not logged yet.
