@@ -1406,7 +1406,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     assert!(err.contains("49000000 cells"), "{err}");
     // No fixed pixel cap (issue 15): a 9000 × 8000 map (72 M cells, above
     // the old 64 Mpixel cap) passes a 100 GiB limit's estimate and fails only
-    // when its (absent) pixels are decoded; under 4 GiB its estimate is
+    // when its (absent) pixels are decoded; under 2 GiB its estimate is
     // refused.
     let wide = write(&dir, "wide.png", &header_only_png(9000, 8000));
     let wide = small_with(&dir, "wide.toml", |t| {
@@ -1417,7 +1417,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     args[2] = &wide;
     args[4] = "100G";
     rejects(&args, "cannot decode the Png picture");
-    args[4] = "4G";
+    args[4] = "2G";
     rejects(&args, "72000000 cells");
     // A picture the estimate does not size (it reads the imagery's header;
     // here the truth is huge) is capped by what decoding it takes: 8 bytes
@@ -1447,7 +1447,8 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("(RHPLAN_MEMORY_LIMIT 100M)"), "{err}");
-    // One run fits in 250 MiB, two at once do not.
+    // One run (about 110 MiB unrecorded) fits in 200 MiB, two at once do
+    // not.
     let csv = format!("{d}/b.csv");
     rejects(
         &[
@@ -1461,7 +1462,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
             "--csv",
             &csv,
             "--memory-limit",
-            "250M",
+            "200M",
         ],
         "2 runs in parallel (--jobs) need 2 × ",
     );
