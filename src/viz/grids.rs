@@ -245,6 +245,25 @@ impl<T: Texel> Tracker<T> {
         within: Option<[usize; 4]>,
     ) -> Vec<Taken<T>> {
         let mut out = Vec::new();
+        let none: Result<(), std::convert::Infallible> =
+            self.for_each_changed(value, within, |t| {
+                out.push(t);
+                Ok(())
+            });
+        let Ok(()) = none;
+        out
+    }
+
+    /// [`Tracker::take_changed`] one tile at a time: `f` gets each changed
+    /// tile as soon as it is found, so only one tile's values are held (on
+    /// a first logging, a whole layer's would be). Stops at `f`'s first
+    /// error, with the tiles before it taken.
+    pub fn for_each_changed<E>(
+        &mut self,
+        value: impl Fn(usize, usize) -> T,
+        within: Option<[usize; 4]>,
+        mut f: impl FnMut(Taken<T>) -> Result<(), E>,
+    ) -> Result<(), E> {
         for (k, tile) in self.tiles.iter().enumerate() {
             let seen = self.last[k].is_some();
             if seen && within.is_some_and(|r| !tile.overlaps(r)) {
@@ -264,14 +283,14 @@ impl<T: Texel> Tracker<T> {
                 continue;
             }
             self.last[k] = Some(hash);
-            out.push(Taken {
+            f(Taken {
                 tile: *tile,
                 vals,
                 datatype,
                 bytes,
-            });
+            })?;
         }
-        out
+        Ok(())
     }
 }
 
@@ -357,19 +376,24 @@ impl<T: Texel> Layer<T> {
         value: impl Fn(usize, usize) -> T,
         within: Option<[usize; 4]>,
     ) -> rerun::RecordingStreamResult<usize> {
-        let changed = self.tracker.take_changed(value, within);
-        for Taken {
-            tile,
-            datatype,
-            bytes,
-            ..
-        } in changed.iter()
-        {
-            let path = format!("{}/{}", self.path, tile.name());
-            let k = self.tracker.index(tile);
-            if !self.placed[k] {
-                self.placed[k] = true;
-                let h = self.cell as f32;
+        let (path0, cell, look) = (self.path, self.cell, self.look);
+        let placed = &mut self.placed;
+        let per_row = self.tracker.width.div_ceil(self.tracker.size);
+        let mut logged = 0;
+        // One tile at a time: a first logging holds one tile's values, not
+        // a whole layer's.
+        self.tracker.for_each_changed(value, within, |taken| {
+            let Taken {
+                tile,
+                datatype,
+                bytes,
+                ..
+            } = taken;
+            let path = format!("{}/{}", path0, tile.name());
+            let k = tile.row * per_row + tile.col;
+            if !placed[k] {
+                placed[k] = true;
+                let h = cell as f32;
                 let at = [tile.x0 as f32 * h, tile.y0 as f32 * h, 0.0];
                 rec.log_static(
                     path.as_str(),
@@ -377,17 +401,19 @@ impl<T: Texel> Layer<T> {
                 )?;
             }
             let img = rerun::DepthImage::from_data_type_and_bytes(
-                bytes.clone(),
+                bytes,
                 [tile.w as u32, tile.h as u32],
-                *datatype,
+                datatype,
             )
-            .with_meter(self.look.meter)
-            .with_colormap(self.look.colormap)
-            .with_depth_range(self.look.range)
-            .with_draw_order(self.look.draw_order);
+            .with_meter(look.meter)
+            .with_colormap(look.colormap)
+            .with_depth_range(look.range)
+            .with_draw_order(look.draw_order);
             rec.log(path.as_str(), &img)?;
-        }
-        Ok(changed.len())
+            logged += 1;
+            Ok::<(), rerun::RecordingStreamError>(())
+        })?;
+        Ok(logged)
     }
 }
 
