@@ -13,10 +13,9 @@
 //! new slowness palette, a whole new level set next to the old one, and the
 //! march's narrow band (an allowance: the code does not bound it tightly)
 //! (the initial classification and march peak lower; see [`Estimate::of`]). A
-//! recorded run adds the imagery the recording shows, the value layers'
-//! last-logged copies (`viz::grids::Values`) and Rerun's queue of the first,
-//! full logging of those layers. BENCHMARKS.md compares the estimate with the
-//! measured peak RSS.
+//! recorded run adds the imagery the recording shows (the value layers and
+//! pictures are logged one tile at a time and keep a hash or a PNG per
+//! tile). BENCHMARKS.md compares the estimate with the measured peak RSS.
 //!
 //! **The limit** is by default half of the machine's physical memory
 //! (`MemTotal` in `/proc/meminfo`, not `MemAvailable`: the answer must not
@@ -73,22 +72,15 @@ pub enum Phase {
     Recompute,
     /// For the whole run, when it is recorded.
     Recorded,
-    /// Rerun's queue of the first logging of every value layer, when
-    /// recorded.
-    RecordedQueue,
 }
 
 const F64: u64 = 64;
-const F32: u64 = 32;
 const BOOL: u64 = 8;
 const U8: u64 = 8;
 const BIT: u64 = 1;
 const RGB: u64 = 3 * U8;
 /// `levelset::band::BandKey`, a `u128`.
 const BAND_KEY: u64 = 128;
-/// The value layers a recording logs (`viz::grids::Values`): Q and the
-/// risk q as f32, the three masses as bytes.
-const VALUES: u64 = 2 * F32 + 3 * U8;
 
 /// Every per-cell layer, from the code that allocates it. The belief's
 /// fused masses are not among them: they are kept only for the tiles the
@@ -162,16 +154,13 @@ pub const LAYERS: &[Layer] = &[
         Phase::Recompute,
     ),
     // viz: the imagery the recording shows (Scenery::imagery). The value
-    // layers and pictures keep a hash or a PNG per tile, not per cell.
+    // layers and pictures keep a hash or a PNG per tile, not per cell, and
+    // are logged one tile at a time (`viz::grids::Tracker::for_each_changed`),
+    // so no whole layer waits in Rerun's queue.
     layer(
         "imagery picture, RGB (Scenery::imagery)",
         RGB,
         Phase::Recorded,
-    ),
-    layer(
-        "Rerun's queue of the first logging of the value layers",
-        VALUES,
-        Phase::RecordedQueue,
     ),
 ];
 
@@ -284,7 +273,7 @@ impl Estimate {
         let running = bits_per_cell(Phase::Resident) + bits_per_cell(Phase::Recompute);
         let mut bits = classify.max(running);
         if recorded {
-            bits += bits_per_cell(Phase::Recorded) + bits_per_cell(Phase::RecordedQueue);
+            bits += bits_per_cell(Phase::Recorded);
         }
         let per_cell = bits.div_ceil(8);
         let masses = swept_cells(scenario, cells) * std::mem::size_of::<Mass>() as u64;
@@ -542,11 +531,10 @@ mod tests {
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
         assert_eq!(plain, (113 + 208_u64).div_ceil(8));
-        // Recorded: the imagery (3) and Rerun's queue of the value layers'
-        // first logging (11).
+        // Recorded: the imagery (3).
         assert_eq!(
             Estimate::of(&s, 1, true).bytes_per_cell,
-            (113 + 208 + 24 + 88_u64).div_ceil(8)
+            (113 + 208 + 24_u64).div_ceil(8)
         );
     }
 
