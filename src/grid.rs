@@ -266,32 +266,22 @@ impl ClassGrid {
         cell: f64,
         value: impl Fn(usize) -> f64,
     ) -> Option<ClassGrid> {
-        let mut values = Box::new([f64::NAN; PALETTE]);
-        let mut len = 0usize;
+        let mut grid = ClassGrid::new(0, 0, cell, f64::NAN);
+        grid.len = 0;
         let mut codes = Vec::with_capacity(rows * cols);
-        let mut last = 0usize;
+        let mut last: Option<u8> = None;
         for k in 0..rows * cols {
             let f = value(k);
-            let bits = f.to_bits();
-            let code = if len > 0 && values[last].to_bits() == bits {
-                last
-            } else if let Some(i) = values[..len].iter().position(|v| v.to_bits() == bits) {
-                i
-            } else if len < PALETTE {
-                values[len] = f;
-                len += 1;
-                len - 1
-            } else {
-                return None;
+            // Runs of one value are the common case: check the last first.
+            let code = match last {
+                Some(c) if grid.value(c).to_bits() == f.to_bits() => c,
+                _ => grid.code_of(f)?,
             };
-            last = code;
-            codes.push(code as u8);
+            last = Some(code);
+            codes.push(code);
         }
-        Some(ClassGrid {
-            codes: Grid::from_vec(rows, cols, cell, codes)?,
-            values,
-            len,
-        })
+        grid.codes = Grid::from_vec(rows, cols, cell, codes)?;
+        Some(grid)
     }
 
     /// `slowness` as a palette, when it has at most [`PALETTE`] distinct

@@ -256,7 +256,12 @@ impl Belief {
     /// simulation keeps no other copy of the prior).
     #[inline]
     pub fn prior_land(&self, r: usize, c: usize) -> bool {
-        let k = self.land.idx(r, c);
+        self.prior_bit(self.land.idx(r, c))
+    }
+
+    /// The prior's bit of cell `k` (row major).
+    #[inline]
+    fn prior_bit(&self, k: usize) -> bool {
         self.prior[k / 64] >> (k % 64) & 1 == 1
     }
 
@@ -274,17 +279,14 @@ impl Belief {
     /// ```
     pub fn prior_map(&self) -> Grid<bool> {
         let (rows, cols) = (self.land.rows(), self.land.cols());
-        let data = (0..rows * cols)
-            .map(|k| self.prior[k / 64] >> (k % 64) & 1 == 1)
-            .collect();
+        let data = (0..rows * cols).map(|k| self.prior_bit(k)).collect();
         Grid::from_vec(rows, cols, self.land.cell(), data).expect("one bit a cell")
     }
 
     /// The prior's mass of cell `(r, c)`.
     #[inline]
     fn prior_mass(&self, r: usize, c: usize) -> Mass {
-        let k = self.land.idx(r, c);
-        if self.prior[k / 64] >> (k % 64) & 1 == 1 {
+        if self.prior_land(r, c) {
             self.params.prior_land
         } else {
             self.params.prior_water

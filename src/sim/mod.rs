@@ -1087,10 +1087,8 @@ fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
         if band(r as isize - k) >= best && band(r as isize + k) >= best {
             break;
         }
-        for dr in if k == 0 { [0, 0] } else { [-k, k] }
-            .into_iter()
-            .take(1 + usize::from(k > 0))
-        {
+        let rows: &[isize] = if k == 0 { &[0] } else { &[-k, k] };
+        for &dr in rows {
             let rr = r as isize + dr;
             let dy = band(rr);
             if dy >= best {
