@@ -195,7 +195,6 @@ impl Texel for QCell {
 pub struct Tracker<T: Texel> {
     width: usize,
     height: usize,
-    size: usize,
     tiles: Vec<Tile>,
     /// Per tile, the hash of its values' bytes (row-major) when last taken.
     last: Vec<Option<u64>>,
@@ -210,7 +209,6 @@ impl<T: Texel> Tracker<T> {
         Self {
             width,
             height,
-            size,
             tiles,
             last,
             _texel: std::marker::PhantomData,
@@ -227,11 +225,6 @@ impl<T: Texel> Tracker<T> {
         &self.tiles
     }
 
-    /// The position of `tile` in [`Tracker::tiles`].
-    pub fn index(&self, tile: &Tile) -> usize {
-        tile.row * self.width.div_ceil(self.size) + tile.col
-    }
-
     /// The tiles whose values differ (bitwise, as encoded) from what was
     /// last taken, all of them the first time, each with its values row
     /// by row and their encoding ([`Texel::encode`]); they are remembered
@@ -246,7 +239,7 @@ impl<T: Texel> Tracker<T> {
     ) -> Vec<Taken<T>> {
         let mut out = Vec::new();
         let none: Result<(), std::convert::Infallible> =
-            self.for_each_changed(value, within, |t| {
+            self.for_each_changed(value, within, |_, t| {
                 out.push(t);
                 Ok(())
             });
@@ -255,14 +248,15 @@ impl<T: Texel> Tracker<T> {
     }
 
     /// [`Tracker::take_changed`] one tile at a time: `f` gets each changed
-    /// tile as soon as it is found, so only one tile's values are held (on
+    /// tile (with its position in [`Tracker::tiles`]) as soon as it is
+    /// found, so only one tile's values are held (on
     /// a first logging, a whole layer's would be). Stops at `f`'s first
     /// error, with the tiles before it taken.
     pub fn for_each_changed<E>(
         &mut self,
         value: impl Fn(usize, usize) -> T,
         within: Option<[usize; 4]>,
-        mut f: impl FnMut(Taken<T>) -> Result<(), E>,
+        mut f: impl FnMut(usize, Taken<T>) -> Result<(), E>,
     ) -> Result<(), E> {
         for (k, tile) in self.tiles.iter().enumerate() {
             let seen = self.last[k].is_some();
@@ -283,12 +277,15 @@ impl<T: Texel> Tracker<T> {
                 continue;
             }
             self.last[k] = Some(hash);
-            f(Taken {
-                tile: *tile,
-                vals,
-                datatype,
-                bytes,
-            })?;
+            f(
+                k,
+                Taken {
+                    tile: *tile,
+                    vals,
+                    datatype,
+                    bytes,
+                },
+            )?;
         }
         Ok(())
     }
@@ -378,11 +375,10 @@ impl<T: Texel> Layer<T> {
     ) -> rerun::RecordingStreamResult<usize> {
         let (path0, cell, look) = (self.path, self.cell, self.look);
         let placed = &mut self.placed;
-        let per_row = self.tracker.width.div_ceil(self.tracker.size);
         let mut logged = 0;
         // One tile at a time: a first logging holds one tile's values, not
         // a whole layer's.
-        self.tracker.for_each_changed(value, within, |taken| {
+        self.tracker.for_each_changed(value, within, |k, taken| {
             let Taken {
                 tile,
                 datatype,
@@ -390,7 +386,6 @@ impl<T: Texel> Layer<T> {
                 ..
             } = taken;
             let path = format!("{}/{}", path0, tile.name());
-            let k = tile.row * per_row + tile.col;
             if !placed[k] {
                 placed[k] = true;
                 let h = cell as f32;
