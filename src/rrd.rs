@@ -33,8 +33,8 @@ pub struct Logged {
     pub text: String,
 }
 
-/// One single-channel image logged at a path (a `DepthImage`, such as a
-/// tile of a value layer), its pixels as logged.
+/// One raw (not encoded) image logged at a path (a tile of a value layer,
+/// single-channel), its pixels as logged.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoggedImage {
     /// The `step` timeline value (−1 for static data).
@@ -140,8 +140,8 @@ pub struct Recording {
     pub states: BTreeMap<String, Vec<(i64, String)>>,
     /// Every EncodedImage per entity path, in log order.
     pub pictures: BTreeMap<String, Vec<LoggedPicture>>,
-    /// Every DepthImage per entity path, in log order.
-    pub depth_images: BTreeMap<String, Vec<LoggedImage>>,
+    /// Every raw `Image` (the value layers' tiles) per entity path, in log order.
+    pub value_images: BTreeMap<String, Vec<LoggedImage>>,
     /// The last row of `GeoPoints` positions, or the first line of the last
     /// row of `GeoLineStrings`, per entity path: `[latitude, longitude]`.
     pub geo: BTreeMap<String, Vec<[f64; 2]>>,
@@ -206,8 +206,8 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let strip_labels = rerun::LineStrips2D::descriptor_labels().component;
     let point_labels = rerun::Points2D::descriptor_labels().component;
     let state = rerun::StateChange::descriptor_state().component;
-    let depth_buffer = rerun::DepthImage::descriptor_buffer().component;
-    let depth_format = rerun::DepthImage::descriptor_format().component;
+    let value_buffer = rerun::Image::descriptor_buffer().component;
+    let value_format = rerun::Image::descriptor_format().component;
     let translation = rerun::Transform3D::descriptor_translation().component;
     let scale = rerun::Transform3D::descriptor_scale().component;
     let step = rerun::TimelineName::from_static_str(paths::STEP);
@@ -312,9 +312,9 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
                 r.pictures.entry(path.clone()).or_default().push(p);
             }
         }
-        decode_depth_images(&chunk, step, depth_buffer, depth_format)
+        decode_value_images(&chunk, step, value_buffer, value_format)
             .into_iter()
-            .for_each(|img| r.depth_images.entry(path.clone()).or_default().push(img));
+            .for_each(|img| r.value_images.entry(path.clone()).or_default().push(img));
         let lat_lon = rerun::GeoPoints::descriptor_positions().component;
         let geo_lines = rerun::GeoLineStrings::descriptor_line_strings().component;
         if let Some(row) = chunk
@@ -456,8 +456,8 @@ fn tile_of(path: &str) -> Option<(usize, (usize, usize))> {
         })
 }
 
-/// The DepthImages of a chunk, row by row.
-fn decode_depth_images(
+/// The raw `Image`s of a chunk, row by row.
+fn decode_value_images(
     chunk: &Chunk,
     step: rerun::TimelineName,
     buffer: rerun::ComponentIdentifier,

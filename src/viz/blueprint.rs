@@ -20,10 +20,9 @@ pub fn blueprint() -> Blueprint {
 /// `geo/**` on OpenStreetMap tiles follows the map view's tab.
 pub fn blueprint_for(geo: bool) -> Blueprint {
     // The value layers (`world/values/**`: Q, q, the belief masses) are in
-    // the map view and visible, drawn under the imagery: the map looks as
-    // the pictures draw it, and hovering lists the values under the pointer
-    // (hide `world/imagery` to see them colormapped). The picture layers
-    // are tiles with an overview under them (`viz::pictures`).
+    // the map view, transparent and under the imagery: the pictures draw
+    // the map, and hovering lists the values under the pointer. The picture
+    // layers are tiles with an overview under them (`viz::pictures`).
     let map = Spatial2DView::new("Map: level set, plans, sensed shore")
         .with_origin("/")
         .with_contents([

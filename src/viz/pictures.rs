@@ -18,10 +18,10 @@
 //! colour), scaled by a static `Transform3D` so that it covers the map's
 //! extent exactly. It is drawn at [`overview_draw_order`]: under every
 //! picture tile, so wherever the tiles are drawn they cover it (the imagery
-//! tiles are opaque), and over the value layers (drawn 20 below its layer,
-//! as it was, the overview lay under them, so a tile not drawn showed the
-//! value layers' colormap, not the overview). A picture that fits one tile (the built-in maps) is one tile and no
-//! overview: the same single PNG as before, at `PATH/tile_0_0`.
+//! tiles are opaque), and over the value layers (which are transparent:
+//! [`super::grids::VALUES_OPACITY`]). A picture that fits one tile (the
+//! built-in maps) is one tile and no overview: the same single PNG as
+//! before, at `PATH/tile_0_0`.
 //!
 //! An update (the belief, the level set) re-encodes every tile, compares
 //! the PNG bytes with the ones last logged (the encoder is deterministic
@@ -461,8 +461,8 @@ fn log_png(
     draw: f32,
     static_: bool,
 ) -> rerun::RecordingStreamResult<()> {
-    // Opaque as drawn: the viewer's default opacity for colour images is
-    // ½ in a view that also shows depth images (the value layers).
+    // Opaque as drawn: the viewer's default opacity for a colour image is
+    // ½ in a view that also holds depth images.
     let img = rerun::EncodedImage::from_file_contents(png)
         .with_media_type(rerun::MediaType::PNG)
         .with_opacity(1.0)

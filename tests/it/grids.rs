@@ -34,8 +34,8 @@ fn record_riverine() -> (Simulation, Summary, Decoded) {
     (sim, summary, decode(storage.take()))
 }
 
-/// The meter a tile was logged with, read back from its channel type: the
-/// masses are bytes of 1/MASS_STEPS (meter = MASS_STEPS), the rest values.
+/// Stored units per value, read back from a tile's channel type: the
+/// masses are bytes of 1/MASS_STEPS (whole percent), the rest values.
 fn meter(img: &rhplan::rrd::LoggedImage) -> f64 {
     match img.datatype {
         rerun::datatypes::ChannelDatatype::U8 => MASS_STEPS as f64,
@@ -46,7 +46,7 @@ fn meter(img: &rhplan::rrd::LoggedImage) -> f64 {
 /// The tiles of a layer: entity path → (images in log order, placement).
 fn tiles<'a>(rec: &'a Decoded, layer: &str) -> Vec<&'a String> {
     let prefix = format!("{layer}/tile_");
-    rec.depth_images
+    rec.value_images
         .keys()
         .filter(|p| p.starts_with(&prefix))
         .collect()
@@ -58,7 +58,7 @@ fn tiles<'a>(rec: &'a Decoded, layer: &str) -> Vec<&'a String> {
 fn assemble(rec: &Decoded, layer: &str, w: usize, h: usize) -> Vec<f64> {
     let mut out = vec![f64::NAN; w * h];
     for path in tiles(rec, layer) {
-        let img = rec.depth_images[path].last().unwrap();
+        let img = rec.value_images[path].last().unwrap();
         let pl = rec.placements[path];
         let t = pl.translation.expect("each tile is placed");
         assert_eq!(pl.scale, Some([1.0, 1.0, 1.0]), "{path}");
@@ -71,7 +71,7 @@ fn assemble(rec: &Decoded, layer: &str, w: usize, h: usize) -> Vec<f64> {
                     out[k].is_nan(),
                     "{path} overlaps another tile at ({x}, {y})"
                 );
-                // What the viewer shows on hover: the value / meter.
+                // What the viewer shows on hover, in the value's units.
                 out[k] = img.value(x, y).unwrap() / meter(img);
             }
         }
@@ -94,7 +94,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     for layer in paths::REQUIRED_TILED {
         assert!(!tiles(&rec, layer).is_empty(), "no tiles at {layer}");
         for path in tiles(&rec, layer) {
-            for img in &rec.depth_images[path] {
+            for img in &rec.value_images[path] {
                 assert!(
                     img.width as usize <= MAX_TEXTURE_PX && img.height as usize <= MAX_TEXTURE_PX,
                     "{path}: {}×{}",
@@ -208,7 +208,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
         let all = tiles(&rec, layer);
         let mut per_step: BTreeMap<i64, usize> = BTreeMap::new();
         for path in &all {
-            for img in &rec.depth_images[*path] {
+            for img in &rec.value_images[*path] {
                 *per_step.entry(img.step).or_default() += 1;
             }
         }
@@ -231,7 +231,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     // Q is re-logged at the updates only.
     let q_steps: BTreeSet<i64> = tiles(&rec, paths::VALUES_Q)
         .iter()
-        .flat_map(|p| rec.depth_images[*p].iter().map(|i| i.step))
+        .flat_map(|p| rec.value_images[*p].iter().map(|i| i.step))
         .collect();
     assert_eq!(
         q_steps.len(),

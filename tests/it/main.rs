@@ -21,5 +21,6 @@ mod sim;
 mod sweep;
 mod theorem;
 mod triage;
+mod viewer;
 mod weigh;
 mod workflow;

@@ -207,7 +207,7 @@ fn a_map_wider_than_a_texture_is_recorded_in_tiles_that_cover_it_and_replays() {
             );
         }
     }
-    for (path, v) in &d.depth_images {
+    for (path, v) in &d.value_images {
         for p in v {
             assert!(p.width as usize <= MAX_TEXTURE_PX && p.height as usize <= MAX_TEXTURE_PX);
             assert!(p.height >= 1, "{path}");

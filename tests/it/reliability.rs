@@ -1617,28 +1617,7 @@ fn the_memory_estimate_bounds_the_measured_peak() {
 fn upscaled_riverine() {
     let root = std::path::PathBuf::from(std::env::var("RHPLAN_UPSCALE_DIR").unwrap());
     let factors = std::env::var("RHPLAN_UPSCALE").unwrap_or_else(|_| "2".into());
-    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/riverine");
-    let imagery = image::open(assets.join("imagery.png")).unwrap().to_rgb8();
-    let truth = image::open(assets.join("truth.png")).unwrap().to_luma8();
-    let toml = std::fs::read_to_string(assets.join("scenario.toml")).unwrap();
     for k in factors.split(',').map(|k| k.trim().parse::<u32>().unwrap()) {
-        let dir = root.join(format!("x{k}"));
-        std::fs::create_dir_all(&dir).unwrap();
-        let (w, h) = imagery.dimensions();
-        image::RgbImage::from_fn(w * k, h * k, |x, y| *imagery.get_pixel(x / k, y / k))
-            .save(dir.join("imagery.png"))
-            .unwrap();
-        image::GrayImage::from_fn(w * k, h * k, |x, y| *truth.get_pixel(x / k, y / k))
-            .save(dir.join("truth.png"))
-            .unwrap();
-        let text = toml
-            .replace("builtin:riverine/imagery.png", "imagery.png")
-            .replace("builtin:riverine/truth.png", "truth.png")
-            .replace(
-                "cell_size = 1.0",
-                &format!("cell_size = {}", 1.0 / f64::from(k)),
-            )
-            .replace("name = \"riverine\"", &format!("name = \"riverine-x{k}\""));
-        std::fs::write(dir.join("scenario.toml"), text).unwrap();
+        crate::workflow::upscale_riverine(&root, k);
     }
 }

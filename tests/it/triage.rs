@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rhplan::paths;
 
-use super::workflow::{call, rhplan, scratch, ISLAND90, SMALL};
+use super::workflow::{call, rhplan, scratch, viewer_or_skip, ISLAND90, SMALL};
 
 /// island90 for 20 steps (about 0.3 s): two stall failures with their
 /// updates (steps 8 and 17), watchdog warnings, Theorem 3.2 rises.
@@ -364,14 +364,6 @@ fn every_recording_carries_its_run_as_recording_properties() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// The `rerun` viewer to render with: on PATH, or in the CI venv.
-fn viewer_dir() -> Option<PathBuf> {
-    let path = std::env::var_os("PATH").unwrap_or_default();
-    std::env::split_paths(&path)
-        .chain([PathBuf::from("/tmp/rhplan-ci-venv/bin")])
-        .find(|d| d.join("rerun").is_file())
-}
-
 #[test]
 fn snapshot_renders_a_step_in_the_real_viewer_or_says_how_to_get_one() {
     let dir = scratch("triage-snapshot");
@@ -435,8 +427,7 @@ fn snapshot_renders_a_step_in_the_real_viewer_or_says_how_to_get_one() {
     assert_eq!(margins, (0..=8).collect::<Vec<_>>());
     assert!(c.scenario_toml().is_some() && c.imagery.is_some());
 
-    let Some(bin) = viewer_dir() else {
-        eprintln!("note: no `rerun` binary found; the snapshot rendering is not tested");
+    let Some(bin) = viewer_or_skip("the snapshot test") else {
         std::fs::remove_dir_all(&dir).ok();
         return;
     };

@@ -33,6 +33,60 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The `rerun` viewer to render with: on PATH, or in the CI venv.
+pub fn viewer_dir() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    std::env::split_paths(&path)
+        .chain([PathBuf::from("/tmp/rhplan-ci-venv/bin")])
+        .find(|d| d.join("rerun").is_file())
+}
+
+/// [`viewer_dir`] for a test that renders in the real viewer; `None` (and
+/// a note) when there is none, unless `RHPLAN_REQUIRE_VIEWER` is set (CI
+/// sets it after installing the viewer): then the test fails instead of
+/// passing without rendering.
+pub fn viewer_or_skip(test: &str) -> Option<PathBuf> {
+    let found = viewer_dir();
+    if found.is_none() {
+        assert!(
+            std::env::var_os("RHPLAN_REQUIRE_VIEWER").is_none(),
+            "{test}: RHPLAN_REQUIRE_VIEWER is set and no `rerun` binary was found"
+        );
+        eprintln!("note: no `rerun` binary found; {test} does not render");
+    }
+    found
+}
+
+/// Writes the built-in riverine scenario upscaled `k`× (nearest neighbour,
+/// cells of 1/k m, the same river in meters) as `root/xK/scenario.toml`
+/// with its pictures, and returns that file.
+pub fn upscale_riverine(root: &Path, k: u32) -> PathBuf {
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/riverine");
+    let imagery = image::open(assets.join("imagery.png")).unwrap().to_rgb8();
+    let truth = image::open(assets.join("truth.png")).unwrap().to_luma8();
+    let toml = std::fs::read_to_string(assets.join("scenario.toml")).unwrap();
+    let dir = root.join(format!("x{k}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, h) = imagery.dimensions();
+    image::RgbImage::from_fn(w * k, h * k, |x, y| *imagery.get_pixel(x / k, y / k))
+        .save(dir.join("imagery.png"))
+        .unwrap();
+    image::GrayImage::from_fn(w * k, h * k, |x, y| *truth.get_pixel(x / k, y / k))
+        .save(dir.join("truth.png"))
+        .unwrap();
+    let text = toml
+        .replace("builtin:riverine/imagery.png", "imagery.png")
+        .replace("builtin:riverine/truth.png", "truth.png")
+        .replace(
+            "cell_size = 1.0",
+            &format!("cell_size = {}", 1.0 / f64::from(k)),
+        )
+        .replace("name = \"riverine\"", &format!("name = \"riverine-x{k}\""));
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
 /// Runs `rhplan args`, returning (exit code, stdout, stderr).
 pub fn call(args: &[&str]) -> (i32, String, String) {
     let out: Output = rhplan().args(args).output().unwrap();
