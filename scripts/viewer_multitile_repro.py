@@ -19,7 +19,16 @@ Measured on 2026-12-15 (llvmpipe, headless), centre pixel at 30 %, 45 %:
 (Measured outputs: (40, 120, 142) with the values shown, (120, 136, 0)
 hidden, (120, 95, 0) for one tile.)
 
-Usage: python3 scripts/viewer_multitile_repro.py W H T [--hide-values]
+Measured again the same day: it depends on the number of image entities,
+not on the map's size or the tiles' kind. 1700 x 600 in 512 px picture
+tiles (8 + 8 value tiles) draws; the same with 256 px value tiles (8 + 21)
+is teal; so is 3400 x 1200 with raw `Image` picture tiles instead of PNGs,
+and with the values as opaque single-channel `Image`s (grey). With the
+values as single-channel `Image`s of opacity 0 (`--transparent-values`,
+what rhplan logs since), the picture is drawn: (120, 136, 0), and an
+overview image under the tiles stays covered by them.
+
+Usage: python3 scripts/viewer_multitile_repro.py W H T [--hide-values] [--transparent-values]
 (with rerun-sdk==0.36.3; it starts `rerun --headless` on port 9990).
 """
 import io
@@ -66,9 +75,12 @@ def main():
         for tx in range(0, w, 512):
             p = f"world/values/u/tile_{ty // 512}_{tx // 512}"
             rr.log(p, rr.Transform3D(translation=[tx, ty, 0]), static=True)
-            rr.log(p, rr.DepthImage(d[:min(512, h - ty), :min(512, w - tx)].copy(), meter=1.0,
-                                    colormap="viridis", depth_range=[0, 1], draw_order=-1.0),
-                   static=True)
+            v = d[:min(512, h - ty), :min(512, w - tx)].copy()
+            if "--transparent-values" in sys.argv:
+                rr.log(p, rr.Image(v, color_model="L", opacity=0.0, draw_order=-1.0), static=True)
+            else:
+                rr.log(p, rr.DepthImage(v, meter=1.0, colormap="viridis", depth_range=[0, 1],
+                                        draw_order=-1.0), static=True)
     rr.disconnect()
     if os.path.exists(shot):
         os.remove(shot)
