@@ -68,7 +68,7 @@ REQUIRED_PREFIXES = [
     "world/map/truth/tile_",
     "world/map/unseen/tile_",
     "world/level_set/tile_",
-    # The value layers: single-channel Image tiles at LAYER/tile_R_C.
+    # The value layers: DepthImage tiles at LAYER/tile_R_C.
     "world/values/q_level_set/tile_",
     "world/values/risk/tile_",
     "world/values/belief/land/tile_",

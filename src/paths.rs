@@ -34,11 +34,11 @@ pub const PICTURES: &[&str] = &[
     IMAGERY, MAP_PRIOR, MAP_BELIEF, MAP_TRUTH, MAP_UNSEEN, LEVEL_SET,
 ];
 /// The value layers, numbers the viewer shows on hover: each a grid of
-/// single-channel `Image` tiles at `LAYER/tile_R_C` (R from the north edge,
-/// C from the west edge, at most 512 px a side), each placed by a static
-/// `Transform3D` in the map view's frame; a tile is logged again only when
-/// one of its values changed. Transparent and under the imagery
-/// (`viz::grids::VALUES_OPACITY`), so the pictures draw the map.
+/// single-channel `DepthImage` tiles (`meter`: hovering shows the value) at
+/// `LAYER/tile_R_C` (R from the north edge, C from the west edge, at most
+/// 512 px a side), each placed by a static `Transform3D` in the map's
+/// frame; a tile is logged again only when one of its values changed.
+/// Shown in their own view, "Values", not in the map view.
 pub const VALUES: &str = "world/values";
 /// Q (f32, f64 beyond f32's range; 10 fraction bits kept below the price
 /// of one land cell, 4 above: `viz::grids::QCell`), at the start and at
@@ -267,7 +267,7 @@ pub const REQUIRED: &[&str] = &[
 ];
 
 /// The layers every `rhplan run` recording must hold tiles of (at
-/// `LAYER/tile_R_C`) as single-channel `Image`s; the picture layers ([`PICTURES`])
+/// `LAYER/tile_R_C`) as `DepthImage`s; the picture layers ([`PICTURES`])
 /// hold PNG tiles there.
 pub const REQUIRED_TILED: &[&str] = &[
     VALUES_Q,

@@ -33,8 +33,8 @@ pub struct Logged {
     pub text: String,
 }
 
-/// One raw (not encoded) image logged at a path (a tile of a value layer,
-/// single-channel), its pixels as logged.
+/// One single-channel image logged at a path (a `DepthImage`, such as a
+/// tile of a value layer), its pixels as logged.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoggedImage {
     /// The `step` timeline value (−1 for static data).
@@ -140,7 +140,7 @@ pub struct Recording {
     pub states: BTreeMap<String, Vec<(i64, String)>>,
     /// Every EncodedImage per entity path, in log order.
     pub pictures: BTreeMap<String, Vec<LoggedPicture>>,
-    /// Every raw `Image` (the value layers' tiles) per entity path, in log order.
+    /// Every `DepthImage` (the value layers' tiles) per entity path, in log order.
     pub value_images: BTreeMap<String, Vec<LoggedImage>>,
     /// The last row of `GeoPoints` positions, or the first line of the last
     /// row of `GeoLineStrings`, per entity path: `[latitude, longitude]`.
@@ -206,8 +206,8 @@ pub fn decode(msgs: Vec<LogMsg>) -> Recording {
     let strip_labels = rerun::LineStrips2D::descriptor_labels().component;
     let point_labels = rerun::Points2D::descriptor_labels().component;
     let state = rerun::StateChange::descriptor_state().component;
-    let value_buffer = rerun::Image::descriptor_buffer().component;
-    let value_format = rerun::Image::descriptor_format().component;
+    let value_buffer = rerun::DepthImage::descriptor_buffer().component;
+    let value_format = rerun::DepthImage::descriptor_format().component;
     let translation = rerun::Transform3D::descriptor_translation().component;
     let scale = rerun::Transform3D::descriptor_scale().component;
     let step = rerun::TimelineName::from_static_str(paths::STEP);
@@ -456,7 +456,7 @@ fn tile_of(path: &str) -> Option<(usize, (usize, usize))> {
         })
 }
 
-/// The raw `Image`s of a chunk, row by row.
+/// The `DepthImage`s of a chunk, row by row.
 fn decode_value_images(
     chunk: &Chunk,
     step: rerun::TimelineName,

@@ -19,14 +19,18 @@ pub fn blueprint() -> Blueprint {
 /// The run blueprint; `geo`: the map is georeferenced, and a Map view of
 /// `geo/**` on OpenStreetMap tiles follows the map view's tab.
 pub fn blueprint_for(geo: bool) -> Blueprint {
-    // The value layers (`world/values/**`: Q, q, the belief masses) are in
-    // the map view, transparent and under the imagery: the pictures draw
-    // the map, and hovering lists the values under the pointer. The picture
-    // layers are tiles with an overview under them (`viz::pictures`).
+    // The map view holds the pictures (tiles with an overview under them,
+    // `viz::pictures`) and the plans; the value layers (`world/values/**`:
+    // Q, q, the belief masses) are in a view of their own, "Values", where
+    // hovering lists them under the pointer. In the map view, Rerun 0.36.3
+    // drew them over the pictures of a map of several tiles whatever their
+    // draw order, and even transparent they blanked level-set tiles of a
+    // 50 M-cell map (`viz::grids`).
     let map = Spatial2DView::new("Map: level set, plans, sensed shore")
         .with_origin("/")
         .with_contents([
             "+ /world/**",
+            &format!("- /{}/**", paths::VALUES),
             &format!("- /{}/**", paths::MAP_TRUTH),
             &format!("- /{}/**", paths::MAP_UNSEEN),
             &format!("- /{}/**", paths::MAP_PRIOR),
@@ -38,6 +42,14 @@ pub fn blueprint_for(geo: bool) -> Blueprint {
             format!("+ /{}/**", paths::MAP_PRIOR),
             format!("+ /{}/**", paths::MAP_TRUTH),
             format!("+ /{}/**", paths::MAP_UNSEEN),
+            format!("+ /{}", paths::VEHICLE_TRACK),
+            format!("+ /{}", paths::START),
+            format!("+ /{}", paths::GOAL),
+        ]);
+    let values = Spatial2DView::new("Values: Q, q, belief masses (hover)")
+        .with_origin("/")
+        .with_contents([
+            format!("+ /{}/**", paths::VALUES),
             format!("+ /{}", paths::VEHICLE_TRACK),
             format!("+ /{}", paths::START),
             format!("+ /{}", paths::GOAL),
@@ -99,7 +111,7 @@ pub fn blueprint_for(geo: bool) -> Blueprint {
     if geo {
         tabs.push(super::geo::map_view().into());
     }
-    tabs.extend([truth.into(), scenario.into()]);
+    tabs.extend([values.into(), truth.into(), scenario.into()]);
     let top = Tabs::new(tabs);
     let bottom = Horizontal::new([
         Tabs::new([margin.into(), raw_margin.into()]).into(),

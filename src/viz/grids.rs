@@ -3,9 +3,9 @@
 //!
 //! Each grid is cut into tiles of at most [`TILE_PX`] × [`TILE_PX`] pixels
 //! (the viewer rejects textures wider or taller than [`MAX_TEXTURE_PX`]), each
-//! logged as a single-channel `Image`, transparent ([`VALUES_OPACITY`]), so
-//! hovering shows the value (Q and q as themselves, the masses in whole
-//! percent: [`MASS_STEPS`]) at `PATH/tile_R_C`, R counted from the map's
+//! logged as a single-channel `DepthImage` (its `meter` makes hovering show
+//! the value: Q and q as themselves, the masses as bytes of whole percent
+//! with `meter = 100`) at `PATH/tile_R_C`, R counted from the map's
 //! north edge and C from its west edge. A tile carries a static
 //! `Transform3D` that places it in the map view's frame (x = east, y = meters
 //! south of the north edge): pixel (x, y) of tile (R, C) is the cell at
@@ -316,41 +316,39 @@ pub fn widen(window: &mut Option<[usize; 4]>, rect: [usize; 4]) {
     ];
 }
 
-/// How opaque the value layers are drawn: not at all. They are in the
-/// recording for their values, which the viewer lists under the pointer
-/// (it lists every image there, however transparent), while the pictures
-/// draw the map. Drawn, they would cover the pictures: Rerun 0.36.3 does
-/// not keep the draw order of many image tiles (a map of several picture
-/// tiles showed the value tiles on top whatever their draw order;
-/// `scripts/viewer_multitile_repro.py`). Raise a layer's opacity in the
-/// viewer's selection panel to see it, in grey levels.
-pub const VALUES_OPACITY: f32 = 0.0;
+/// How a value layer is drawn and where it goes.
+#[derive(Clone, Copy, Debug)]
+pub struct Look {
+    /// Colormap of the values.
+    pub colormap: rerun::components::Colormap,
+    /// The stored values mapped to the colormap's ends.
+    pub range: [f64; 2],
+    /// Stored units per shown unit: the viewer shows a stored value
+    /// divided by this on hover (1: the value itself).
+    pub meter: f32,
+    /// Draw order (the value layers go under the pictures).
+    pub draw_order: f32,
+}
 
 /// One value grid logged as tiles under `path`.
 #[derive(Clone, Debug)]
 pub struct Layer<T: Texel> {
     path: &'static str,
     cell: f64,
-    draw_order: f32,
+    look: Look,
     tracker: Tracker<T>,
     /// Per tile: its placement has been logged.
     placed: Vec<bool>,
 }
 
 impl<T: Texel> Layer<T> {
-    /// A `width` × `height` grid of `cell`-meter cells at `draw_order`.
-    pub fn new(
-        path: &'static str,
-        width: usize,
-        height: usize,
-        cell: f64,
-        draw_order: f32,
-    ) -> Self {
+    /// A `width` × `height` grid of `cell`-meter cells, drawn with `look`.
+    pub fn new(path: &'static str, width: usize, height: usize, cell: f64, look: Look) -> Self {
         let tracker = Tracker::new(width, height, TILE_PX);
         Self {
             path,
             cell,
-            draw_order,
+            look,
             placed: vec![false; tracker.tiles().len()],
             tracker,
         }
@@ -359,6 +357,11 @@ impl<T: Texel> Layer<T> {
     /// The layer's entity path.
     pub fn path(&self) -> &'static str {
         self.path
+    }
+
+    /// Sets the colormap range (for tiles logged from now on).
+    pub fn set_range(&mut self, range: [f64; 2]) {
+        self.look.range = range;
     }
 
     /// Logs the tiles whose values changed (all of them the first time),
@@ -370,7 +373,7 @@ impl<T: Texel> Layer<T> {
         value: impl Fn(usize, usize) -> T,
         within: Option<[usize; 4]>,
     ) -> rerun::RecordingStreamResult<usize> {
-        let (path0, cell, draw_order) = (self.path, self.cell, self.draw_order);
+        let (path0, cell, look) = (self.path, self.cell, self.look);
         let placed = &mut self.placed;
         let mut logged = 0;
         // One tile at a time: a first logging holds one tile's values, not
@@ -392,14 +395,15 @@ impl<T: Texel> Layer<T> {
                     &rerun::Transform3D::from_translation_scale(at, rerun::Scale3D::uniform(h)),
                 )?;
             }
-            let img = rerun::Image::from_color_model_and_bytes(
+            let img = rerun::DepthImage::from_data_type_and_bytes(
                 bytes,
                 [tile.w as u32, tile.h as u32],
-                rerun::ColorModel::L,
                 datatype,
             )
-            .with_opacity(VALUES_OPACITY)
-            .with_draw_order(draw_order);
+            .with_meter(look.meter)
+            .with_colormap(look.colormap)
+            .with_depth_range(look.range)
+            .with_draw_order(look.draw_order);
             rec.log(path.as_str(), &img)?;
             logged += 1;
             Ok::<(), rerun::RecordingStreamError>(())
@@ -416,9 +420,10 @@ pub fn land_cell_price(sim: &Simulation) -> f64 {
 }
 
 /// A belief mass is sent as a whole percent (a byte of `1 / MASS_STEPS`,
-/// the convention of occupancy grids, so the viewer's hover reads "60" for
-/// a mass of 0.6): within `1 / (2 · MASS_STEPS)` = 0.005 of it. The masses
-/// the prior and the sensor start from (.6, .4, .8, .7, …) are whole steps.
+/// the convention of occupancy grids; with `meter = MASS_STEPS` the viewer
+/// shows the mass itself): within `1 / (2 · MASS_STEPS)` = 0.005 of it.
+/// The masses the prior and the sensor start from (.6, .4, .8, .7, …) are
+/// whole steps.
 pub const MASS_STEPS: u8 = 100;
 
 /// `m` (in [0, 1]) in whole [`MASS_STEPS`], rounded.
@@ -426,9 +431,13 @@ pub fn mass_step(m: f32) -> u8 {
     (m.clamp(0.0, 1.0) * MASS_STEPS as f32).round() as u8
 }
 
-/// Draw orders of the value layers: all under the imagery (0) (they are
-/// transparent too: [`VALUES_OPACITY`]), and the viewer shows every value
-/// under the pointer (it lists all the images there, hidden or not).
+/// Draw orders of the value layers, in their own view ("Values", beside
+/// the map view: `viz::blueprint`), so that they never cover the
+/// pictures. In one view with the pictures, Rerun 0.36.3 drew them over
+/// the pictures of a map of several tiles, whatever their draw order, and
+/// as transparent images they still blanked tiles of the level set on a
+/// 50 M-cell map (`scripts/viewer_multitile_repro.py`). The viewer lists
+/// every value under the pointer (all the images there, drawn or not).
 mod order {
     pub const Q: f32 = -5.0;
     pub const RISK: f32 = -4.0;
@@ -455,6 +464,8 @@ pub struct Values {
     /// The step the masses were last logged at.
     logged: Option<u64>,
     every: u64,
+    /// Q has been logged (its colormap range is set then).
+    q_logged: bool,
 }
 
 impl Values {
@@ -463,27 +474,53 @@ impl Values {
     pub fn new(sim: &Simulation, every: u64) -> Self {
         let q = &sim.layers().q;
         let (w, h, cell) = (q.cols(), q.rows(), q.cell());
+        let viridis = rerun::components::Colormap::Viridis;
+        let look = |range: [f64; 2], meter: f32, draw_order: f32| Look {
+            colormap: viridis,
+            range,
+            meter,
+            draw_order,
+        };
+        let cost = sim.setup().cost;
+        let mass = |path, draw| {
+            let m = MASS_STEPS as f64;
+            Layer::new(path, w, h, cell, look([0.0, m], MASS_STEPS as f32, draw))
+        };
         Self {
-            q_level_set: Layer::new(paths::VALUES_Q, w, h, cell, order::Q),
-            risk: Layer::new(paths::VALUES_RISK, w, h, cell, order::RISK),
-            land: Layer::new(paths::VALUES_LAND, w, h, cell, order::LAND),
-            water: Layer::new(paths::VALUES_WATER, w, h, cell, order::WATER),
-            unknown: Layer::new(paths::VALUES_UNKNOWN, w, h, cell, order::UNKNOWN),
+            q_level_set: Layer::new(paths::VALUES_Q, w, h, cell, look([0.0, 1.0], 1.0, order::Q)),
+            // Water 0, the band 1e3 at the top of the scale, land beyond it.
+            risk: Layer::new(
+                paths::VALUES_RISK,
+                w,
+                h,
+                cell,
+                look([0.0, cost.near_land], 1.0, order::RISK),
+            ),
+            land: mass(paths::VALUES_LAND, order::LAND),
+            water: mass(paths::VALUES_WATER, order::WATER),
+            unknown: mass(paths::VALUES_UNKNOWN, order::UNKNOWN),
             rows: h,
             reach: (sim.layers().near.cap() / cell).ceil() as usize + 2,
             window: None,
             logged: None,
             every,
+            q_logged: false,
         }
     }
 
-    /// Logs the tiles of Q that changed (all of them the first time).
+    /// Logs the tiles of Q that changed (all of them the first time; the
+    /// colormap spans the first Q's values on water, as the picture's shade).
     pub fn level_set(
         &mut self,
         rec: &rerun::RecordingStream,
         sim: &Simulation,
+        qmax: f64,
     ) -> rerun::RecordingStreamResult<()> {
         let q = sim.level_set().q();
+        if !self.q_logged {
+            self.q_logged = true;
+            self.q_level_set.set_range([0.0, qmax]);
+        }
         let rows = self.rows;
         let land_cell = land_cell_price(sim);
         let cell = |x: usize, y: usize| QCell::new(*q.get(rows - 1 - y, x), land_cell);
@@ -659,9 +696,8 @@ mod tests {
         assert_eq!(u8::encode(&[3, 250]), (ChannelDatatype::U8, vec![3, 250]));
     }
 
-    /// The value pixel `k` of a tile sent as `(datatype, bytes)` stands
-    /// for: the stored value (what the viewer shows on hover) / `meter`
-    /// (1, or [`MASS_STEPS`] for a mass).
+    /// What the viewer shows on hover for pixel `k` of a tile sent as
+    /// `(datatype, bytes)` with `meter`: the stored value / meter.
     fn shown((d, b): &(ChannelDatatype, Vec<u8>), k: usize, meter: f64) -> f64 {
         let v = match d {
             ChannelDatatype::F32 => f32::from_le_bytes(b[4 * k..][..4].try_into().unwrap()) as f64,

@@ -771,7 +771,7 @@ impl RerunObserver {
         let layers = sim.layers();
         let water = |r: usize, c: usize| layers.is_level_set_water(r, c);
         let qmax = water_qmax(q, &water);
-        self.log_values(|v, rec| v.level_set(rec, sim));
+        self.log_values(|v, rec| v.level_set(rec, sim, qmax));
         self.log_rgba(
             paths::LEVEL_SET,
             &level_set_picture(q, &water, qmax),

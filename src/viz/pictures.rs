@@ -18,10 +18,9 @@
 //! colour), scaled by a static `Transform3D` so that it covers the map's
 //! extent exactly. It is drawn at [`overview_draw_order`]: under every
 //! picture tile, so wherever the tiles are drawn they cover it (the imagery
-//! tiles are opaque), and over the value layers (which are transparent:
-//! [`super::grids::VALUES_OPACITY`]). A picture that fits one tile (the
-//! built-in maps) is one tile and no overview: the same single PNG as
-//! before, at `PATH/tile_0_0`.
+//! tiles are opaque); the value layers are in a view of their own. A
+//! picture that fits one tile (the built-in maps) is one tile and no
+//! overview: the same single PNG as before, at `PATH/tile_0_0`.
 //!
 //! An update (the belief, the level set) re-encodes every tile, compares
 //! the PNG bytes with the ones last logged (the encoder is deterministic
@@ -50,8 +49,9 @@ pub const BELIEF_TILE_PX: usize = 512;
 pub const OVERVIEW_PX: usize = 2048;
 
 /// The draw order of the overview of a picture layer drawn at `draw` (0–4):
-/// between the value layers (−5 to −1) and every picture tile (0 and up),
-/// the overviews in their layers' order.
+/// under every picture tile (0 and up), the overviews in their layers'
+/// order (and above the value layers' −5 to −1, which are in a view of
+/// their own).
 ///
 /// ```
 /// use rhplan::viz::pictures::overview_draw_order;

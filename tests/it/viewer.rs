@@ -38,8 +38,8 @@ fn map_colours(png: &std::path::Path) -> MapColours {
 }
 
 /// The riverine map at 0.5 m: 3400 × 1200 cells, two picture tiles a layer
-/// (and an overview), 21 value tiles a layer. Before the value layers were
-/// made transparent, this map showed as a uniform teal rectangle (green
+/// (and an overview), 21 value tiles a layer. While the value layers were
+/// in the map view, this map showed as a uniform teal rectangle (green
 /// 0.001, cream 0.000, teal 0.580 of the view; the 1 m map, one tile:
 /// green 0.52, cream 0.27).
 #[test]
