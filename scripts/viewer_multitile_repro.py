@@ -24,9 +24,12 @@ not on the map's size or the tiles' kind. 1700 x 600 in 512 px picture
 tiles (8 + 8 value tiles) draws; the same with 256 px value tiles (8 + 21)
 is teal; so is 3400 x 1200 with raw `Image` picture tiles instead of PNGs,
 and with the values as opaque single-channel `Image`s (grey). With the
-values as single-channel `Image`s of opacity 0 (`--transparent-values`,
-what rhplan logs since), the picture is drawn: (120, 136, 0), and an
-overview image under the tiles stays covered by them.
+values as single-channel `Image`s of opacity 0 (`--transparent-values`),
+the picture is drawn here, (120, 136, 0), and an overview image under the
+tiles stays covered by them; but on rhplan's 50 M-cell map such
+transparent value tiles still blanked the level set's tiles where they
+had been logged again. rhplan shows the value layers in a view of their
+own since ("Values"), and its map view holds none.
 
 Usage: python3 scripts/viewer_multitile_repro.py W H T [--hide-values] [--transparent-values]
 (with rerun-sdk==0.36.3; it starts `rerun --headless` on port 9990).
