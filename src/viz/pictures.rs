@@ -113,11 +113,14 @@ impl Overview {
             p[..channels].copy_from_slice(&raw[(y * width + x) * channels..][..channels]);
             p
         };
+        use rayon::prelude::*;
         let mut out = vec![0; self.width * self.height * channels];
-        for (b, px) in out.chunks_exact_mut(channels).enumerate() {
-            let (ox, oy) = (b % self.width, b / self.width);
-            self.block(ox, oy, width, height, channels, &pixel, px);
-        }
+        let rows = out.par_chunks_exact_mut(self.width * channels).enumerate();
+        rows.for_each(|(oy, row)| {
+            for (ox, px) in row.chunks_exact_mut(channels).enumerate() {
+                self.block(ox, oy, width, height, channels, &pixel, px);
+            }
+        });
         out
     }
 
@@ -359,16 +362,20 @@ impl Picture {
             self.path
         );
         self.place(rec)?;
-        let mut logged = 0;
-        for k in 0..self.tiles.len() {
-            let t = self.tiles[k];
-            let png = png(
-                &crop(raw, self.width, channels, &t),
+        let width = self.width;
+        let pngs = encode_tiles(&self.tiles, |_, t| {
+            Some(png(
+                &crop(raw, width, channels, t),
                 t.w as u32,
                 t.h as u32,
                 color,
-            );
-            logged += usize::from(self.log_tile(rec, k, png, static_)?);
+            ))
+        });
+        let mut logged = 0;
+        for (k, png) in pngs.into_iter().enumerate() {
+            if let Some(png) = png {
+                logged += usize::from(self.log_tile(rec, k, png, static_)?);
+            }
         }
         if let (Some(o), true) = (self.overview, logged > 0) {
             let small = o.downsample(raw, self.width, self.height, channels);
@@ -397,23 +404,26 @@ impl Picture {
     pub fn log_tiles(
         &mut self,
         rec: &rerun::RecordingStream,
-        tile: impl Fn(&Tile) -> Vec<u8>,
-        pixel: &impl Fn(usize, usize) -> [u8; 4],
+        tile: impl Fn(&Tile) -> Vec<u8> + Sync,
+        pixel: &(impl Fn(usize, usize) -> [u8; 4] + Sync),
         within: Option<[usize; 4]>,
         static_: bool,
         overview_due: bool,
     ) -> rerun::RecordingStreamResult<usize> {
         self.place(rec)?;
         let color = ExtendedColorType::Rgba8;
-        let mut logged = 0;
-        for k in 0..self.tiles.len() {
-            let t = self.tiles[k];
-            if self.last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
-                continue;
+        let last = &self.last;
+        let pngs = encode_tiles(&self.tiles, |k, t| {
+            if last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
+                return None;
             }
-            let raw = tile(&t);
-            let png = png(&raw, t.w as u32, t.h as u32, color);
-            logged += usize::from(self.log_tile(rec, k, png, static_)?);
+            Some(png(&tile(t), t.w as u32, t.h as u32, color))
+        });
+        let mut logged = 0;
+        for (k, png) in pngs.into_iter().enumerate() {
+            if let Some(png) = png {
+                logged += usize::from(self.log_tile(rec, k, png, static_)?);
+            }
         }
         if let (Some(o), true) = (self.overview, logged > 0 || self.overview_pending) {
             let (w, h) = (self.width, self.height);
@@ -433,12 +443,13 @@ impl Picture {
                 _ => [0, 0, o.width, o.height],
             };
             if logged > 0 {
-                for oy in by0..by1 {
+                use rayon::prelude::*;
+                let rows = small.par_chunks_exact_mut(o.width * 4).enumerate();
+                rows.skip(by0).take(by1 - by0).for_each(|(oy, row)| {
                     for ox in bx0..bx1 {
-                        let out = &mut small[(oy * o.width + ox) * 4..][..4];
-                        o.block(ox, oy, w, h, 4, pixel, out);
+                        o.block(ox, oy, w, h, 4, pixel, &mut row[ox * 4..][..4]);
                     }
-                }
+                });
             }
             let logged_overview = if overview_due || first {
                 self.overview_pending = false;
@@ -452,6 +463,27 @@ impl Picture {
         }
         Ok(logged)
     }
+}
+
+/// `encode(k, tile)` for every tile `k` (the PNG to compare and log, or
+/// `None` to skip it), the tiles shared out over the rayon pool: building
+/// and encoding a tile is the whole cost of logging a picture, and each
+/// tile is independent. The results come back in tile order, so what is
+/// logged (and its order) is what a serial loop logs.
+fn encode_tiles(
+    tiles: &[Tile],
+    encode: impl Fn(usize, &Tile) -> Option<Vec<u8>> + Sync,
+) -> Vec<Option<Vec<u8>>> {
+    use rayon::prelude::*;
+    // One tile a task: a tile is 0.25–4 M pixels, far above rayon's
+    // per-task cost, and at most a few raw tiles are in flight at once
+    // (one per thread), each dropped once encoded.
+    tiles
+        .par_iter()
+        .enumerate()
+        .with_max_len(1)
+        .map(|(k, t)| encode(k, t))
+        .collect()
 }
 
 fn log_png(
