@@ -822,18 +822,16 @@ impl Simulation {
         ) else {
             return true;
         };
-        let reach_set = self.layers.water_component(goal);
         let h = q.cell();
-        let reach = ((self.setup.cost.inflate + 2.0 * h) / h).ceil() as isize;
-        for dr in -reach..=reach {
-            for dc in -reach..=reach {
-                let (r, c) = (r0 as isize + dr, c0 as isize + dc);
-                if q.contains(r, c) && *reach_set.get(r as usize, c as usize) {
-                    return false;
-                }
-            }
-        }
-        true
+        let reach = ((self.setup.cost.inflate + 2.0 * h) / h).ceil() as usize;
+        let near = [
+            r0.saturating_sub(reach),
+            (r0 + reach).min(q.rows() - 1),
+            c0.saturating_sub(reach),
+            (c0 + reach).min(q.cols() - 1),
+        ];
+        let water = |r: usize, c: usize| self.layers.is_level_set_water(r, c);
+        !water_joins(q.rows(), q.cols(), water, goal, near)
     }
 
     /// Records every evaluation of the optimizer's searches in each plan's
@@ -1055,6 +1053,63 @@ pub(crate) fn level_set_of(layers: &Layers, goal: Pos) -> LevelSet {
     }
 }
 
+/// True when a 4-connected path of `water` cells (of a `rows` × `cols`
+/// grid) joins the cell `from` to a cell of the box `near` (rows
+/// `near[0]..=near[1]`, columns `near[2]..=near[3]`, inside the grid): the
+/// box meets the water component of `from` (empty when `from` is not
+/// water), as a flood fill of that whole component would tell.
+///
+/// The search is best-first, the cell nearest the box (rows plus columns
+/// to go) expanded first, and stops at the box: on a river it follows the
+/// water towards the vessel instead of filling every water cell of the map
+/// (50 M cells at 1/7 m), and it marks cells in a bit set (1 bit a cell,
+/// not a byte). Only a box the water does not reach costs the whole
+/// component.
+fn water_joins(
+    rows: usize,
+    cols: usize,
+    water: impl Fn(usize, usize) -> bool,
+    from: (usize, usize),
+    near: [usize; 4],
+) -> bool {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let [r_lo, r_hi, c_lo, c_hi] = near;
+    let to_go = |r: usize, c: usize| {
+        (r_lo.saturating_sub(r) + r.saturating_sub(r_hi))
+            + (c_lo.saturating_sub(c) + c.saturating_sub(c_hi))
+    };
+    if !water(from.0, from.1) {
+        return false;
+    }
+    let mut seen = vec![0u64; (rows * cols).div_ceil(64)];
+    let mut mark = |k: usize| {
+        let (w, b) = (k / 64, 1u64 << (k % 64));
+        let new = seen[w] & b == 0;
+        seen[w] |= b;
+        new
+    };
+    mark(from.0 * cols + from.1);
+    let mut heap = BinaryHeap::from([Reverse((to_go(from.0, from.1), from.0, from.1))]);
+    while let Some(Reverse((d, r, c))) = heap.pop() {
+        if d == 0 {
+            return true;
+        }
+        let around = [
+            (r > 0).then(|| (r - 1, c)),
+            (r + 1 < rows).then_some((r + 1, c)),
+            (c > 0).then(|| (r, c - 1)),
+            (c + 1 < cols).then_some((r, c + 1)),
+        ];
+        for (nr, nc) in around.into_iter().flatten() {
+            if mark(nr * cols + nc) && water(nr, nc) {
+                heap.push(Reverse((to_go(nr, nc), nr, nc)));
+            }
+        }
+    }
+    false
+}
+
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -1257,5 +1312,56 @@ mod tests {
         assert_eq!(percentile(&v, 0.5), 50.0);
         assert_eq!(percentile(&v, 0.99), 99.0);
         assert_eq!(percentile(&[], 0.5), 0.0);
+    }
+
+    #[test]
+    fn water_joins_is_the_flood_fill_of_the_goals_water() {
+        // Random maps of water and land (a few densities, so some boxes are
+        // cut off and some are not), random starts and boxes: the answer of
+        // a whole flood fill from the start.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move |n: usize| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % n as u64) as usize
+        };
+        let (mut joined, mut apart) = (0, 0);
+        for round in 0..400 {
+            let (rows, cols) = (1 + next(40), 1 + next(40));
+            let land_pct = [30, 40, 45, 55][round % 4];
+            let wet: Vec<bool> = (0..rows * cols).map(|_| next(100) >= land_pct).collect();
+            let water = |r: usize, c: usize| wet[r * cols + c];
+            let from = (next(rows), next(cols));
+            let (ra, rb, ca, cb) = (next(rows), next(rows), next(cols), next(cols));
+            let near = [ra.min(rb), ra.max(rb), ca.min(cb), ca.max(cb)];
+            let mut seen = vec![false; rows * cols];
+            let mut stack = Vec::new();
+            if water(from.0, from.1) {
+                seen[from.0 * cols + from.1] = true;
+                stack.push(from);
+            }
+            let g = Grid::new(rows, cols, 1.0, false);
+            while let Some((r, c)) = stack.pop() {
+                for (nr, nc) in g.neighbours4(r, c) {
+                    if !seen[nr * cols + nc] && water(nr, nc) {
+                        seen[nr * cols + nc] = true;
+                        stack.push((nr, nc));
+                    }
+                }
+            }
+            let want = (near[0]..=near[1]).any(|r| (near[2]..=near[3]).any(|c| seen[r * cols + c]));
+            assert_eq!(
+                water_joins(rows, cols, water, from, near),
+                want,
+                "round {round}: {rows}×{cols}, from {from:?}, box {near:?}"
+            );
+            if want {
+                joined += 1;
+            } else {
+                apart += 1;
+            }
+        }
+        assert!(joined > 50 && apart > 50, "{joined} joined, {apart} apart");
     }
 }
