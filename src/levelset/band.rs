@@ -209,6 +209,18 @@ impl Default for Band {
 }
 
 impl Band {
+    /// Every entry of the band (stale ones included), in no order.
+    pub(super) fn into_keys(self) -> Vec<BandKey> {
+        let mut keys = self.near;
+        keys.extend(self.below.into_iter().map(|r| r.0));
+        for rung in self.rungs {
+            keys.extend(rung.buckets.into_iter().flatten());
+        }
+        keys.extend(self.overflow);
+        keys.extend(self.far.into_values().flatten());
+        keys
+    }
+
     /// Inserts `key`, of value `q`, where its value belongs.
     #[inline(always)]
     pub(super) fn push(&mut self, key: BandKey, q: f64) {

@@ -74,6 +74,141 @@ fn accepted_or_inf(v: f64) -> f64 {
     }
 }
 
+/// The marcher's two per-cell arrays as its inner loop reads and writes
+/// them: owned by the one marcher ([`Owned`]), or shared by the marchers of
+/// the parts of the grid that [`Marcher::split`] marches in parallel
+/// ([`Shared`]).
+pub(super) trait Cells {
+    /// The value entry of padded cell `k`.
+    fn v(&self, k: usize) -> f64;
+    /// Sets the value entry of `k`.
+    fn set_v(&mut self, k: usize, v: f64);
+    /// The state byte of `k`.
+    fn s(&self, k: usize) -> u8;
+    /// Sets the state byte of `k`.
+    fn set_s(&mut self, k: usize, s: u8);
+    /// Sets the bit `up` in the state byte of `k`, a 4-neighbour of a cell
+    /// just accepted. Only the bits of a cell not accepted are ever read,
+    /// so [`Shared`] leaves accepted and blocked cells alone (another part
+    /// may be next to them).
+    fn mark(&mut self, k: usize, up: u8);
+    /// The start of the value array (for prefetch hints).
+    fn value_ptr(&self) -> *const f64;
+    /// The start of the state array (for prefetch hints).
+    fn state_ptr(&self) -> *const u8;
+}
+
+/// The arrays of the one marcher.
+pub(super) struct Owned {
+    value: Vec<f64>,
+    state: Vec<u8>,
+}
+
+impl Cells for Owned {
+    #[inline(always)]
+    fn v(&self, k: usize) -> f64 {
+        self.value[k]
+    }
+    #[inline(always)]
+    fn set_v(&mut self, k: usize, v: f64) {
+        self.value[k] = v;
+    }
+    #[inline(always)]
+    fn s(&self, k: usize) -> u8 {
+        self.state[k]
+    }
+    #[inline(always)]
+    fn set_s(&mut self, k: usize, s: u8) {
+        self.state[k] = s;
+    }
+    #[inline(always)]
+    fn mark(&mut self, k: usize, up: u8) {
+        self.state[k] |= up;
+    }
+    #[inline(always)]
+    fn value_ptr(&self) -> *const f64 {
+        self.value.as_ptr()
+    }
+    #[inline(always)]
+    fn state_ptr(&self) -> *const u8 {
+        self.state.as_ptr()
+    }
+}
+
+/// A view of [`Owned`]'s arrays held by the marcher of one part of the
+/// grid while [`Marcher::split`] marches the parts in parallel.
+///
+/// The parts are unions of the components that the cells not accepted at
+/// the split make when cells two apart along an axis count as joined (the
+/// stencil's reach). A part's marcher writes only cells of its part (it
+/// accepts them, relaxes them, marks them; [`Cells::mark`] skips the
+/// accepted and blocked neighbours, whose bytes are never read) and reads
+/// only cells of its part and cells accepted before the split (which no
+/// one writes any more): no cell is written by one thread while another
+/// reads or writes it. Indices are checked against the arrays' length.
+pub(super) struct Shared<'m> {
+    value: *mut f64,
+    state: *mut u8,
+    len: usize,
+    _arrays: std::marker::PhantomData<&'m mut Owned>,
+}
+
+// SAFETY: see `Shared`: the parts' marchers touch disjoint cells (and
+// read only cells that nobody writes), so moving one to another thread
+// creates no data race; the arrays outlive every view (`'m`).
+unsafe impl Send for Shared<'_> {}
+
+impl Cells for Shared<'_> {
+    #[inline(always)]
+    fn v(&self, k: usize) -> f64 {
+        assert!(k < self.len);
+        // SAFETY: in bounds, and no other thread writes `k` (see `Shared`).
+        unsafe { *self.value.add(k) }
+    }
+    #[inline(always)]
+    fn set_v(&mut self, k: usize, v: f64) {
+        assert!(k < self.len);
+        // SAFETY: in bounds, and `k` is a cell of this part (see `Shared`).
+        unsafe { *self.value.add(k) = v }
+    }
+    #[inline(always)]
+    fn s(&self, k: usize) -> u8 {
+        assert!(k < self.len);
+        // SAFETY: in bounds, and no other thread writes `k` (see `Shared`).
+        unsafe { *self.state.add(k) }
+    }
+    #[inline(always)]
+    fn set_s(&mut self, k: usize, s: u8) {
+        assert!(k < self.len);
+        // SAFETY: in bounds, and `k` is a cell of this part (see `Shared`).
+        unsafe { *self.state.add(k) = s }
+    }
+    #[inline(always)]
+    fn mark(&mut self, k: usize, up: u8) {
+        let s = self.s(k);
+        if s & STATE_MASK < ACCEPTED {
+            self.set_s(k, s | up);
+        }
+    }
+    #[inline(always)]
+    fn value_ptr(&self) -> *const f64 {
+        self.value
+    }
+    #[inline(always)]
+    fn state_ptr(&self) -> *const u8 {
+        self.state
+    }
+}
+
+/// How many marches [`Marcher::split`] has split into parallel parts (for
+/// the tests, which check that they exercise it).
+#[cfg(test)]
+pub(super) static SPLITS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Grids smaller than this are always marched by one thread: the split's
+/// flood fill and the threads cost more than they save there.
+const SPLIT_MIN_CELLS: usize = 1 << 20;
+
 /// The fast-marching state, on grids padded with [`PAD`] rings of ghost
 /// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
 /// with `+∞` in `value`, so they are never upwind and never updated.
@@ -92,7 +227,7 @@ fn accepted_or_inf(v: f64) -> f64 {
 /// and only the latest one is live. A cell is relaxed at most once per
 /// accepted 4-neighbour, so it gets at most 4 entries and the count mod 4
 /// ([`PUSH_BITS`](super::band::PUSH_BITS)) tells them apart.
-pub(super) struct Marcher<'a, S: Field> {
+pub(super) struct Marcher<'a, S: Field, C: Cells = Owned> {
     /// The slowness (unpadded), for the source initialization.
     slowness: &'a S,
     /// Cell side in meters (a non-negative finite number, never −0).
@@ -101,16 +236,15 @@ pub(super) struct Marcher<'a, S: Field> {
     order: Order,
     /// Row stride of the padded grids.
     width: usize,
-    /// Per padded cell: Q if Accepted, `−F h` if Far or Trial, `+∞` if
-    /// Blocked.
-    value: Vec<f64>,
-    /// Per padded cell: the state (Far / Trial / Accepted / Blocked) in the
-    /// [`STATE_MASK`] bits, the number of entries pushed (mod 4) above them,
-    /// and in the top four bits which 4-neighbours are accepted
-    /// ([`UP_S`], [`UP_N`], [`UP_W`], [`UP_E`]). Those bits are set before a
-    /// neighbour's relaxation reads them, so the stencil of a non-accepted
-    /// cell reads exactly the accepted neighbours and nothing else.
-    state: Vec<u8>,
+    /// Per padded cell, `value`: Q if Accepted, `−F h` if Far or Trial,
+    /// `+∞` if Blocked; and `state`: the state (Far / Trial / Accepted /
+    /// Blocked) in the [`STATE_MASK`] bits, the number of entries pushed
+    /// (mod 4) above them, and in the top four bits which 4-neighbours are
+    /// accepted ([`UP_S`], [`UP_N`], [`UP_W`], [`UP_E`]). Those bits are set
+    /// before a neighbour's relaxation reads them, so the stencil of a
+    /// non-accepted cell reads exactly the accepted neighbours and nothing
+    /// else.
+    cells: C,
     /// The narrow band.
     band: Band,
     /// Number of passable cells.
@@ -125,12 +259,19 @@ pub(super) struct Marcher<'a, S: Field> {
     /// exactly when its key is smaller, which [`fast_marching_repair`](super::repair::fast_marching_repair)
     /// relies on.
     monotone: bool,
+    /// `−F h` of the costliest passable cells when the grid has cells of
+    /// more than one step cost and at least [`Marcher::split`]'s minimum
+    /// size, NaN otherwise: the first of those cells to be accepted (on a
+    /// river, the front leaving the water for the land) is where the march
+    /// tries to split into parts.
+    split_at: f64,
 }
 
-impl<'a, S: Field> Marcher<'a, S> {
+impl<'a, S: Field + Sync> Marcher<'a, S> {
     /// A marcher over `slowness` with every passable cell Far at `Q = +∞`
-    /// and every other cell (obstacles and ghosts) Blocked.
-    fn new(slowness: &'a S, order: Order) -> Self {
+    /// and every other cell (obstacles and ghosts) Blocked, that may split
+    /// into parts marched in parallel on grids of `split_min` cells or more.
+    fn new(slowness: &'a S, order: Order, split_min: usize) -> Self {
         let (rows, cols) = (slowness.rows(), slowness.cols());
         // `+ 0.0` turns a cell size of −0 into +0, so that −F h ≤ −0.
         let h = slowness.cell() + 0.0;
@@ -145,6 +286,7 @@ impl<'a, S: Field> Marcher<'a, S> {
             state.resize(state.len() + count, BLOCKED);
         };
         let mut passable_cells = 0;
+        let (mut fh_min, mut fh_max) = (f64::INFINITY, f64::NEG_INFINITY);
         ghosts(&mut value, &mut state, PAD * width + PAD);
         for i in 0..rows {
             let start = value.len();
@@ -156,30 +298,36 @@ impl<'a, S: Field> Marcher<'a, S> {
                 if passable(f) {
                     // `+ 0.0` turns −0 (a slowness of −0) into +0, so that
                     // the cell reads as not accepted (−F h ≤ −0).
-                    *v = -(f * h + 0.0);
+                    let fh = f * h + 0.0;
+                    *v = -fh;
                     *s = FAR;
                     passable_cells += 1;
+                    fh_min = fh_min.min(fh);
+                    fh_max = fh_max.max(fh);
                 }
             }
             ghosts(&mut value, &mut state, 2 * PAD);
         }
         let rest = n - value.len();
         ghosts(&mut value, &mut state, rest);
+        let split = rows * cols >= split_min && fh_min < fh_max;
         Self {
             slowness,
             h,
             order,
             width,
-            value,
-            state,
+            cells: Owned { value, state },
             passable: passable_cells,
             reached: 0,
             band: Band::default(),
             last: BandKey(0),
             monotone: true,
+            split_at: if split { -fh_max } else { f64::NAN },
         }
     }
+}
 
+impl<S: Field, C: Cells> Marcher<'_, S, C> {
     /// Padded index of grid cell `(i, j)`.
     #[inline]
     fn pidx(&self, i: usize, j: usize) -> usize {
@@ -190,9 +338,9 @@ impl<'a, S: Field> Marcher<'a, S> {
     #[inline]
     fn accept(&mut self, k: usize, q: f64) {
         // Only the source can be accepted while Blocked.
-        self.reached += usize::from(self.state[k] != BLOCKED);
-        self.value[k] = q;
-        self.state[k] = ACCEPTED;
+        self.reached += usize::from(self.cells.s(k) != BLOCKED);
+        self.cells.set_v(k, q);
+        self.cells.set_s(k, ACCEPTED);
     }
 
     /// Records in the state bytes of the 4-neighbours of `k` that `k` is
@@ -200,12 +348,14 @@ impl<'a, S: Field> Marcher<'a, S> {
     #[inline]
     fn mark_neighbours(&mut self, k: usize) {
         let w = self.width;
-        self.state[k - w] |= UP_N;
-        self.state[k + w] |= UP_S;
-        self.state[k - 1] |= UP_E;
-        self.state[k + 1] |= UP_W;
+        self.cells.mark(k - w, UP_N);
+        self.cells.mark(k + w, UP_S);
+        self.cells.mark(k - 1, UP_E);
+        self.cells.mark(k + 1, UP_W);
     }
+}
 
+impl<S: Field + Sync> Marcher<'_, S> {
     /// Accepts the source and the disc of radius [`SOURCE_INIT_RADIUS`]
     /// around it at their exact distance, then seeds the band around them.
     ///
@@ -246,7 +396,7 @@ impl<'a, S: Field> Marcher<'a, S> {
             for i in i_range.clone() {
                 for j in j_range.clone() {
                     let k = self.pidx(i, j);
-                    if self.state[k] & STATE_MASK == ACCEPTED {
+                    if self.cells.s(k) & STATE_MASK == ACCEPTED {
                         pass(self, k);
                     }
                 }
@@ -263,21 +413,195 @@ impl<'a, S: Field> Marcher<'a, S> {
         (i0..=i1).all(|i| (j0..=j1).all(|j| self.slowness.at(i * cols + j) == f))
     }
 
-    /// Pops the band until it is empty, accepting the smallest cell each time.
+    /// Pops the band until it is empty, accepting the smallest cell each
+    /// time; split into parts marched in parallel where that pays
+    /// ([`Marcher::split`]).
     fn run(&mut self) {
+        if self.run_until(self.split_at) && !self.split() {
+            self.run_until(f64::NAN);
+        }
+    }
+
+    /// At the first acceptance of a cell of the costliest step cost (the
+    /// band holds the cell again, unaccepted): if the cells not accepted
+    /// make more than one part (cells two apart along an axis joined, the
+    /// stencil's reach), and the largest part is below 7/8 of them, marches
+    /// the parts in parallel to the end and returns true; else leaves the
+    /// band as it was (its live entries) and returns false.
+    ///
+    /// The result is the serial march's, bit for bit. A cell's value is its
+    /// candidate at its last relaxation, which reads only cells of its part
+    /// and cells accepted before the split (the parts are closed under the
+    /// stencil's reach), and the cells of a part are relaxed and accepted in
+    /// the order of their keys in either march: the serial march pops the
+    /// smallest entry of the band, which holds each part's entries, and an
+    /// entry of a part is pushed only when a cell of the same part is
+    /// accepted. So each part's sequence of pops is the same alone as
+    /// interleaved with the others (and the march is monotone when every
+    /// part's sequence is, from the last key popped before the split).
+    fn split(&mut self) -> bool {
+        let threads = rayon::current_num_threads();
+        let band = std::mem::take(&mut self.band);
+        let state = &self.cells.state;
+        let live =
+            |key: BandKey| state[key.idx()] & ENTRY_MASK == TRIAL | (key.pushes() << PUSH_SHIFT);
+        let keys: Vec<BandKey> = band.into_keys().into_iter().filter(|&k| live(k)).collect();
+        let (part_of, parts) = if threads >= 2 {
+            self.parts(&keys, threads)
+        } else {
+            (Vec::new(), 0)
+        };
+        #[cfg(test)]
+        SPLITS.fetch_add(
+            usize::from(parts >= 2),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        if parts < 2 {
+            for key in keys {
+                self.band.push(key, key.q());
+            }
+            return false;
+        }
+        let mut bands: Vec<Band> = (0..parts).map(|_| Band::default()).collect();
+        for (key, &p) in keys.iter().zip(&part_of) {
+            bands[p].push(*key, key.q());
+        }
+        let len = self.cells.value.len();
+        assert_eq!(len, self.cells.state.len());
+        let (value, state) = (self.cells.value.as_mut_ptr(), self.cells.state.as_mut_ptr());
+        let marchers: Vec<Marcher<'_, S, Shared<'_>>> = bands
+            .into_iter()
+            .map(|band| Marcher {
+                slowness: self.slowness,
+                h: self.h,
+                order: self.order,
+                width: self.width,
+                cells: Shared {
+                    value,
+                    state,
+                    len,
+                    _arrays: std::marker::PhantomData,
+                },
+                band,
+                passable: 0,
+                reached: 0,
+                last: self.last,
+                monotone: true,
+                split_at: f64::NAN,
+            })
+            .collect();
+        use rayon::prelude::*;
+        let done: Vec<(usize, bool)> = marchers
+            .into_par_iter()
+            .with_max_len(1)
+            .map(|mut m| {
+                m.run_until(f64::NAN);
+                (m.reached, m.monotone)
+            })
+            .collect();
+        for (reached, monotone) in done {
+            self.reached += reached;
+            self.monotone &= monotone;
+        }
+        true
+    }
+
+    /// The part (of at most `threads`) of each of `keys` (the live band
+    /// entries, one per Trial cell), and how many parts there are: the
+    /// components of the cells not accepted (joined to the cells one and
+    /// two away along each axis), found by flood fills from the entries'
+    /// cells, shared out largest first, each to the part with the fewest
+    /// cells so far. One part (nothing gained) when the largest part would
+    /// hold 7/8 of the cells or more.
+    fn parts(&self, keys: &[BandKey], threads: usize) -> (Vec<usize>, usize) {
+        let state = &self.cells.state;
+        let open = |k: usize| state[k] & STATE_MASK < ACCEPTED;
+        let mut seen = vec![0u64; state.len().div_ceil(64)];
+        let slot: std::collections::HashMap<usize, usize> =
+            keys.iter().enumerate().map(|(i, k)| (k.idx(), i)).collect();
+        let mut comp_of = vec![usize::MAX; keys.len()];
+        let mut sizes: Vec<usize> = Vec::new();
+        let mut queue = std::collections::VecDeque::new();
+        let w = self.width;
+        for (i, key) in keys.iter().enumerate() {
+            if comp_of[i] != usize::MAX {
+                continue;
+            }
+            let c = sizes.len();
+            let mut size = 0usize;
+            let start = key.idx();
+            seen[start / 64] |= 1 << (start % 64);
+            queue.push_back(start);
+            while let Some(u) = queue.pop_front() {
+                size += 1;
+                if state[u] & STATE_MASK == TRIAL {
+                    if let Some(&j) = slot.get(&u) {
+                        comp_of[j] = c;
+                    }
+                }
+                // Grid cells only: PAD = 2 rings of ghosts (Blocked) keep
+                // every step inside the arrays.
+                for v in [
+                    u - 2 * w,
+                    u - w,
+                    u - 2,
+                    u - 1,
+                    u + 1,
+                    u + 2,
+                    u + w,
+                    u + 2 * w,
+                ] {
+                    let (word, bit) = (v / 64, 1u64 << (v % 64));
+                    if seen[word] & bit == 0 && open(v) {
+                        seen[word] |= bit;
+                        queue.push_back(v);
+                    }
+                }
+            }
+            sizes.push(size);
+        }
+        let total: usize = sizes.iter().sum();
+        let mut order: Vec<usize> = (0..sizes.len()).collect();
+        order.sort_by_key(|&c| (std::cmp::Reverse(sizes[c]), c));
+        let mut load = vec![0usize; threads.min(sizes.len())];
+        let mut part_of_comp = vec![0; sizes.len()];
+        for c in order {
+            let p = (0..load.len()).min_by_key(|&p| (load[p], p)).unwrap_or(0);
+            part_of_comp[c] = p;
+            load[p] += sizes[c];
+        }
+        let largest = load.iter().copied().max().unwrap_or(0);
+        if load.len() < 2 || largest * 8 >= total * 7 {
+            return (Vec::new(), 1);
+        }
+        let part_of = comp_of.iter().map(|&c| part_of_comp[c]).collect();
+        (part_of, load.len())
+    }
+}
+
+impl<S: Field, C: Cells> Marcher<'_, S, C> {
+    /// Pops the band until it is empty, accepting the smallest cell each
+    /// time, or until the cell of the next entry to accept holds `stop`
+    /// (`−F h`: the first cell of that step cost; NaN: never), which is
+    /// then left in the band; true when stopped there.
+    fn run_until(&mut self, stop: f64) -> bool {
         loop {
             // Lazy deletion: an entry is stale when its cell has been
             // accepted or pushed again since (the state byte has moved on).
-            let state = &self.state;
+            let cells = &self.cells;
             let live = |key: BandKey| {
-                state[key.idx()] & ENTRY_MASK == TRIAL | (key.pushes() << PUSH_SHIFT)
+                cells.s(key.idx()) & ENTRY_MASK == TRIAL | (key.pushes() << PUSH_SHIFT)
             };
             let Some(key) = self.band.pop(live) else {
-                break;
+                return false;
             };
             let k = key.idx();
             if !live(key) {
                 continue;
+            }
+            if self.cells.v(k) == stop {
+                self.band.push(key, key.q());
+                return true;
             }
             if let Some(next) = self.band.ahead(PREFETCH_AHEAD) {
                 self.prefetch(next.idx());
@@ -297,12 +621,13 @@ impl<'a, S: Field> Marcher<'a, S> {
     #[inline(always)]
     fn prefetch(&self, k: usize) {
         let w = self.width;
-        prefetch_line(self.state.as_ptr().wrapping_add(k - w));
-        prefetch_line(self.state.as_ptr().wrapping_add(k));
-        prefetch_line(self.state.as_ptr().wrapping_add(k + w));
-        prefetch_line(self.value.as_ptr().wrapping_add(k - w));
-        prefetch_line(self.value.as_ptr().wrapping_add(k));
-        prefetch_line(self.value.as_ptr().wrapping_add(k + w));
+        let (state, value) = (self.cells.state_ptr(), self.cells.value_ptr());
+        prefetch_line(state.wrapping_add(k - w));
+        prefetch_line(state.wrapping_add(k));
+        prefetch_line(state.wrapping_add(k + w));
+        prefetch_line(value.wrapping_add(k - w));
+        prefetch_line(value.wrapping_add(k));
+        prefetch_line(value.wrapping_add(k + w));
     }
 
     /// Marks the accepted `k` in its 4-neighbours and recomputes their
@@ -325,18 +650,19 @@ impl<'a, S: Field> Marcher<'a, S> {
     /// `+∞` (or NaN) is left Far, as it can never be accepted.
     #[inline]
     fn relax(&mut self, k: usize, up: u8) {
-        let s = self.state[k] | up;
+        let s = self.cells.s(k) | up;
         let st = s & STATE_MASK;
         if st >= ACCEPTED {
             return;
         }
-        self.state[k] = s;
+        self.cells.set_s(k, s);
         let c = self.candidate(k, s);
         if st == FAR && (c.is_nan() || c == f64::INFINITY) {
             return;
         }
         let pushes = ((s >> PUSH_SHIFT) + 1) & 0b11;
-        self.state[k] = (s & !ENTRY_MASK) | TRIAL | (pushes << PUSH_SHIFT);
+        self.cells
+            .set_s(k, (s & !ENTRY_MASK) | TRIAL | (pushes << PUSH_SHIFT));
         self.band.push(BandKey::new(c, k, pushes), c);
     }
 
@@ -347,7 +673,7 @@ impl<'a, S: Field> Marcher<'a, S> {
     /// cells are read (a ghost cell stands in for the others).
     #[inline(always)]
     fn axis_upwind(&self, k: usize, stride: usize, minus: bool, plus: bool) -> (f64, f64) {
-        let at = |on: bool, i: usize| self.value[if on { i } else { ABSENT }];
+        let at = |on: bool, i: usize| self.cells.v(if on { i } else { ABSENT });
         let (q_minus, q_plus) = (at(minus, k - stride), at(plus, k + stride));
         if q_minus <= q_plus {
             (q_minus, accepted_or_inf(at(minus, k - 2 * stride)))
@@ -364,7 +690,7 @@ impl<'a, S: Field> Marcher<'a, S> {
     /// `min(Q_x, Q_y) + F h`. The result is never below an upwind neighbour.
     #[inline]
     fn candidate(&self, k: usize, s: u8) -> f64 {
-        let fh = -self.value[k];
+        let fh = -self.cells.v(k);
         let fho = FhOver::new(fh);
         let up = s & (UP_S | UP_N | UP_W | UP_E);
         if up.is_power_of_two() {
@@ -377,9 +703,9 @@ impl<'a, S: Field> Marcher<'a, S> {
                 UP_W => (k - 1, k - 2),
                 _ => (k + 1, k + 2),
             };
-            let q1 = self.value[first];
+            let q1 = self.cells.v(first);
             let term = match self.order {
-                Order::Second => AxisTerm::second(q1, accepted_or_inf(self.value[behind])),
+                Order::Second => AxisTerm::second(q1, accepted_or_inf(self.cells.v(behind))),
                 Order::First => AxisTerm::first(q1),
             };
             return (term.v + fho.over(term.a)).max(q1);
@@ -388,17 +714,19 @@ impl<'a, S: Field> Marcher<'a, S> {
         let east = self.axis_upwind(k, 1, s & UP_W != 0, s & UP_E != 0);
         two_axis_update(self.order, north, east, fh, fho)
     }
+}
 
+impl<S: Field + Sync> Marcher<'_, S> {
     /// The values of the grid cells, row-major: Q where accepted, `+∞`
     /// elsewhere. The padded `value` array is compacted in place (every
     /// cell moves to a lower index, read before anything is written over it)
     /// and reused, so no second grid is allocated.
     fn into_values(self) -> Vec<f64> {
         let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
-        let mut value = self.value;
+        let Owned { mut value, state } = self.cells;
         if self.reached < self.passable {
             // Cells cut off by obstacles still hold −F h.
-            for (v, &s) in value.iter_mut().zip(&self.state) {
+            for (v, &s) in value.iter_mut().zip(&state) {
                 if s & STATE_MASK < ACCEPTED {
                     *v = f64::INFINITY;
                 }
@@ -449,10 +777,22 @@ pub fn fast_marching(slowness: &Grid<f64>, source: (usize, usize), order: Order)
 /// [`fast_marching`], and whether the march accepted its cells in
 /// increasing (Q, index) order (see [`Marcher::monotone`]); `false` for the
 /// degenerate grids that are not marched.
-pub(super) fn march<S: Field>(
+pub(super) fn march<S: Field + Sync>(
     slowness: &S,
     source: (usize, usize),
     order: Order,
+) -> (Grid<f64>, bool) {
+    march_split(slowness, source, order, SPLIT_MIN_CELLS)
+}
+
+/// [`march`], split into parts marched in parallel (when it can be) on
+/// grids of `split_min` cells or more: the same bits whatever
+/// `split_min` (the tests split small grids to show it).
+pub(super) fn march_split<S: Field + Sync>(
+    slowness: &S,
+    source: (usize, usize),
+    order: Order,
+    split_min: usize,
 ) -> (Grid<f64>, bool) {
     let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
     if rows == 0 || cols == 0 {
@@ -464,7 +804,7 @@ pub(super) fn march<S: Field>(
         q.set(source.0, source.1, 0.0);
         return (q, false);
     }
-    let mut marcher = Marcher::new(slowness, order);
+    let mut marcher = Marcher::new(slowness, order, split_min);
     marcher.init_source(source);
     marcher.run();
     let monotone = marcher.monotone;

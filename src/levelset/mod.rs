@@ -225,7 +225,7 @@ impl LevelSet {
 
     /// The march of [`LevelSet::compute`] on any slowness field (the caller
     /// adds the record of the map when it was marched).
-    fn compute_on<S: Field>(slowness: &S, goal: Pos) -> LevelSet {
+    fn compute_on<S: Field + Sync>(slowness: &S, goal: Pos) -> LevelSet {
         let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
         if rows == 0 || cols == 0 {
             return Self::from_parts(Grid::new(rows, cols, h, f64::INFINITY), goal);

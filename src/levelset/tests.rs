@@ -532,6 +532,108 @@ fn same_bits(a: &Grid<f64>, b: &Grid<f64>) -> bool {
         .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
+/// A river map for the split tests: a band of water (slowness 1, with
+/// near-shore levels) across the grid from west to east, land above and
+/// below (`1e6 + 1`), and random islands, lakes, obstacles and bridges,
+/// so that the land the march reaches last makes one, two or several
+/// parts.
+fn river_map(rng: &mut Rng, rows: usize, cols: usize, h: f64) -> Grid<f64> {
+    let land = 1e6 + 1.0;
+    let mut g = Grid::new(rows, cols, h, land);
+    let mid = rows as f64 * (0.3 + 0.4 * unit(rng));
+    let half = 1.5 + unit(rng) * rows as f64 * 0.15;
+    let (amp, freq) = (unit(rng) * rows as f64 * 0.2, 0.02 + 0.2 * unit(rng));
+    for i in 0..rows {
+        for j in 0..cols {
+            let centre = mid + amp * (freq * j as f64).sin();
+            let d = (i as f64 - centre).abs();
+            if d < half {
+                g.set(i, j, if d + 1.0 >= half { 1e3 + 1.0 } else { 1.0 });
+            }
+        }
+    }
+    for _ in 0..below(rng, 6) {
+        let (ci, cj) = (below(rng, rows), below(rng, cols));
+        let rad = 1.0 + unit(rng) * 4.0;
+        let v = [land, 1.0, f64::INFINITY, 2.0, land * 2.0][below(rng, 5)];
+        for i in 0..rows {
+            for j in 0..cols {
+                let (di, dj) = (i as f64 - ci as f64, j as f64 - cj as f64);
+                if di * di + dj * dj <= rad * rad {
+                    g.set(i, j, v);
+                }
+            }
+        }
+    }
+    for _ in 0..below(rng, 4) {
+        // A water channel one cell wide across the land: the land on its
+        // two sides is two cells apart, within the stencil's reach.
+        let j = below(rng, cols);
+        let width = 1 + usize::from(below(rng, 3) == 0);
+        for i in 0..rows {
+            for jj in j..(j + width).min(cols) {
+                if *g.get(i, jj) == land {
+                    g.set(i, jj, 1.0);
+                }
+            }
+        }
+    }
+    if below(rng, 4) == 0 {
+        // A bridge of land across the river: the banks join.
+        let j = below(rng, cols);
+        for i in 0..rows {
+            g.set(i, j, land);
+        }
+    }
+    g
+}
+
+#[test]
+fn split_march_matches_the_serial_march_bit_for_bit() {
+    // River maps and the random maps of the other tests, both orders, 2
+    // and 3 threads: the march split into parts marched in parallel gives
+    // the serial march's Q and monotone flag exactly, and it does split
+    // on most of the river maps.
+    use std::sync::atomic::Ordering::Relaxed;
+    let rng = &mut seeded(4242);
+    let before = march::SPLITS.load(Relaxed);
+    let mut rivers = 0;
+    for case in 0..240 {
+        let (rows, cols) = (6 + below(rng, 60), 6 + below(rng, 90));
+        let h = [1.0, 0.5, 0.1][below(rng, 3)];
+        let g = if case % 4 == 3 {
+            random_map(rng, rows, cols, h)
+        } else {
+            rivers += 1;
+            river_map(rng, rows, cols, h)
+        };
+        let src = (below(rng, rows), below(rng, cols));
+        let order = [Order::First, Order::Second][below(rng, 2)];
+        let threads = 2 + below(rng, 2);
+        let (serial, serial_monotone) = march::march_split(&g, src, order, usize::MAX);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (split, split_monotone) = pool.install(|| march::march_split(&g, src, order, 0));
+        assert!(
+            same_bits(&serial, &split),
+            "case {case}: {rows}×{cols}, {order:?}"
+        );
+        assert_eq!(serial_monotone, split_monotone, "case {case}");
+        let classes = ClassGrid::of(&g);
+        if let Some(classes) = classes {
+            let (on_classes, _) = pool.install(|| march::march_split(&classes, src, order, 0));
+            assert!(same_bits(&serial, &on_classes), "case {case}: classes");
+        }
+    }
+    let splits = march::SPLITS.load(Relaxed) - before;
+    assert!(
+        splits * 2 > rivers,
+        "{splits} splits in {rivers} river maps"
+    );
+}
+
 #[test]
 fn repair_matches_the_full_march_bit_for_bit() {
     // Both orders, random maps and edits, chains of up to three edits;
