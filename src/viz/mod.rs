@@ -24,7 +24,7 @@ pub mod weigh;
 
 use std::sync::Arc;
 
-use image::{RgbImage, Rgba, RgbaImage};
+use image::{RgbImage, RgbaImage};
 use rerun::RecordingStream;
 
 use crate::config::{Assets, Scenario};
@@ -1511,11 +1511,11 @@ impl Properties {
 /// Land cells in `rgba`, the rest transparent; north-up picture.
 fn mask_picture(land: &Grid<bool>, rgba: [u8; 4]) -> RgbaImage {
     let rows = land.rows();
-    RgbaImage::from_fn(land.cols() as u32, rows as u32, |x, y| {
+    pictures::rgba_from_fn(land.cols() as u32, rows as u32, |x, y| {
         if *land.get(rows - 1 - y as usize, x as usize) {
-            Rgba(rgba)
+            rgba
         } else {
-            Rgba([0, 0, 0, 0])
+            [0, 0, 0, 0]
         }
     })
 }
@@ -1525,30 +1525,37 @@ const Q_CUT_OFF: f64 = 1e5;
 
 /// The largest cost-to-go over water that a route reaches without crossing
 /// land (pockets behind new shore are left out), at least 1.
-fn water_qmax(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> f64 {
+fn water_qmax(q: &Grid<f64>, water: &(dyn Fn(usize, usize) -> bool + Sync)) -> f64 {
+    use rayon::prelude::*;
+    // The maximum of the same values in any order: the same bits.
     (0..q.len())
+        .into_par_iter()
         .filter(|&k| {
             let (r, c) = q.rc(k);
             water(r, c) && q.data()[k] < Q_CUT_OFF
         })
         .map(|k| q.data()[k])
-        .fold(1.0f64, f64::max)
+        .reduce(|| 1.0f64, f64::max)
 }
 
 /// Q shaded as in the paper (lighter = smaller cost-to-go, up to `qmax`),
 /// iso-lines every 100 m; land is left transparent so the imagery shows;
 /// north-up picture.
-fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: f64) -> RgbaImage {
+fn level_set_picture(
+    q: &Grid<f64>,
+    water: &(dyn Fn(usize, usize) -> bool + Sync),
+    qmax: f64,
+) -> RgbaImage {
     let cap = Q_CUT_OFF;
     let rows = q.rows();
-    RgbaImage::from_fn(q.cols() as u32, rows as u32, |x, y| {
+    pictures::rgba_from_fn(q.cols() as u32, rows as u32, |x, y| {
         let (r, c) = (rows - 1 - y as usize, x as usize);
         let val = *q.get(r, c);
         if !water(r, c) {
-            return Rgba([0, 0, 0, 0]);
+            return [0, 0, 0, 0];
         }
         if val >= cap {
-            return Rgba([150, 60, 60, 200]); // water cut off from the goal
+            return [150, 60, 60, 200]; // water cut off from the goal
         }
         let t = (val / qmax).clamp(0.0, 1.0);
         let light = [255.0, 252.0, 235.0];
@@ -1562,6 +1569,6 @@ fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: 
                 *ch = (*ch as f64 * 0.75) as u8;
             }
         }
-        Rgba(c)
+        c
     })
 }
