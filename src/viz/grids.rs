@@ -95,7 +95,7 @@ pub fn tiles(width: usize, height: usize, size: usize) -> Vec<Tile> {
 /// A value a tile can hold: a tile's values are sent (and compared, by the
 /// hash of the bytes) as the little-endian bytes of a single-channel image
 /// of the type [`Texel::encode`] picks for the tile.
-pub trait Texel: Copy {
+pub trait Texel: Copy + Send {
     /// The tile's channel type and its values' bytes, row by row.
     fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>);
 }
@@ -234,7 +234,7 @@ impl<T: Texel> Tracker<T> {
     /// nothing changed outside it (tiles never taken are looked at anyway).
     pub fn take_changed(
         &mut self,
-        value: impl Fn(usize, usize) -> T,
+        value: impl Fn(usize, usize) -> T + Sync,
         within: Option<[usize; 4]>,
     ) -> Vec<Taken<T>> {
         let mut out = Vec::new();
@@ -247,45 +247,53 @@ impl<T: Texel> Tracker<T> {
         out
     }
 
-    /// [`Tracker::take_changed`] one tile at a time: `f` gets each changed
-    /// tile (with its position in [`Tracker::tiles`]) as soon as it is
-    /// found, so only one tile's values are held (on
-    /// a first logging, a whole layer's would be). Stops at `f`'s first
-    /// error, with the tiles before it taken.
+    /// [`Tracker::take_changed`] a few tiles at a time: `f` gets each
+    /// changed tile (with its position in [`Tracker::tiles`]) in tile
+    /// order, as soon as its batch is read, so only a batch of tiles'
+    /// values is held (on a first logging, a whole layer's would be). The
+    /// tiles of a batch (two per thread) are read, encoded and hashed in
+    /// parallel. Stops at `f`'s first error, with the tiles before it taken.
     pub fn for_each_changed<E>(
         &mut self,
-        value: impl Fn(usize, usize) -> T,
+        value: impl Fn(usize, usize) -> T + Sync,
         within: Option<[usize; 4]>,
         mut f: impl FnMut(usize, Taken<T>) -> Result<(), E>,
     ) -> Result<(), E> {
-        for (k, tile) in self.tiles.iter().enumerate() {
-            let seen = self.last[k].is_some();
-            if seen && within.is_some_and(|r| !tile.overlaps(r)) {
-                continue;
-            }
-            let mut vals = Vec::with_capacity(tile.w * tile.h);
-            for y in tile.y0..tile.y0 + tile.h {
-                for x in tile.x0..tile.x0 + tile.w {
-                    vals.push(value(x, y));
+        use rayon::prelude::*;
+        let wanted: Vec<usize> = (0..self.tiles.len())
+            .filter(|&k| self.last[k].is_none() || within.is_none_or(|r| self.tiles[k].overlaps(r)))
+            .collect();
+        let batch = 2 * rayon::current_num_threads().max(1);
+        for ks in wanted.chunks(batch) {
+            let read: Vec<(Taken<T>, u64)> = ks
+                .par_iter()
+                .map(|&k| {
+                    let tile = self.tiles[k];
+                    let mut vals = Vec::with_capacity(tile.w * tile.h);
+                    for y in tile.y0..tile.y0 + tile.h {
+                        for x in tile.x0..tile.x0 + tile.w {
+                            vals.push(value(x, y));
+                        }
+                    }
+                    let (datatype, bytes) = T::encode(&vals);
+                    // Seeded by the channel type: equal bytes of another type differ.
+                    let hash = xxhash_rust::xxh3::xxh3_64_with_seed(&bytes, datatype as u64);
+                    let taken = Taken {
+                        tile,
+                        vals,
+                        datatype,
+                        bytes,
+                    };
+                    (taken, hash)
+                })
+                .collect();
+            for (&k, (taken, hash)) in ks.iter().zip(read) {
+                if self.last[k] == Some(hash) {
+                    continue;
                 }
+                self.last[k] = Some(hash);
+                f(k, taken)?;
             }
-            let (datatype, bytes) = T::encode(&vals);
-            // Seeded by the channel type: equal bytes of another type differ.
-            let seed = datatype as u64;
-            let hash = xxhash_rust::xxh3::xxh3_64_with_seed(&bytes, seed);
-            if self.last[k] == Some(hash) {
-                continue;
-            }
-            self.last[k] = Some(hash);
-            f(
-                k,
-                Taken {
-                    tile: *tile,
-                    vals,
-                    datatype,
-                    bytes,
-                },
-            )?;
         }
         Ok(())
     }
@@ -370,7 +378,7 @@ impl<T: Texel> Layer<T> {
     pub fn log(
         &mut self,
         rec: &rerun::RecordingStream,
-        value: impl Fn(usize, usize) -> T,
+        value: impl Fn(usize, usize) -> T + Sync,
         within: Option<[usize; 4]>,
     ) -> rerun::RecordingStreamResult<usize> {
         let (path0, cell, look) = (self.path, self.cell, self.look);
