@@ -419,6 +419,76 @@ impl ClassGrid {
     }
 }
 
+/// A row-major `rows × cols` mask packed one bit a cell (a `Grid<bool>`
+/// holds a byte a cell: on a 50 M-cell map 50 MB, this 6 MB).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BitGrid {
+    rows: usize,
+    cols: usize,
+    words: Vec<u64>,
+}
+
+impl BitGrid {
+    /// All cells false.
+    pub fn new(rows: usize, cols: usize) -> Self {
+        Self {
+            rows,
+            cols,
+            words: vec![0; (rows * cols).div_ceil(64)],
+        }
+    }
+
+    /// Cell `(r, c)` is `f(r, c)`.
+    ///
+    /// ```
+    /// use rhplan::grid::BitGrid;
+    /// let b = BitGrid::from_fn(3, 50, |r, c| (r + c) % 7 == 0);
+    /// assert!(b.get(0, 0) && b.get(2, 5) && !b.get(1, 1));
+    /// ```
+    pub fn from_fn(rows: usize, cols: usize, f: impl Fn(usize, usize) -> bool) -> Self {
+        let mut b = Self::new(rows, cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                if f(r, c) {
+                    b.set(r, c, true);
+                }
+            }
+        }
+        b
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of columns.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Cell `(r, c)`.
+    #[inline]
+    pub fn get(&self, r: usize, c: usize) -> bool {
+        debug_assert!(r < self.rows && c < self.cols);
+        let k = r * self.cols + c;
+        self.words[k / 64] >> (k % 64) & 1 == 1
+    }
+
+    /// Sets cell `(r, c)` to `v`.
+    #[inline]
+    pub fn set(&mut self, r: usize, c: usize, v: bool) {
+        debug_assert!(r < self.rows && c < self.cols);
+        let k = r * self.cols + c;
+        let bit = 1u64 << (k % 64);
+        if v {
+            self.words[k / 64] |= bit;
+        } else {
+            self.words[k / 64] &= !bit;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -50,12 +50,12 @@ impl batch::Recorder for SaveFailures {
         assets: &Assets,
     ) -> anyhow::Result<Box<dyn RunRecording>> {
         let path = failure_file(&self.dir, scenario);
-        let scenery = Arc::new(Scenery {
-            scenario: scenario.clone(),
-            imagery: assets.imagery.clone(),
-            fork: None,
-            geo: assets.geo.clone(),
-        });
+        let scenery = Arc::new(Scenery::new(
+            scenario.clone(),
+            assets.imagery.clone(),
+            None,
+            assets.geo.clone(),
+        ));
         let streams = sinks::open(&Sinks::file(Some(path.clone())), &scenery)?;
         let obs = streams.primary.context("the file stream did not open")?;
         Ok(Box::new(Kept { obs, path }))

@@ -230,6 +230,7 @@ pub fn record_figures(
         send_vertical(&rec, &views, &[4.0, 1.0], paths::STEP)?;
         cuts.push(Cut::new(fig, rec, Arc::clone(&scenery), moments.clone()));
     }
+    scenery.release_imagery();
     let mut all = Each(cuts.iter_mut().map(|c| c as &mut dyn Observer).collect());
     let summary = sim::run(
         &mut sim,

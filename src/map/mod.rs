@@ -146,6 +146,48 @@ pub fn unseen_land(prior: &Grid<bool>, truth: &Grid<bool>, margin: f64) -> Grid<
     out
 }
 
+/// [`unseen_land`] as a packed mask, computed in windows of at most
+/// `window` × `window` cells without a whole-map prior or distance field:
+/// each window's distances come from the prior within it and a margin of
+/// the distance's reach around it (`⌊(margin + h) / h⌋ + 1` cells, every
+/// land cell within the cap of a window cell), which gives the very
+/// distances of the whole-map transform wherever they are at most the
+/// cap, so the same cells (a test compares them). `prior(r, c)` is the
+/// prior's class of a cell of `truth`'s grid.
+pub fn unseen_land_bits(
+    prior: impl Fn(usize, usize) -> bool,
+    truth: &Grid<bool>,
+    margin: f64,
+    window: usize,
+) -> crate::grid::BitGrid {
+    let (rows, cols, h) = (truth.rows(), truth.cols(), truth.cell());
+    let cap = margin + h;
+    let reach = (cap / h).floor() as usize + 1;
+    let mut out = crate::grid::BitGrid::new(rows, cols);
+    let window = window.max(1);
+    for r0 in (0..rows).step_by(window) {
+        for c0 in (0..cols).step_by(window) {
+            let (r1, c1) = ((r0 + window).min(rows), (c0 + window).min(cols));
+            let (pr0, pc0) = (r0.saturating_sub(reach), c0.saturating_sub(reach));
+            let (pr1, pc1) = ((r1 + reach).min(rows), (c1 + reach).min(cols));
+            let (wr, wc) = (pr1 - pr0, pc1 - pc0);
+            let data = (0..wr * wc)
+                .map(|k| prior(pr0 + k / wc, pc0 + k % wc))
+                .collect();
+            let local = Grid::from_vec(wr, wc, h, data).expect("one class a cell");
+            let near = NearLand::new(&local, cap);
+            for r in r0..r1 {
+                for c in c0..c1 {
+                    if *truth.get(r, c) && near.distance(r - pr0, c - pc0) as f64 > margin {
+                        out.set(r, c, true);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Separable box blur with clamped borders, over the whole picture (the
 /// reference [`classify`]'s streamed blur is tested against).
 #[cfg(test)]
@@ -467,6 +509,40 @@ mod tests {
         let u = unseen_land(&prior, &truth, 3.0);
         assert_eq!(u.data().iter().filter(|&&x| x).count(), 1);
         assert!(*u.get(20, 20));
+    }
+
+    /// `unseen_land_bits` (windowed, packed) gives the cells of
+    /// `unseen_land` (whole map), whatever the window, on random shores.
+    #[test]
+    fn unseen_land_in_windows_equals_the_whole_map_transform() {
+        let mut rng = crate::rng::seeded(7);
+        for &(rows, cols, h) in &[(90usize, 130usize, 1.0), (77, 64, 0.25), (40, 200, 0.5)] {
+            let mut prior = Grid::new(rows, cols, h, false);
+            let mut truth = Grid::new(rows, cols, h, false);
+            for r in 0..rows {
+                for c in 0..cols {
+                    let bank = r < rows / 5 || (c * 3 + r) % 97 < 4;
+                    let p = bank && crate::rng::unit(&mut rng) > 0.05;
+                    let t = bank || crate::rng::unit(&mut rng) < 0.01 || (r / 9 + c / 11) % 13 == 0;
+                    prior.set(r, c, p);
+                    truth.set(r, c, t);
+                }
+            }
+            let whole = unseen_land(&prior, &truth, 3.0);
+            assert!(whole.data().iter().any(|&u| u), "{rows}×{cols}");
+            for window in [1, 7, 16, 33, 1000] {
+                let bits = unseen_land_bits(|r, c| *prior.get(r, c), &truth, 3.0, window);
+                for r in 0..rows {
+                    for c in 0..cols {
+                        assert_eq!(
+                            bits.get(r, c),
+                            *whole.get(r, c),
+                            "{rows}×{cols} window {window} at {r},{c}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -24,7 +24,9 @@ pub mod weigh;
 
 use std::sync::Arc;
 
-use image::{RgbImage, Rgba, RgbaImage};
+use image::RgbImage;
+#[cfg(test)]
+use image::{Rgba, RgbaImage};
 use rerun::RecordingStream;
 
 use crate::config::{Assets, Scenario};
@@ -175,8 +177,10 @@ fn time_color(x: f64) -> [u8; 3] {
 pub struct Scenery {
     /// The scenario (a branched run's: as in force at its end).
     pub scenario: Scenario,
-    /// Its imagery, north up.
-    pub imagery: RgbImage,
+    /// Its imagery, north up, until [`Scenery::release_imagery`]: each
+    /// observer takes its own handle when it is made and lets it go once it
+    /// logged it, so nothing keeps the picture (3 bytes a cell) for the run.
+    imagery: std::sync::Mutex<Option<Arc<RgbImage>>>,
     /// A branched run's parent and changes.
     pub fork: Option<ForkMeta>,
     /// Where the map is on the Earth: the run is also logged under `geo/`.
@@ -200,6 +204,35 @@ pub struct ForkMeta {
 }
 
 impl Scenery {
+    /// The scenery of `scenario` showing `imagery`.
+    pub fn new(
+        scenario: Scenario,
+        imagery: RgbImage,
+        fork: Option<ForkMeta>,
+        geo: Option<crate::geo::GeoRef>,
+    ) -> Self {
+        Self {
+            scenario,
+            imagery: std::sync::Mutex::new(Some(Arc::new(imagery))),
+            fork,
+            geo,
+        }
+    }
+
+    /// A handle on the imagery, `None` once released.
+    pub fn imagery(&self) -> Option<Arc<RgbImage>> {
+        self.imagery.lock().map_or(None, |i| i.clone())
+    }
+
+    /// Lets the scenery's own handle on the imagery go: call it once the
+    /// observers that show it are made (they hold theirs until they have
+    /// logged it). An observer made after this logs no imagery.
+    pub fn release_imagery(&self) {
+        if let Ok(mut i) = self.imagery.lock() {
+            *i = None;
+        }
+    }
+
     /// A scenario's simulation, and the scenery its recordings show.
     pub fn simulation(
         scenario: Scenario,
@@ -236,12 +269,7 @@ impl Scenery {
             truth,
             geo,
         } = assets;
-        let scenery = Arc::new(Scenery {
-            scenario,
-            imagery,
-            fork,
-            geo,
-        });
+        let scenery = Arc::new(Scenery::new(scenario, imagery, fork, geo));
         (Simulation::new(setup, Maps { prior, truth }), scenery)
     }
 }
@@ -345,6 +373,8 @@ fn check_state(ev: &MatchingEvent) -> usize {
 /// Streams a simulation to a recording.
 pub struct RerunObserver {
     scenery: Arc<Scenery>,
+    /// The imagery until it is logged (then dropped: nothing else needs it).
+    imagery: Option<Arc<RgbImage>>,
     style: Style,
     rec: RecordingStream,
     f: Frame,
@@ -392,6 +422,7 @@ impl RerunObserver {
         rec.disable_timeline("log_time");
         rec.disable_timeline("log_tick");
         Self {
+            imagery: scenery.imagery(),
             scenery,
             rec,
             style: Style::default(),
@@ -494,52 +525,51 @@ impl RerunObserver {
         self.log_grid_image(path, img.as_raw(), size, color, draw, cell, static_);
     }
 
-    fn log_rgba(
-        &mut self,
-        path: &'static str,
-        img: &RgbaImage,
-        draw: f32,
-        cell: f64,
-        static_: bool,
-    ) {
-        let size = [img.width(), img.height()];
-        let color = image::ExtendedColorType::Rgba8;
-        self.log_grid_image(path, img.as_raw(), size, color, draw, cell, static_);
-    }
-
     fn log_scenery(&mut self, sim: &Simulation) {
         self.log_geo_scenery(sim);
         let scenery = std::sync::Arc::clone(&self.scenery);
         let a = sim.maps();
-        // Rebuilt from the belief's bits for these pictures only.
-        let prior = sim.belief().prior_map();
+        let belief = sim.belief();
         let h = a.truth.cell();
         self.f = Frame {
             north: a.truth.extent().x,
         };
         let f = self.f;
-        self.log_rgb(paths::IMAGERY, &scenery.imagery, order::IMAGERY, h, true);
-        self.log_rgba(
+        if let Some(imagery) = self.imagery.take() {
+            self.log_rgb(paths::IMAGERY, &imagery, order::IMAGERY, h, true);
+        }
+        // Each mask picture is made tile by tile from the masks (no
+        // whole-map picture: 4 bytes a cell each).
+        let (rows, cols) = (a.truth.rows(), a.truth.cols());
+        let prior = |r: usize, c: usize| belief.prior_land(r, c);
+        let mask = MaskPicture {
+            rows,
+            cols,
+            cell: h,
+        };
+        self.log_mask(
             paths::MAP_PRIOR,
-            &mask_picture(&prior, [70, 50, 30, 150]),
+            mask,
+            [70, 50, 30, 150],
             order::PRIOR,
-            h,
-            true,
+            &prior,
         );
-        self.log_rgba(
+        let truth = |r: usize, c: usize| *a.truth.get(r, c);
+        self.log_mask(
             paths::MAP_TRUTH,
-            &mask_picture(&a.truth, [120, 120, 120, 255]),
+            mask,
+            [120, 120, 120, 255],
             order::TRUTH,
-            h,
-            true,
+            &truth,
         );
-        let unseen = crate::map::unseen_land(&prior, &a.truth, 3.0);
-        self.log_rgba(
+        let unseen = crate::map::unseen_land_bits(prior, &a.truth, 3.0, UNSEEN_WINDOW);
+        let unseen = |r: usize, c: usize| unseen.get(r, c);
+        self.log_mask(
             paths::MAP_UNSEEN,
-            &mask_picture(&unseen, [125, 125, 125, 255]),
+            mask,
+            [125, 125, 125, 255],
             order::TRUTH,
-            h,
-            true,
+            &unseen,
         );
         let sc = &scenery.scenario;
         let start = sim.setup().mission.start;
@@ -622,6 +652,29 @@ impl RerunObserver {
         self.send_properties(props);
         let r = self.rec.send_recording_name(name);
         self.ok(r);
+    }
+
+    /// Logs the static mask picture `path` of a `mask`-sized map: cells
+    /// where `land(r, c)` in `rgba`, the rest transparent, north up
+    /// ([`mask_pixel`]), one tile at a time.
+    fn log_mask(
+        &mut self,
+        path: &'static str,
+        mask: MaskPicture,
+        rgba: [u8; 4],
+        draw: f32,
+        land: &dyn Fn(usize, usize) -> bool,
+    ) {
+        let MaskPicture { rows, cols, cell } = mask;
+        let pixel = |x: usize, y: usize| mask_pixel(land, rows, rgba, x, y);
+        let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+        let mut pic = self
+            .pictures
+            .remove(path)
+            .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, cell, draw));
+        let r = pic.log_tiles(&self.rec, tile, &pixel, None, true, true);
+        self.pictures.insert(path, pic);
+        self.ok(r.map(|_| ()));
     }
 
     /// Logs `props` as the recording's [`paths::PROPERTIES`] property
@@ -772,13 +825,17 @@ impl RerunObserver {
         let water = |r: usize, c: usize| layers.is_level_set_water(r, c);
         let qmax = water_qmax(q, &water);
         self.log_values(|v, rec| v.level_set(rec, sim, qmax));
-        self.log_rgba(
-            paths::LEVEL_SET,
-            &level_set_picture(q, &water, qmax),
-            order::LEVEL_SET,
-            q.cell(),
-            false,
-        );
+        // Tile by tile, as the masks (no whole-map picture).
+        let pixel = |x: usize, y: usize| level_set_pixel(q, &water, qmax, x, y);
+        let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+        let path = paths::LEVEL_SET;
+        let (rows, cols) = (q.rows(), q.cols());
+        let mut pic = self.pictures.remove(path).unwrap_or_else(|| {
+            pictures::Picture::new(path, cols, rows, q.cell(), order::LEVEL_SET)
+        });
+        let r = pic.log_tiles(&self.rec, tile, &pixel, None, false, true);
+        self.pictures.insert(path, pic);
+        self.ok(r.map(|_| ()));
         let spacing = 40.0;
         let step = (spacing / q.cell()).round().max(1.0) as usize;
         let mut origins = Vec::new();
@@ -1508,7 +1565,48 @@ impl Properties {
     }
 }
 
-/// Land cells in `rgba`, the rest transparent; north-up picture.
+/// The size of a mask picture: `rows × cols` cells of `cell` m.
+#[derive(Clone, Copy)]
+struct MaskPicture {
+    rows: usize,
+    cols: usize,
+    cell: f64,
+}
+
+/// The window the unseen land is computed in, cells a side (its distances
+/// need a few MB per window, not two bytes a cell of the whole map).
+const UNSEEN_WINDOW: usize = 2048;
+
+/// The pixels of `t`, row by row, `pixel(x, y)` each (RGBA).
+fn tile_pixels(t: &grids::Tile, pixel: &dyn Fn(usize, usize) -> [u8; 4]) -> Vec<u8> {
+    let mut raw = Vec::with_capacity(t.w * t.h * 4);
+    for y in t.y0..t.y0 + t.h {
+        for x in t.x0..t.x0 + t.w {
+            raw.extend_from_slice(&pixel(x, y));
+        }
+    }
+    raw
+}
+
+/// Pixel `(x, y)` (from the north-west corner) of the picture of a
+/// `rows`-row mask: `rgba` where `land`, transparent elsewhere.
+fn mask_pixel(
+    land: &dyn Fn(usize, usize) -> bool,
+    rows: usize,
+    rgba: [u8; 4],
+    x: usize,
+    y: usize,
+) -> [u8; 4] {
+    if land(rows - 1 - y, x) {
+        rgba
+    } else {
+        [0, 0, 0, 0]
+    }
+}
+
+/// Land cells in `rgba`, the rest transparent; north-up picture (the whole
+/// picture at once, as the masks were logged before [`mask_pixel`]).
+#[cfg(test)]
 fn mask_picture(land: &Grid<bool>, rgba: [u8; 4]) -> RgbaImage {
     let rows = land.rows();
     RgbaImage::from_fn(land.cols() as u32, rows as u32, |x, y| {
@@ -1537,18 +1635,34 @@ fn water_qmax(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool) -> f64 {
 
 /// Q shaded as in the paper (lighter = smaller cost-to-go, up to `qmax`),
 /// iso-lines every 100 m; land is left transparent so the imagery shows;
-/// north-up picture.
+/// north-up picture (whole, as it was logged before [`level_set_pixel`]).
+#[cfg(test)]
 fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: f64) -> RgbaImage {
+    RgbaImage::from_fn(q.cols() as u32, q.rows() as u32, |x, y| {
+        Rgba(level_set_pixel(q, water, qmax, x as usize, y as usize))
+    })
+}
+
+/// Pixel `(x, y)` (from the north-west corner) of Q's picture: shaded as
+/// in the paper (lighter = smaller cost-to-go, up to `qmax`), iso-lines
+/// every 100 m; land is left transparent so the imagery shows.
+fn level_set_pixel(
+    q: &Grid<f64>,
+    water: &dyn Fn(usize, usize) -> bool,
+    qmax: f64,
+    x: usize,
+    y: usize,
+) -> [u8; 4] {
     let cap = Q_CUT_OFF;
     let rows = q.rows();
-    RgbaImage::from_fn(q.cols() as u32, rows as u32, |x, y| {
-        let (r, c) = (rows - 1 - y as usize, x as usize);
+    {
+        let (r, c) = (rows - 1 - y, x);
         let val = *q.get(r, c);
         if !water(r, c) {
-            return Rgba([0, 0, 0, 0]);
+            return [0, 0, 0, 0];
         }
         if val >= cap {
-            return Rgba([150, 60, 60, 200]); // water cut off from the goal
+            return [150, 60, 60, 200]; // water cut off from the goal
         }
         let t = (val / qmax).clamp(0.0, 1.0);
         let light = [255.0, 252.0, 235.0];
@@ -1562,6 +1676,75 @@ fn level_set_picture(q: &Grid<f64>, water: &dyn Fn(usize, usize) -> bool, qmax: 
                 *ch = (*ch as f64 * 0.75) as u8;
             }
         }
-        Rgba(c)
-    })
+        c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tiles (and overview) streamed from [`mask_pixel`] and
+    /// [`level_set_pixel`] are the very PNGs (and pixels) the whole-map
+    /// pictures gave, cut by [`pictures::Picture::log`].
+    #[test]
+    fn pictures_streamed_by_tile_equal_the_whole_map_pictures() {
+        let (rows, cols) = (700usize, 4200usize);
+        let land = Grid::from_vec(
+            rows,
+            cols,
+            0.5,
+            (0..rows * cols)
+                .map(|k| (k / cols + 3 * (k % cols)) % 31 < 9 || k % 101 == 0)
+                .collect(),
+        )
+        .unwrap();
+        let q = land.map(|&l| if l { 2e5 } else { 0.0 });
+        let q = Grid::from_vec(
+            rows,
+            cols,
+            0.5,
+            q.data()
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| v + (k % cols) as f64 * 0.37 + (k / cols) as f64 * 1.1)
+                .collect(),
+        )
+        .unwrap();
+        let water = |r: usize, c: usize| !*land.get(r, c) || (r + c) % 17 == 0;
+        let qmax = water_qmax(&q, &water);
+        let rec = rerun::RecordingStreamBuilder::new("test")
+            .memory()
+            .unwrap()
+            .0;
+        let rgba = [70, 50, 30, 150];
+        let is_land = |r: usize, c: usize| *land.get(r, c);
+        let masks: [(RgbaImage, Box<dyn Fn(usize, usize) -> [u8; 4] + '_>); 2] = [
+            (
+                mask_picture(&land, rgba),
+                Box::new(|x, y| mask_pixel(&is_land, rows, rgba, x, y)),
+            ),
+            (
+                level_set_picture(&q, &water, qmax),
+                Box::new(|x, y| level_set_pixel(&q, &water, qmax, x, y)),
+            ),
+        ];
+        for (whole, pixel) in masks {
+            let mut a = pictures::Picture::new("a", cols, rows, 0.5, 0.0);
+            a.log(&rec, whole.as_raw(), image::ExtendedColorType::Rgba8, true)
+                .unwrap();
+            let mut b = pictures::Picture::new("b", cols, rows, 0.5, 0.0);
+            let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+            b.log_tiles(&rec, tile, &pixel, None, true, true).unwrap();
+            assert!(a.tiles().len() > 1);
+            assert_eq!(a.last_logged(), b.last_logged());
+            let o = a.overview().unwrap();
+            let small = o.downsample(whole.as_raw(), cols, rows, 4);
+            let mut blocks = vec![0u8; small.len()];
+            for (k, out) in blocks.chunks_exact_mut(4).enumerate() {
+                o.block(k % o.width, k / o.width, cols, rows, 4, &pixel, out);
+            }
+            assert_eq!(small, blocks);
+        }
+    }
 }

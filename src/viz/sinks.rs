@@ -328,14 +328,14 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
     };
     if sinks.stdout {
         let (sink, written) = RrdWriter::stdout()?;
+        let primary = RerunObserver::new(
+            saved().set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])?,
+            Arc::clone(scenery),
+        )
+        .with_step_flushes(FILE_FLUSH_EVERY);
+        scenery.release_imagery();
         return Ok(Streams {
-            primary: Some(
-                RerunObserver::new(
-                    saved().set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])?,
-                    Arc::clone(scenery),
-                )
-                .with_step_flushes(FILE_FLUSH_EVERY),
-            ),
+            primary: Some(primary),
             written: Some(written),
             live: None,
             names: vec!["stdout".into()],
@@ -387,6 +387,8 @@ pub fn open(sinks: &Sinks, scenery: &Arc<Scenery>) -> anyhow::Result<Streams> {
                 .with_flush_timeout(LIVE_FLUSH_TIMEOUT),
         )
     };
+    // The observers hold the imagery until they have logged it.
+    scenery.release_imagery();
     Ok(Streams {
         primary,
         written,
