@@ -677,6 +677,24 @@ impl RerunObserver {
         self.ok(r.map(|_| ()));
     }
 
+    /// A saved recording's flush, waited for, after the first logging of
+    /// every tile of the value layers and pictures (at the start and after
+    /// the first level set, both before the first step, so the chunks
+    /// still end with whole steps). Its batcher holds rows until a flush
+    /// ([`sinks::open`]): without this, the first step's flush found the
+    /// whole of the value layers waiting there uncompressed, about 11
+    /// bytes a cell on top of the simulation (540 MB of a 50 M-cell run's
+    /// 1.6 GB peak).
+    fn flush_first_layers(&mut self) {
+        if let Some((every, _)) = self.step_flushes {
+            let r = self.rec.flush_blocking();
+            if let Err(e) = r {
+                self.error.get_or_insert(e.to_string());
+            }
+            self.step_flushes = Some((every, std::time::Instant::now()));
+        }
+    }
+
     /// Logs `props` as the recording's [`paths::PROPERTIES`] property
     /// (Rerun's `__properties/…` entity), static.
     fn send_properties(&mut self, props: Properties) {
@@ -1177,6 +1195,7 @@ impl Observer for RerunObserver {
         if let Some(fork) = self.scenery.fork.clone() {
             self.log_fork(&fork);
         }
+        self.flush_first_layers();
     }
 
     fn branched(&mut self, sim: &Simulation, label: &str) {
@@ -1217,6 +1236,7 @@ impl Observer for RerunObserver {
         if reason == UpdateReason::Initial {
             self.log_vehicle(sim);
             self.log_global_path(sim, sim.state().position());
+            self.flush_first_layers();
         } else {
             self.belief_if_changed(sim, true);
             self.updates.push(sim.state().position());
