@@ -13,9 +13,11 @@
 //! new slowness palette, a whole new level set next to the old one, and the
 //! march's narrow band (an allowance: the code does not bound it tightly)
 //! (the initial classification and march peak lower; see [`Estimate::of`]). A
-//! recorded run adds the imagery the recording shows (the value layers and
-//! pictures are logged one tile at a time and keep a hash or a PNG per
-//! tile). BENCHMARKS.md compares the estimate with the measured peak RSS.
+//! recorded run holds the imagery the recording shows until the start has
+//! logged it: through the first march, which lacks the old Q, so it does
+//! not raise that peak (the value layers and pictures are logged one tile
+//! at a time and keep a hash or a PNG per tile). BENCHMARKS.md compares the
+//! estimate with the measured peak RSS.
 //!
 //! **The limit** is by default half of the machine's physical memory
 //! (`MemTotal` in `/proc/meminfo`, not `MemAvailable`: the answer must not
@@ -100,7 +102,11 @@ pub const LAYERS: &[Layer] = &[
         Phase::Classify,
     ),
     // sim::Simulation::new: what a running simulation holds.
-    layer("truth map (Maps::truth)", BOOL, Phase::Resident),
+    layer(
+        "truth map, packed (SimMaps::truth, grid::LandMask)",
+        BIT,
+        Phase::Resident,
+    ),
     layer(
         "belief's prior classes, packed (Belief::prior)",
         BIT,
@@ -153,16 +159,23 @@ pub const LAYERS: &[Layer] = &[
         BAND_KEY,
         Phase::Recompute,
     ),
-    // viz: the imagery the recording shows (Scenery::imagery). The value
-    // layers and pictures keep a hash or a PNG per tile, not per cell, and
-    // are logged one tile at a time (`viz::grids::Tracker::for_each_changed`),
-    // so no whole layer waits in Rerun's queue.
+    // viz: the imagery the recording shows (Scenery::imagery), alive until
+    // the start has logged it, so through the first march but not at a
+    // later recomputation ([`Estimate::of`]). The value layers and pictures
+    // keep a hash or a PNG per tile, not per cell, and are logged one tile
+    // at a time (`viz::grids::Tracker::for_each_changed`, the pictures from
+    // their masks and Q), and the start's first logging of them is flushed
+    // before the first step, so no whole layer waits in Rerun's queue.
     layer(
         "imagery picture, RGB (Scenery::imagery)",
         RGB,
         Phase::Recorded,
     ),
 ];
+
+/// The resident layers that do not exist yet during the first march: the
+/// old level set Q and its record of the slowness.
+const FIRST_MARCH_ABSENT: u64 = F64 + U8;
 
 const fn layer(name: &'static str, bits: u64, phase: Phase) -> Layer {
     Layer { name, bits, phase }
@@ -271,10 +284,16 @@ impl Estimate {
     pub fn of(scenario: &Scenario, cells: u64, recorded: bool) -> Estimate {
         let classify = bits_per_cell(Phase::Classify);
         let running = bits_per_cell(Phase::Resident) + bits_per_cell(Phase::Recompute);
-        let mut bits = classify.max(running);
-        if recorded {
-            bits += bits_per_cell(Phase::Recorded);
-        }
+        // The first march (Simulation::new) has no old Q nor its slowness
+        // record beside the new ones, but a recorded run's imagery, which
+        // the start logs and drops.
+        let shown = if recorded {
+            bits_per_cell(Phase::Recorded)
+        } else {
+            0
+        };
+        let first = running - FIRST_MARCH_ABSENT + shown;
+        let bits = classify.max(running).max(first);
         let per_cell = bits.div_ceil(8);
         let masses = swept_cells(scenario, cells) * std::mem::size_of::<Mass>() as u64;
         let h = &scenario.horizon;
@@ -521,21 +540,22 @@ mod tests {
 
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
-        // The counts, by hand from the types, in bits: truth and belief
-        // land 8 each, the packed prior 1; near's squares 16; q's palette
-        // 8; Q 64; the slowness record 8.
-        assert_eq!(bits_per_cell(Phase::Resident), 2 * 8 + 1 + 16 + 8 + 64 + 8);
+        // The counts, by hand from the types, in bits: the packed truth 1,
+        // belief land 8, the packed prior 1; near's squares 16; q's
+        // palette 8; Q 64; the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 1 + 8 + 1 + 16 + 8 + 64 + 8);
         // The new slowness's palette, the march's value (the new Q) and
         // state, and the band.
         assert_eq!(bits_per_cell(Phase::Recompute), 8 + 72 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (113 + 208_u64).div_ceil(8));
-        // Recorded: the imagery (3).
-        assert_eq!(
-            Estimate::of(&s, 1, true).bytes_per_cell,
-            (113 + 208 + 24_u64).div_ceil(8)
-        );
+        assert_eq!(plain, (106 + 208_u64).div_ceil(8));
+        // Recorded: the imagery (3), dropped once the start logged it, so
+        // alive at the first march (no old Q and record then: 72 fewer),
+        // not at the peak of a later recomputation.
+        assert_eq!(Estimate::of(&s, 1, true).bytes_per_cell, plain);
+        let first = 106 + 208 - 72 + 24_u64;
+        assert!(first < 106 + 208);
     }
 
     #[test]

@@ -489,6 +489,116 @@ impl BitGrid {
     }
 }
 
+/// A land mask on a grid of cells, whatever holds its bits: a
+/// `Grid<bool>` (a byte a cell) or a [`LandMask`] (a bit a cell). Both
+/// answer the geometry questions with [`Grid`]'s own methods.
+pub trait Land {
+    /// Number of rows.
+    fn rows(&self) -> usize;
+    /// Number of columns.
+    fn cols(&self) -> usize;
+    /// Cell side, m.
+    fn cell(&self) -> f64;
+    /// True when cell `(r, c)` is land.
+    fn is_land(&self, r: usize, c: usize) -> bool;
+    /// The cell containing `p`, if inside the grid ([`Grid::cell_of`]).
+    fn cell_of(&self, p: Pos) -> Option<(usize, usize)>;
+    /// True when signed `(row, col)` lies inside the grid ([`Grid::contains`]).
+    fn contains(&self, row: isize, col: isize) -> bool;
+}
+
+impl Land for Grid<bool> {
+    fn rows(&self) -> usize {
+        Grid::rows(self)
+    }
+    fn cols(&self) -> usize {
+        Grid::cols(self)
+    }
+    fn cell(&self) -> f64 {
+        Grid::cell(self)
+    }
+    #[inline]
+    fn is_land(&self, r: usize, c: usize) -> bool {
+        *self.get(r, c)
+    }
+    #[inline]
+    fn cell_of(&self, p: Pos) -> Option<(usize, usize)> {
+        Grid::cell_of(self, p)
+    }
+    #[inline]
+    fn contains(&self, row: isize, col: isize) -> bool {
+        Grid::contains(self, row, col)
+    }
+}
+
+/// A land mask packed a bit a cell, with its grid's geometry: the truth a
+/// run keeps (a `Grid<bool>` is a byte a cell, 50 MB on a 50 M-cell map;
+/// this is 6 MB).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LandMask {
+    /// The geometry (a grid of `()` holds no data).
+    shape: Grid<()>,
+    bits: BitGrid,
+}
+
+impl LandMask {
+    /// `land` packed.
+    ///
+    /// ```
+    /// use rhplan::grid::{Grid, Land, LandMask};
+    /// let mut g = Grid::new(3, 70, 0.5, false);
+    /// g.set(2, 65, true);
+    /// let m = LandMask::from_grid(&g);
+    /// assert!(m.is_land(2, 65) && !m.is_land(2, 64));
+    /// assert_eq!(m.to_grid(), g);
+    /// ```
+    pub fn from_grid(land: &Grid<bool>) -> Self {
+        let (rows, cols) = (land.rows(), land.cols());
+        Self {
+            shape: Grid::new(rows, cols, land.cell(), ()),
+            bits: BitGrid::from_fn(rows, cols, |r, c| *land.get(r, c)),
+        }
+    }
+
+    /// The mask as a `Grid<bool>` (newly allocated, a byte a cell).
+    pub fn to_grid(&self) -> Grid<bool> {
+        let (rows, cols) = (self.shape.rows(), self.shape.cols());
+        let data = (0..rows * cols)
+            .map(|k| self.bits.get(k / cols, k % cols))
+            .collect();
+        Grid::from_vec(rows, cols, self.shape.cell(), data).expect("one bit a cell")
+    }
+
+    /// The geometry: rows, columns, cell size, extent, cell ↔ world.
+    pub fn shape(&self) -> &Grid<()> {
+        &self.shape
+    }
+}
+
+impl Land for LandMask {
+    fn rows(&self) -> usize {
+        self.shape.rows()
+    }
+    fn cols(&self) -> usize {
+        self.shape.cols()
+    }
+    fn cell(&self) -> f64 {
+        self.shape.cell()
+    }
+    #[inline]
+    fn is_land(&self, r: usize, c: usize) -> bool {
+        self.bits.get(r, c)
+    }
+    #[inline]
+    fn cell_of(&self, p: Pos) -> Option<(usize, usize)> {
+        self.shape.cell_of(p)
+    }
+    #[inline]
+    fn contains(&self, row: isize, col: isize) -> bool {
+        self.shape.contains(row, col)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -517,6 +627,37 @@ mod tests {
         for &(s, e) in &[(0.3, 0.3), (1.7, 2.2), (4.6, 5.7), (2.5, 3.25)] {
             let v = g.bilinear(Pos::new(s, e));
             assert!((v - (3.0 * s - 2.0 * e + 1.0)).abs() < 1e-9, "{s},{e}: {v}");
+        }
+    }
+
+    /// The packed truth answers every question the `Grid<bool>` it came
+    /// from does, with the same bits (cells, geometry, outside points).
+    #[test]
+    fn a_land_mask_answers_as_its_grid() {
+        let (rows, cols, h) = (37usize, 131usize, 0.3);
+        let g = Grid::from_vec(
+            rows,
+            cols,
+            h,
+            (0..rows * cols).map(|k| (k * 7919) % 13 < 4).collect(),
+        )
+        .unwrap();
+        let m = LandMask::from_grid(&g);
+        assert_eq!(m.to_grid(), g);
+        assert_eq!(
+            (Land::rows(&m), Land::cols(&m), Land::cell(&m)),
+            (rows, cols, h)
+        );
+        for r in 0..rows {
+            for c in 0..cols {
+                assert_eq!(m.is_land(r, c), *g.get(r, c));
+            }
+        }
+        for k in -50..400 {
+            let p = Pos::new(k as f64 * 0.0371 - 0.2, k as f64 * 0.113 - 1.0);
+            assert_eq!(Land::cell_of(&m, p), g.cell_of(p));
+            let (r, c) = (k / 9 - 3, k - 60);
+            assert_eq!(Land::contains(&m, r, c), g.contains(r, c));
         }
     }
 }

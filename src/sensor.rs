@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{Grid, Land, Pos};
 use crate::map::belief::Mass;
 
 /// A planar laser line scanner.
@@ -110,9 +110,9 @@ impl Axis {
 }
 
 /// Traces one beam of unit direction `dir` from `origin` (inside cell `start`).
-fn cast(truth: &Grid<bool>, origin: Pos, start: (usize, usize), dir: Pos, range: f64) -> Beam {
+fn cast(truth: &impl Land, origin: Pos, start: (usize, usize), dir: Pos, range: f64) -> Beam {
     let at = |t: f64| origin + dir * t;
-    if *truth.get(start.0, start.1) {
+    if truth.is_land(start.0, start.1) {
         return Beam {
             end: origin,
             hit: true,
@@ -153,7 +153,7 @@ fn cast(truth: &Grid<bool>, origin: Pos, start: (usize, usize), dir: Pos, range:
             };
         }
         let cell = (row.index as usize, col.index as usize);
-        if *truth.get(cell.0, cell.1) {
+        if truth.is_land(cell.0, cell.1) {
             cells.push(cell);
             return Beam {
                 end: at(t),
@@ -210,7 +210,7 @@ impl LaserScanner {
     /// assert!(scan.hit[0]);
     /// assert!((scan.endpoints[0] - Pos::new(30.0, 20.5)).norm() < 1e-9);
     /// ```
-    pub fn scan(&self, truth: &Grid<bool>, origin: Pos, heading: f64) -> Scan {
+    pub fn scan(&self, truth: &(impl Land + Sync), origin: Pos, heading: f64) -> Scan {
         let angles = self.angles(heading);
         let beams: Vec<Beam> = match truth.cell_of(origin) {
             // The beams are independent: cast in parallel, collected in order.

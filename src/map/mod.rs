@@ -156,7 +156,7 @@ pub fn unseen_land(prior: &Grid<bool>, truth: &Grid<bool>, margin: f64) -> Grid<
 /// prior's class of a cell of `truth`'s grid.
 pub fn unseen_land_bits(
     prior: impl Fn(usize, usize) -> bool,
-    truth: &Grid<bool>,
+    truth: &impl crate::grid::Land,
     margin: f64,
     window: usize,
 ) -> crate::grid::BitGrid {
@@ -178,7 +178,7 @@ pub fn unseen_land_bits(
             let near = NearLand::new(&local, cap);
             for r in r0..r1 {
                 for c in c0..c1 {
-                    if *truth.get(r, c) && near.distance(r - pr0, c - pc0) as f64 > margin {
+                    if truth.is_land(r, c) && near.distance(r - pr0, c - pc0) as f64 > margin {
                         out.set(r, c, true);
                     }
                 }

@@ -20,7 +20,7 @@ mod step;
 pub use fork::{check_branch, Branch, CannotBranch, Fork, ForkReport};
 pub use setup::{Horizon, Maps, Mission, Setup};
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{Land, LandMask, Pos};
 use crate::levelset::{LevelSet, UpdateStats};
 use crate::map::belief::Belief;
 use crate::map::Layers;
@@ -518,8 +518,9 @@ const FINE_CHECKS: usize = 60;
 /// no byte-a-cell copy of it.
 #[derive(Clone)]
 pub struct SimMaps {
-    /// The ground truth the sensor sees and collisions are checked on.
-    pub truth: Grid<bool>,
+    /// The ground truth the sensor sees and collisions are checked on,
+    /// packed a bit a cell.
+    pub truth: LandMask,
 }
 
 /// The whole simulated world and planner state.
@@ -571,7 +572,17 @@ impl Simulation {
     /// Builds the world from a run's parameters and maps, and computes the
     /// initial level set on the prior map.
     pub fn new(setup: Setup, maps: Maps) -> Self {
-        let belief = Belief::from_prior(&maps.prior, setup.fusion);
+        // The prior lives on as the belief's bits and the truth as a
+        // packed mask: neither byte-a-cell grid is kept (or held through
+        // the first march).
+        let Maps {
+            prior,
+            truth: whole,
+        } = maps;
+        let belief = Belief::from_prior(&prior, setup.fusion);
+        drop(prior);
+        let truth = LandMask::from_grid(&whole);
+        drop(whole);
         let goal = setup.mission.goal;
         let layers = Layers::new(belief.land(), setup.cost, setup.vehicle.speed).with_goal(goal);
         let start = setup.mission.start;
@@ -594,7 +605,7 @@ impl Simulation {
         let level_set = level_set_of(&layers, goal);
         let ls_ms = ms(t0.elapsed());
         let stats = Stats {
-            min_clearance: clearance(&maps.truth, start, CLEARANCE_CAP),
+            min_clearance: clearance(&truth, start, CLEARANCE_CAP),
             level_set_ms: vec![ls_ms],
             ..Stats::default()
         };
@@ -626,7 +637,7 @@ impl Simulation {
             stats,
             outcome: None,
             setup,
-            maps: SimMaps { truth: maps.truth },
+            maps: SimMaps { truth },
         };
         sim.path_risk = sim.compute_path_risk();
         sim
@@ -1059,8 +1070,8 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-fn is_land(truth: &Grid<bool>, p: Pos) -> bool {
-    truth.cell_of(p).is_none_or(|(r, c)| *truth.get(r, c))
+fn is_land(truth: &impl Land, p: Pos) -> bool {
+    truth.cell_of(p).is_none_or(|(r, c)| truth.is_land(r, c))
 }
 
 /// Distance from `p` to the nearest true land cell (its square), capped.
@@ -1070,7 +1081,7 @@ fn is_land(truth: &Grid<bool>, p: Pos) -> bool {
 /// the whole `cap` window (the skipped cells are no nearer), at a cost that
 /// grows with the clearance rather than with the cap (on a 0.14 m grid the
 /// 50 m window is 500 k cells a step).
-fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
+fn clearance(truth: &impl Land, p: Pos, cap: f64) -> f64 {
     let h = truth.cell();
     let reach = (cap / h).ceil() as isize;
     let Some((r, c)) = truth.cell_of(p) else {
@@ -1101,7 +1112,8 @@ fn clearance(truth: &Grid<bool>, p: Pos, cap: f64) -> f64 {
                 let lo = cc as f64 * h;
                 let dx = (lo - p.y).max(p.y - (lo + h)).max(0.0);
                 let d = (dx * dx + dy * dy).sqrt();
-                if d < best && (!truth.contains(rr, cc) || *truth.get(rr as usize, cc as usize)) {
+                if d < best && (!truth.contains(rr, cc) || truth.is_land(rr as usize, cc as usize))
+                {
                     best = d;
                 }
             }
@@ -1125,6 +1137,7 @@ pub fn percentile(v: &[f64], q: f64) -> f64 {
 mod tests {
     use super::policy::Policy;
     use super::*;
+    use crate::grid::Grid;
     use crate::map::belief::FusionParams;
     use crate::sensor::LaserScanner;
 

@@ -14,7 +14,7 @@ use super::{
     Simulation, StageTimes, Stall, StepReport, TheoremStep, UpdateReason, Watchdog, CLEARANCE_CAP,
     FINE_CHECKS, THEOREM_TOLERANCE, WATCHDOG_FRACTION, WATCHDOG_STEPS,
 };
-use crate::grid::{Grid, Pos};
+use crate::grid::{Land, Pos};
 use crate::planner::matching::{self, MatchingCheck};
 use crate::planner::{shift_controls, Plan, Sample};
 use crate::vehicle::{propagate_segment, State};
@@ -26,7 +26,7 @@ use crate::vehicle::{propagate_segment, State};
 /// and the result equals `min(m, clearance(p, CLEARANCE_CAP), …)` bit for
 /// bit while the square scanned shrinks from 100 m to about the least on a
 /// side (~100× fewer cells on a fine map once the track has come near a bank).
-fn least_clearance(truth: &Grid<bool>, m: f64, points: impl Iterator<Item = Pos>) -> f64 {
+fn least_clearance(truth: &impl Land, m: f64, points: impl Iterator<Item = Pos>) -> f64 {
     let h = truth.cell();
     points.fold(m, |m, p| {
         let cap = (m + h).min(CLEARANCE_CAP);
@@ -469,6 +469,7 @@ impl Simulation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::Grid;
     use crate::rng::{below, seeded};
 
     /// The capped searches give the least of the full ones, bit for bit, on

@@ -32,7 +32,7 @@ use rerun::RecordingStream;
 use crate::config::{Assets, Scenario};
 use crate::paths;
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{Grid, Land, Pos};
 use crate::planner::matching;
 use crate::planner::Sample;
 use crate::sensor::Scan;
@@ -532,7 +532,7 @@ impl RerunObserver {
         let belief = sim.belief();
         let h = a.truth.cell();
         self.f = Frame {
-            north: a.truth.extent().x,
+            north: a.truth.shape().extent().x,
         };
         let f = self.f;
         if let Some(imagery) = self.imagery.take() {
@@ -554,7 +554,7 @@ impl RerunObserver {
             order::PRIOR,
             &prior,
         );
-        let truth = |r: usize, c: usize| *a.truth.get(r, c);
+        let truth = |r: usize, c: usize| a.truth.is_land(r, c);
         self.log_mask(
             paths::MAP_TRUTH,
             mask,
