@@ -1731,7 +1731,7 @@ mod tests {
                 .collect(),
         )
         .unwrap();
-        let water = |r: usize, c: usize| !*land.get(r, c) || (r + c) % 17 == 0;
+        let water = |r: usize, c: usize| !*land.get(r, c) || (r + c).is_multiple_of(17);
         let qmax = water_qmax(&q, &water);
         let rec = rerun::RecordingStreamBuilder::new("test")
             .memory()
@@ -1739,7 +1739,8 @@ mod tests {
             .0;
         let rgba = [70, 50, 30, 150];
         let is_land = |r: usize, c: usize| *land.get(r, c);
-        let masks: [(RgbaImage, Box<dyn Fn(usize, usize) -> [u8; 4] + '_>); 2] = [
+        type Pixel<'a> = Box<dyn Fn(usize, usize) -> [u8; 4] + 'a>;
+        let masks: [(RgbaImage, Pixel<'_>); 2] = [
             (
                 mask_picture(&land, rgba),
                 Box::new(|x, y| mask_pixel(&is_land, rows, rgba, x, y)),
