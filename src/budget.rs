@@ -112,7 +112,11 @@ pub const LAYERS: &[Layer] = &[
         BIT,
         Phase::Resident,
     ),
-    layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
+    layer(
+        "belief land mask, packed (Belief::land, grid::LandMask)",
+        BIT,
+        Phase::Resident,
+    ),
     // Two bytes a cell (squared cells) unless the cap passes ~255 cells.
     layer(
         "distance to land, u16 squares (Layers::near)",
@@ -206,15 +210,18 @@ fn swept_cells(scenario: &Scenario, cells: u64) -> u64 {
 /// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
 /// its threads ([`FIXED_BYTES`]), and per thread of the pool (one a core)
 /// its stack and its allocator arena ([`BYTES_PER_THREAD`]). Measured: a
-/// recorded run of the 480 × 300 test scenario peaks at 58 MB on 2 cores,
-/// of which its 144,000 cells account for about 15 MB (BENCHMARKS.md).
+/// recorded run of the 480 × 300 test scenario (`tests/data/small`) peaks
+/// at 33 MB on 2 cores (`/usr/bin/time -v`, 2026-12-15; 36 MB before the
+/// pictures were streamed and the start's layers flushed, 58 MB when this
+/// was first set), of which its 144,000 cells account for a few MB: the
+/// rest, under 30 MB, is what this covers, with room to spare.
 pub fn fixed_bytes() -> u64 {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
     FIXED_BYTES + threads * BYTES_PER_THREAD
 }
 
 /// The part of [`fixed_bytes`] that does not depend on the cores.
-pub const FIXED_BYTES: u64 = 48 << 20;
+pub const FIXED_BYTES: u64 = 24 << 20;
 /// The part of [`fixed_bytes`] per thread of the pool.
 pub const BYTES_PER_THREAD: u64 = 4 << 20;
 
@@ -540,22 +547,22 @@ mod tests {
 
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
-        // The counts, by hand from the types, in bits: the packed truth 1,
-        // belief land 8, the packed prior 1; near's squares 16; q's
-        // palette 8; Q 64; the slowness record 8.
-        assert_eq!(bits_per_cell(Phase::Resident), 1 + 8 + 1 + 16 + 8 + 64 + 8);
+        // The counts, by hand from the types, in bits: the packed truth,
+        // belief land and prior 1 each; near's squares 16; q's palette 8;
+        // Q 64; the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 1 + 1 + 1 + 16 + 8 + 64 + 8);
         // The new slowness's palette, the march's value (the new Q) and
         // state, and the band.
         assert_eq!(bits_per_cell(Phase::Recompute), 8 + 72 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (106 + 208_u64).div_ceil(8));
+        assert_eq!(plain, (99 + 208_u64).div_ceil(8));
         // Recorded: the imagery (3), dropped once the start logged it, so
         // alive at the first march (no old Q and record then: 72 fewer),
         // not at the peak of a later recomputation.
         assert_eq!(Estimate::of(&s, 1, true).bytes_per_cell, plain);
-        let first = 106 + 208 - 72 + 24_u64;
-        assert!(first < 106 + 208);
+        let first = 99 + 208 - 72 + 24_u64;
+        assert!(first < 99 + 208);
     }
 
     #[test]

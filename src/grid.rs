@@ -505,6 +505,12 @@ pub trait Land {
     fn cell_of(&self, p: Pos) -> Option<(usize, usize)>;
     /// True when signed `(row, col)` lies inside the grid ([`Grid::contains`]).
     fn contains(&self, row: isize, col: isize) -> bool;
+    /// Cells `(r, c0 .. c0 + out.len())` into `out`.
+    fn row_into(&self, r: usize, c0: usize, out: &mut [bool]) {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.is_land(r, c0 + k);
+        }
+    }
 }
 
 impl Land for Grid<bool> {
@@ -528,6 +534,10 @@ impl Land for Grid<bool> {
     #[inline]
     fn contains(&self, row: isize, col: isize) -> bool {
         Grid::contains(self, row, col)
+    }
+    fn row_into(&self, r: usize, c0: usize, out: &mut [bool]) {
+        let start = self.idx(r, c0);
+        out.copy_from_slice(&self.data()[start..start + out.len()]);
     }
 }
 
@@ -572,6 +582,12 @@ impl LandMask {
     /// The geometry: rows, columns, cell size, extent, cell ↔ world.
     pub fn shape(&self) -> &Grid<()> {
         &self.shape
+    }
+
+    /// Sets cell `(r, c)` to `land`.
+    #[inline]
+    pub fn set(&mut self, r: usize, c: usize, land: bool) {
+        self.bits.set(r, c, land);
     }
 }
 

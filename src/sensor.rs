@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use crate::grid::{Grid, Land, Pos};
+use crate::grid::{Land, Pos};
 use crate::map::belief::Mass;
 
 /// A planar laser line scanner.
@@ -263,7 +263,7 @@ impl Scan {
     /// assert_eq!(cells, vec![(1, 2), (2, 2), (3, 2), (4, 2), (5, 2)]);
     /// assert_eq!(ev[4].2, p.hit);
     /// ```
-    pub fn evidence(&self, grid: &Grid<bool>, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
+    pub fn evidence(&self, grid: &impl Land, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
         // One key a mark: the linear index, then 0 for a hit and 1 for a
         // pass, so that sorting puts a cell's hit first and dedup keeps it.
         let mut marks: Vec<u64> = Vec::with_capacity(self.cells.iter().map(Vec::len).sum());
@@ -273,7 +273,7 @@ impl Scan {
             for (k, &(r, c)) in cells.iter().enumerate() {
                 if grid.contains(r as isize, c as isize) {
                     let pass = !(beam_hit && k == last);
-                    marks.push((grid.idx(r, c) as u64) << 1 | u64::from(pass));
+                    marks.push(((r * grid.cols() + c) as u64) << 1 | u64::from(pass));
                 }
             }
         }
@@ -284,7 +284,8 @@ impl Scan {
         marks
             .into_iter()
             .map(|m| {
-                let (r, c) = grid.rc((m >> 1) as usize);
+                let k = (m >> 1) as usize;
+                let (r, c) = (k / grid.cols(), k % grid.cols());
                 (r, c, if m & 1 == 0 { hit } else { free })
             })
             .collect()
@@ -294,6 +295,7 @@ impl Scan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::Grid;
     use std::f64::consts::PI;
 
     /// Water everywhere except the rows from `from` northwards.

@@ -46,7 +46,8 @@ impl MomentFinder {
     /// Newly sensed obstacle cells (belief land far from prior land) within
     /// the sensor range of `p`.
     fn new_obstacles(&self, sim: &Simulation, p: Pos) -> Vec<Pos> {
-        let land = sim.belief().land();
+        let land = sim.belief().land().shape();
+        let belief = sim.belief();
         let h = land.cell();
         let reach = (self.range / h).ceil() as isize;
         let mut out = Vec::new();
@@ -60,7 +61,7 @@ impl MomentFinder {
                     continue;
                 }
                 let (r, c) = (r as usize, c as usize);
-                if *land.get(r, c)
+                if belief.is_land(r, c)
                     && self.near_prior.distance(r, c) as f64 > OBSTACLE_MARGIN_M
                     && (land.center(r, c) - p).norm() <= self.range
                 {

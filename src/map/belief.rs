@@ -6,7 +6,7 @@
 //! Dempster's rule ([`combine`]) and a cell is classified as land when its
 //! pignistic probability of land ([`Mass::p_land`]) exceeds ½.
 
-use crate::grid::Grid;
+use crate::grid::{Grid, Land, LandMask};
 
 /// A basic belief assignment on {land, water}; the three masses sum to 1.
 ///
@@ -190,7 +190,8 @@ pub struct Belief {
     tiles: Vec<Option<Box<[Mass]>>>,
     /// Tiles a row.
     tile_cols: usize,
-    land: Grid<bool>,
+    /// The classes, packed a bit a cell.
+    land: LandMask,
 }
 
 impl PartialEq for Belief {
@@ -227,11 +228,11 @@ impl Belief {
     /// prior.set(1, 2, true);
     /// let b = Belief::from_prior(&prior, FusionParams::default());
     /// assert!(b.is_land(1, 2) && !b.is_land(0, 0));
-    /// assert_eq!(b.land(), &prior);
+    /// assert_eq!(b.land().to_grid(), prior);
     /// ```
     pub fn from_prior(prior_land: &Grid<bool>, params: FusionParams) -> Belief {
         let (lw, ww) = (classify(&params.prior_land), classify(&params.prior_water));
-        let land = prior_land.map(|&l| if l { lw } else { ww });
+        let land = LandMask::from_grid(&prior_land.map(|&l| if l { lw } else { ww }));
         let tile_cols = prior_land.cols().div_ceil(TILE);
         let tile_rows = prior_land.rows().div_ceil(TILE);
         Belief {
@@ -256,7 +257,7 @@ impl Belief {
     /// simulation keeps no other copy of the prior).
     #[inline]
     pub fn prior_land(&self, r: usize, c: usize) -> bool {
-        self.prior_bit(self.land.idx(r, c))
+        self.prior_bit(r * self.land.cols() + c)
     }
 
     /// The prior's bit of cell `k` (row major).
@@ -338,13 +339,13 @@ impl Belief {
     }
 
     /// The per-cell class (`true` = land, i.e. `p_land > ½`).
-    pub fn land(&self) -> &Grid<bool> {
+    pub fn land(&self) -> &LandMask {
         &self.land
     }
 
     /// The class of cell `(r, c)` (`true` = land).
     pub fn is_land(&self, r: usize, c: usize) -> bool {
-        *self.land.get(r, c)
+        self.land.is_land(r, c)
     }
 
     /// Combines one piece of evidence per listed cell (in order, so a cell
@@ -386,8 +387,8 @@ impl Belief {
             if r >= rows || c >= cols {
                 continue;
             }
-            let i = self.land.idx(r, c);
-            let before = self.land.data()[i];
+            let i = r * cols + c;
+            let before = self.land.is_land(r, c);
             if !distinct && seen.insert(i) {
                 touched.push((i, before));
             }
@@ -401,7 +402,7 @@ impl Belief {
             let cell = &mut tile[k];
             *cell = combine(*cell, m).unwrap_or(m);
             let class = classify(cell);
-            self.land.data_mut()[i] = class;
+            self.land.set(r, c, class);
             if distinct && class != before {
                 flipped.push((r, c));
             }
@@ -411,8 +412,8 @@ impl Belief {
         }
         touched
             .into_iter()
-            .filter(|&(i, before)| self.land.data()[i] != before)
-            .map(|(i, _)| self.land.rc(i))
+            .filter(|&(i, before)| self.land.is_land(i / cols, i % cols) != before)
+            .map(|(i, _)| (i / cols, i % cols))
             .collect()
     }
 

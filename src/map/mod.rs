@@ -274,7 +274,7 @@ pub struct Layers {
 
 impl Layers {
     /// Builds every layer from `land`, for a vessel of speed `speed` (m/s).
-    pub fn new(land: &Grid<bool>, params: CostParams, speed: f64) -> Self {
+    pub fn new(land: &(impl crate::grid::Land + Sync), params: CostParams, speed: f64) -> Self {
         let cap = params.near_land_distance.max(params.inflate) + 2.0 * land.cell();
         let near = NearLand::new(land, cap);
         let mut layers = Self {
@@ -286,8 +286,7 @@ impl Layers {
         };
         let (rows, cols) = (land.rows(), land.cols());
         layers.q = ClassGrid::from_fn(rows, cols, land.cell(), |k| {
-            let (r, c) = land.rc(k);
-            layers.q_of(land, r, c)
+            layers.q_of(land, k / cols, k % cols)
         })
         .expect("q takes three values");
         layers
@@ -311,8 +310,8 @@ impl Layers {
     }
 
     /// q of cell `(r, c)`: the parameter as f32 (q's precision), as f64.
-    fn q_of(&self, land: &Grid<bool>, r: usize, c: usize) -> f64 {
-        let v = if *land.get(r, c) {
+    fn q_of(&self, land: &impl crate::grid::Land, r: usize, c: usize) -> f64 {
+        let v = if land.is_land(r, c) {
             self.params.land as f32
         } else if (self.near.distance(r, c) as f64) <= self.params.near_land_distance {
             self.params.near_land as f32
@@ -324,7 +323,7 @@ impl Layers {
 
     /// Brings the layers up to date after `changed` cells flipped class in
     /// `land`; only the window those cells can influence is recomputed.
-    pub fn update(&mut self, land: &Grid<bool>, changed: &[(usize, usize)]) {
+    pub fn update(&mut self, land: &(impl crate::grid::Land + Sync), changed: &[(usize, usize)]) {
         if changed.is_empty() {
             return;
         }

@@ -21,7 +21,7 @@
 
 use rayon::prelude::*;
 
-use crate::grid::Grid;
+use crate::grid::{Grid, Land};
 
 /// Meters from each cell center to the nearest land cell center (0 on land),
 /// capped at [`NearLand::cap`].
@@ -124,7 +124,7 @@ const MIN_BAND_ROWS: usize = 64;
 /// most R — and beyond that both are past the cap. The result does not
 /// depend on the bands: the same bits for any cut and any thread count.
 fn capped_distances(
-    land: &Grid<bool>,
+    land: &(impl Land + Sync),
     win: Window,
     radius: usize,
     limit: usize,
@@ -136,7 +136,7 @@ fn capped_distances(
 /// [`capped_distances`], each cell written as `far` beyond the cap and as
 /// `near(d², d)` within it (d² in cells², d in meters).
 fn capped_cells<T: Copy + Send + Sync>(
-    land: &Grid<bool>,
+    land: &(impl Land + Sync),
     win: Window,
     radius: usize,
     limit: usize,
@@ -161,22 +161,24 @@ fn capped_cells<T: Copy + Send + Sync>(
     };
     let band = (2 * margin).max(MIN_BAND_ROWS);
     let cell = land.cell();
-    let cols = land.cols();
-    let land = land.data();
-    let land_row = |r: usize| {
-        let start = (win.r0 + r) * cols + win.c0;
-        &land[start..start + w]
+    // Row `r` of the window's land (read a row at a time: the mask may be
+    // packed).
+    let land_row = |r: usize, buf: &mut Vec<bool>| {
+        buf.resize(w, false);
+        land.row_into(win.r0 + r, win.c0, buf);
     };
     out.par_chunks_mut(band * w)
         .enumerate()
         .for_each_init(Envelope::default, |env, (b, chunk)| {
+            let mut buf = Vec::with_capacity(w);
             let (r0, r1) = (b * band, b * band + chunk.len() / w);
             // 1. Vertical distance to the nearest land cell in the same
             //    column, from the band's rows and `margin` rows either side.
             let mut vert = vec![saturate; chunk.len()];
             let mut run = vec![saturate; w];
             for r in r0.saturating_sub(margin)..r1 {
-                for (v, &l) in run.iter_mut().zip(land_row(r)) {
+                land_row(r, &mut buf);
+                for (v, &l) in run.iter_mut().zip(&buf) {
                     *v = if l { 0 } else { (*v + 1).min(saturate) };
                 }
                 if r >= r0 {
@@ -185,7 +187,8 @@ fn capped_cells<T: Copy + Send + Sync>(
             }
             run.fill(saturate);
             for r in (r0..(r1 + margin).min(h)).rev() {
-                for (v, &l) in run.iter_mut().zip(land_row(r)) {
+                land_row(r, &mut buf);
+                for (v, &l) in run.iter_mut().zip(&buf) {
                     *v = if l { 0 } else { (*v + 1).min(saturate) };
                 }
                 if r < r1 {
@@ -287,7 +290,7 @@ impl NearLand {
     /// assert!((d.distance(2, 1) - (5.0f32).sqrt() * 2.0).abs() < 1e-6);
     /// assert_eq!(d.distance(4, 4), 7.0); // 11.3 m, beyond the cap
     /// ```
-    pub fn new(land: &Grid<bool>, cap: f64) -> NearLand {
+    pub fn new(land: &(impl Land + Sync), cap: f64) -> NearLand {
         let cap = cap.max(0.0);
         let (rows, cols) = (land.rows(), land.cols());
         let radius = radius_cells(cap, land.cell(), rows, cols);
@@ -366,7 +369,7 @@ impl NearLand {
     /// assert_eq!(d, NearLand::new(&land, 5.0));
     /// assert_eq!(d.distance(20, 23), 3.0);
     /// ```
-    pub fn update(&mut self, land: &Grid<bool>, changed: &[(usize, usize)]) {
+    pub fn update(&mut self, land: &(impl Land + Sync), changed: &[(usize, usize)]) {
         let (rows, cols) = (land.rows(), land.cols());
         if (rows, cols, land.cell()) != self.shape() {
             *self = NearLand::new(land, self.cap);

@@ -734,7 +734,7 @@ impl RerunObserver {
         let near = sim.setup().cost.near_land as f32;
         let (rows, cols) = (b.rows(), b.cols());
         let magenta = self.style.new_shore_magenta;
-        let new_land = |i: usize, j: usize| *b.get(i, j) && !belief.prior_land(i, j);
+        let new_land = |i: usize, j: usize| b.is_land(i, j) && !belief.prior_land(i, j);
         // Newly found shore, dilated by 2 cells onto water when it is to
         // stand out (drawn magenta): `fresh(i, j)`. New land lies only
         // where evidence fell (Belief::sensed_near), so elsewhere the
@@ -745,7 +745,7 @@ impl RerunObserver {
                     .any(|r| (j.saturating_sub(2)..=(j + 2).min(cols - 1)).any(|c| new_land(r, c)))
         };
         let colour = |i: usize, j: usize, fresh: &dyn Fn(usize, usize) -> bool| {
-            let land = *b.get(i, j);
+            let land = b.is_land(i, j);
             let new = land && !belief.prior_land(i, j);
             if magenta && (new || !land) && fresh(i, j) {
                 [225, 0, 150, 255] // newly sensed shore (magenta)

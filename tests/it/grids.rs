@@ -173,7 +173,7 @@ fn the_value_layers_hold_q_the_risk_and_the_masses_tiled_and_logged_when_they_ch
     // at the start.
     let belief = sim.belief();
     let shore = (0..rows * cols)
-        .map(|k| belief.land().rc(k))
+        .map(|k| belief.land().shape().rc(k))
         .find(|&(r, c)| belief.is_land(r, c) && !belief.prior_land(r, c))
         .expect("the run sensed shore the prior lacks");
     assert_eq!(at(&stored_risk, cell_pixel(shore.0, shore.1)), cost.land);

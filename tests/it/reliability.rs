@@ -1375,13 +1375,13 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     let dir = scratch("budget");
     let d = dir.to_str().unwrap();
     let save = format!("{d}/x.rrd");
-    // The built-in map: 1,020,000 cells, about 180 MiB recorded.
+    // The built-in map: 1,020,000 cells, about 84 MiB recorded.
     rejects(
-        &["run", "--memory-limit", "100M", "--save", &save],
-        "more than the memory limit 100 MiB (--memory-limit 100M)",
+        &["run", "--memory-limit", "50M", "--save", &save],
+        "more than the memory limit 50 MiB (--memory-limit 50M)",
     );
     rejects(
-        &["run", "--memory-limit", "100M", "--save", &save],
+        &["run", "--memory-limit", "50M", "--save", &save],
         "1020000 cells × ",
     );
     // The size comes from the header: this picture has no pixels at all,
@@ -1447,7 +1447,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("(RHPLAN_MEMORY_LIMIT 100M)"), "{err}");
-    // One run (about 110 MiB unrecorded) fits in 200 MiB, two at once do
+    // One run (about 84 MiB unrecorded) fits in 150 MiB, two at once do
     // not.
     let csv = format!("{d}/b.csv");
     rejects(
@@ -1462,18 +1462,18 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
             "--csv",
             &csv,
             "--memory-limit",
-            "200M",
+            "150M",
         ],
         "2 runs in parallel (--jobs) need 2 × ",
     );
     // The other commands that run the planner check it too.
     let out_dir = format!("{d}/out");
     rejects(
-        &["compare", "--out", &out_dir, "--memory-limit", "100M"],
+        &["compare", "--out", &out_dir, "--memory-limit", "50M"],
         "more than the memory limit",
     );
     rejects(
-        &["figures", "--out", &out_dir, "--memory-limit", "100M"],
+        &["figures", "--out", &out_dir, "--memory-limit", "50M"],
         "more than the memory limit",
     );
     // replay re-runs a recording's scenario: checked on the pictures it
@@ -1482,7 +1482,7 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     let (code, _, err) = call(&["run", "--max-steps", "1", "--save", &rec]);
     assert_eq!(code, 130, "{err}");
     rejects(
-        &["replay", &rec, "--memory-limit", "100M"],
+        &["replay", &rec, "--memory-limit", "50M"],
         "more than the memory limit",
     );
     std::fs::remove_file(&rec).unwrap();
