@@ -604,6 +604,25 @@ mod tests {
     }
 
     #[test]
+    fn a_packed_mask_gives_the_very_distances_of_its_grid() {
+        let rng = &mut seeded(11);
+        for &(cell, cap, per_mille) in &[(1.0, 6.0, 20), (0.5, 3.3, 5), (2.0, 300.0, 50)] {
+            let land = random_land(70, 131, cell, per_mille, rng);
+            let packed = crate::grid::LandMask::from_grid(&land);
+            let (mut a, mut b) = (NearLand::new(&land, cap), NearLand::new(&packed, cap));
+            assert_eq!(a, b, "cell {cell} cap {cap}");
+            let mut edited = land.clone();
+            let changed = [(3usize, 4usize), (40, 100), (69, 130)];
+            for &(r, c) in &changed {
+                edited.set(r, c, !*edited.get(r, c));
+            }
+            a.update(&edited, &changed);
+            b.update(&crate::grid::LandMask::from_grid(&edited), &changed);
+            assert_eq!(a, b, "cell {cell} cap {cap}, updated");
+        }
+    }
+
+    #[test]
     fn matches_brute_force_on_random_maps() {
         let rng = &mut seeded(7);
         for &(cell, cap, per_mille) in &[

@@ -1441,12 +1441,12 @@ fn a_run_over_its_memory_limit_is_refused_before_anything_is_allocated() {
     // The environment variable, when there is no flag.
     let out = rhplan()
         .args(["run", "--save", &save])
-        .env("RHPLAN_MEMORY_LIMIT", "100M")
+        .env("RHPLAN_MEMORY_LIMIT", "50M")
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("(RHPLAN_MEMORY_LIMIT 100M)"), "{err}");
+    assert!(err.contains("(RHPLAN_MEMORY_LIMIT 50M)"), "{err}");
     // One run (about 84 MiB unrecorded) fits in 150 MiB, two at once do
     // not.
     let csv = format!("{d}/b.csv");
