@@ -13,9 +13,11 @@
 //! new slowness palette, a whole new level set next to the old one, and the
 //! march's narrow band (an allowance: the code does not bound it tightly)
 //! (the initial classification and march peak lower; see [`Estimate::of`]). A
-//! recorded run adds the imagery the recording shows (the value layers and
-//! pictures are logged one tile at a time and keep a hash or a PNG per
-//! tile). BENCHMARKS.md compares the estimate with the measured peak RSS.
+//! recorded run holds the imagery the recording shows until the start has
+//! logged it: through the first march, which lacks the old Q, so it does
+//! not raise that peak (the value layers and pictures are logged one tile
+//! at a time and keep a hash or a PNG per tile). BENCHMARKS.md compares the
+//! estimate with the measured peak RSS.
 //!
 //! **The limit** is by default half of the machine's physical memory
 //! (`MemTotal` in `/proc/meminfo`, not `MemAvailable`: the answer must not
@@ -100,13 +102,21 @@ pub const LAYERS: &[Layer] = &[
         Phase::Classify,
     ),
     // sim::Simulation::new: what a running simulation holds.
-    layer("truth map (Maps::truth)", BOOL, Phase::Resident),
+    layer(
+        "truth map, packed (SimMaps::truth, grid::LandMask)",
+        BIT,
+        Phase::Resident,
+    ),
     layer(
         "belief's prior classes, packed (Belief::prior)",
         BIT,
         Phase::Resident,
     ),
-    layer("belief land mask (Belief::land)", BOOL, Phase::Resident),
+    layer(
+        "belief land mask, packed (Belief::land, grid::LandMask)",
+        BIT,
+        Phase::Resident,
+    ),
     // Two bytes a cell (squared cells) unless the cap passes ~255 cells.
     layer(
         "distance to land, u16 squares (Layers::near)",
@@ -153,16 +163,23 @@ pub const LAYERS: &[Layer] = &[
         BAND_KEY,
         Phase::Recompute,
     ),
-    // viz: the imagery the recording shows (Scenery::imagery). The value
-    // layers and pictures keep a hash or a PNG per tile, not per cell, and
-    // are logged one tile at a time (`viz::grids::Tracker::for_each_changed`),
-    // so no whole layer waits in Rerun's queue.
+    // viz: the imagery the recording shows (Scenery::imagery), alive until
+    // the start has logged it, so through the first march but not at a
+    // later recomputation ([`Estimate::of`]). The value layers and pictures
+    // keep a hash or a PNG per tile, not per cell, and are logged one tile
+    // at a time (`viz::grids::Tracker::for_each_changed`, the pictures from
+    // their masks and Q), and the start's first logging of them is flushed
+    // before the first step, so no whole layer waits in Rerun's queue.
     layer(
         "imagery picture, RGB (Scenery::imagery)",
         RGB,
         Phase::Recorded,
     ),
 ];
+
+/// The resident layers that do not exist yet during the first march: the
+/// old level set Q and its record of the slowness.
+const FIRST_MARCH_ABSENT: u64 = F64 + U8;
 
 const fn layer(name: &'static str, bits: u64, phase: Phase) -> Layer {
     Layer { name, bits, phase }
@@ -193,15 +210,18 @@ fn swept_cells(scenario: &Scenario, cells: u64) -> u64 {
 /// Fixed memory of any run, whatever the map: the binary, Rerun's SDK and
 /// its threads ([`FIXED_BYTES`]), and per thread of the pool (one a core)
 /// its stack and its allocator arena ([`BYTES_PER_THREAD`]). Measured: a
-/// recorded run of the 480 × 300 test scenario peaks at 58 MB on 2 cores,
-/// of which its 144,000 cells account for about 15 MB (BENCHMARKS.md).
+/// recorded run of the 480 × 300 test scenario (`tests/data/small`) peaks
+/// at 33 MB on 2 cores (`/usr/bin/time -v`, 2026-12-15; 36 MB before the
+/// pictures were streamed and the start's layers flushed, 58 MB when this
+/// was first set), of which its 144,000 cells account for a few MB: the
+/// rest, under 30 MB, is what this covers, with room to spare.
 pub fn fixed_bytes() -> u64 {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
     FIXED_BYTES + threads * BYTES_PER_THREAD
 }
 
 /// The part of [`fixed_bytes`] that does not depend on the cores.
-pub const FIXED_BYTES: u64 = 48 << 20;
+pub const FIXED_BYTES: u64 = 24 << 20;
 /// The part of [`fixed_bytes`] per thread of the pool.
 pub const BYTES_PER_THREAD: u64 = 4 << 20;
 
@@ -271,10 +291,16 @@ impl Estimate {
     pub fn of(scenario: &Scenario, cells: u64, recorded: bool) -> Estimate {
         let classify = bits_per_cell(Phase::Classify);
         let running = bits_per_cell(Phase::Resident) + bits_per_cell(Phase::Recompute);
-        let mut bits = classify.max(running);
-        if recorded {
-            bits += bits_per_cell(Phase::Recorded);
-        }
+        // The first march (Simulation::new) has no old Q nor its slowness
+        // record beside the new ones, but a recorded run's imagery, which
+        // the start logs and drops.
+        let shown = if recorded {
+            bits_per_cell(Phase::Recorded)
+        } else {
+            0
+        };
+        let first = running - FIRST_MARCH_ABSENT + shown;
+        let bits = classify.max(running).max(first);
         let per_cell = bits.div_ceil(8);
         let masses = swept_cells(scenario, cells) * std::mem::size_of::<Mass>() as u64;
         let h = &scenario.horizon;
@@ -521,21 +547,22 @@ mod tests {
 
     #[test]
     fn the_peak_is_the_resident_layers_plus_a_full_recomputation() {
-        // The counts, by hand from the types, in bits: truth and belief
-        // land 8 each, the packed prior 1; near's squares 16; q's palette
-        // 8; Q 64; the slowness record 8.
-        assert_eq!(bits_per_cell(Phase::Resident), 2 * 8 + 1 + 16 + 8 + 64 + 8);
+        // The counts, by hand from the types, in bits: the packed truth,
+        // belief land and prior 1 each; near's squares 16; q's palette 8;
+        // Q 64; the slowness record 8.
+        assert_eq!(bits_per_cell(Phase::Resident), 1 + 1 + 1 + 16 + 8 + 64 + 8);
         // The new slowness's palette, the march's value (the new Q) and
         // state, and the band.
         assert_eq!(bits_per_cell(Phase::Recompute), 8 + 72 + 128);
         let s = riverine();
         let plain = Estimate::of(&s, 1, false).bytes_per_cell;
-        assert_eq!(plain, (113 + 208_u64).div_ceil(8));
-        // Recorded: the imagery (3).
-        assert_eq!(
-            Estimate::of(&s, 1, true).bytes_per_cell,
-            (113 + 208 + 24_u64).div_ceil(8)
-        );
+        assert_eq!(plain, (99 + 208_u64).div_ceil(8));
+        // Recorded: the imagery (3), dropped once the start logged it, so
+        // alive at the first march (no old Q and record then: 72 fewer),
+        // not at the peak of a later recomputation.
+        assert_eq!(Estimate::of(&s, 1, true).bytes_per_cell, plain);
+        let first = 99 + 208 - 72 + 24_u64;
+        assert!(first < 99 + 208);
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use crate::grid::{Grid, Pos};
+use crate::grid::{Land, Pos};
 use crate::map::belief::Mass;
 
 /// A planar laser line scanner.
@@ -110,9 +110,9 @@ impl Axis {
 }
 
 /// Traces one beam of unit direction `dir` from `origin` (inside cell `start`).
-fn cast(truth: &Grid<bool>, origin: Pos, start: (usize, usize), dir: Pos, range: f64) -> Beam {
+fn cast(truth: &impl Land, origin: Pos, start: (usize, usize), dir: Pos, range: f64) -> Beam {
     let at = |t: f64| origin + dir * t;
-    if *truth.get(start.0, start.1) {
+    if truth.is_land(start.0, start.1) {
         return Beam {
             end: origin,
             hit: true,
@@ -153,7 +153,7 @@ fn cast(truth: &Grid<bool>, origin: Pos, start: (usize, usize), dir: Pos, range:
             };
         }
         let cell = (row.index as usize, col.index as usize);
-        if *truth.get(cell.0, cell.1) {
+        if truth.is_land(cell.0, cell.1) {
             cells.push(cell);
             return Beam {
                 end: at(t),
@@ -210,7 +210,7 @@ impl LaserScanner {
     /// assert!(scan.hit[0]);
     /// assert!((scan.endpoints[0] - Pos::new(30.0, 20.5)).norm() < 1e-9);
     /// ```
-    pub fn scan(&self, truth: &Grid<bool>, origin: Pos, heading: f64) -> Scan {
+    pub fn scan(&self, truth: &(impl Land + Sync), origin: Pos, heading: f64) -> Scan {
         let angles = self.angles(heading);
         let beams: Vec<Beam> = match truth.cell_of(origin) {
             // The beams are independent: cast in parallel, collected in order.
@@ -263,7 +263,7 @@ impl Scan {
     /// assert_eq!(cells, vec![(1, 2), (2, 2), (3, 2), (4, 2), (5, 2)]);
     /// assert_eq!(ev[4].2, p.hit);
     /// ```
-    pub fn evidence(&self, grid: &Grid<bool>, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
+    pub fn evidence(&self, grid: &impl Land, free: Mass, hit: Mass) -> Vec<(usize, usize, Mass)> {
         // One key a mark: the linear index, then 0 for a hit and 1 for a
         // pass, so that sorting puts a cell's hit first and dedup keeps it.
         let mut marks: Vec<u64> = Vec::with_capacity(self.cells.iter().map(Vec::len).sum());
@@ -273,7 +273,7 @@ impl Scan {
             for (k, &(r, c)) in cells.iter().enumerate() {
                 if grid.contains(r as isize, c as isize) {
                     let pass = !(beam_hit && k == last);
-                    marks.push((grid.idx(r, c) as u64) << 1 | u64::from(pass));
+                    marks.push(((r * grid.cols() + c) as u64) << 1 | u64::from(pass));
                 }
             }
         }
@@ -284,7 +284,8 @@ impl Scan {
         marks
             .into_iter()
             .map(|m| {
-                let (r, c) = grid.rc((m >> 1) as usize);
+                let k = (m >> 1) as usize;
+                let (r, c) = (k / grid.cols(), k % grid.cols());
                 (r, c, if m & 1 == 0 { hit } else { free })
             })
             .collect()
@@ -294,6 +295,7 @@ impl Scan {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::Grid;
     use std::f64::consts::PI;
 
     /// Water everywhere except the rows from `from` northwards.

@@ -46,7 +46,8 @@ impl MomentFinder {
     /// Newly sensed obstacle cells (belief land far from prior land) within
     /// the sensor range of `p`.
     fn new_obstacles(&self, sim: &Simulation, p: Pos) -> Vec<Pos> {
-        let land = sim.belief().land();
+        let land = sim.belief().land().shape();
+        let belief = sim.belief();
         let h = land.cell();
         let reach = (self.range / h).ceil() as isize;
         let mut out = Vec::new();
@@ -60,7 +61,7 @@ impl MomentFinder {
                     continue;
                 }
                 let (r, c) = (r as usize, c as usize);
-                if *land.get(r, c)
+                if belief.is_land(r, c)
                     && self.near_prior.distance(r, c) as f64 > OBSTACLE_MARGIN_M
                     && (land.center(r, c) - p).norm() <= self.range
                 {
@@ -230,6 +231,7 @@ pub fn record_figures(
         send_vertical(&rec, &views, &[4.0, 1.0], paths::STEP)?;
         cuts.push(Cut::new(fig, rec, Arc::clone(&scenery), moments.clone()));
     }
+    scenery.release_imagery();
     let mut all = Each(cuts.iter_mut().map(|c| c as &mut dyn Observer).collect());
     let summary = sim::run(
         &mut sim,
