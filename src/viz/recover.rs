@@ -1,6 +1,9 @@
 //! A recording that never reached its end (a killed run's `.partial`),
-//! made whole (`rhplan recover`): every chunk that survived, copied as it
-//! is under the same recording id, then what the end of a run would have
+//! made whole (`rhplan recover`): every chunk that survived, copied under
+//! the same recording id without its rows of the steps from
+//! [`Ending::step`] on (a file cut inside a flush, a full disk, can hold
+//! one entity's rows of steps whose other rows were lost), then what the
+//! end of a run would have
 //! logged — `meta/summary`, `meta/track` and a line in `events/run` — and
 //! the run blueprint, written under a partial name and renamed when
 //! complete, so the result verifies.
@@ -8,6 +11,7 @@
 use std::path::Path;
 
 use anyhow::Context;
+use rerun::external::arrow::array::BooleanArray;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 
@@ -19,7 +23,8 @@ use crate::paths;
 pub struct Ending<'a> {
     /// The recording id to keep.
     pub recording_id: &'a str,
-    /// The step and simulated time the added rows are logged at.
+    /// The step the added rows are logged at: the number of steps that
+    /// survived whole; the copied rows of this step and later are left out.
     pub step: i64,
     /// Simulated time there, s.
     pub t: f64,
@@ -31,8 +36,9 @@ pub struct Ending<'a> {
     pub note: &'a str,
 }
 
-/// Copies the recording store of `input` into `out` and ends it with
-/// `end`; returns the number of chunks copied.
+/// Copies the recording store of `input` into `out`, up to the step
+/// before `end.step`, and ends it with `end`; returns the number of chunks
+/// copied (whole or in part).
 pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
     let tmp = partial_path(out);
     create_exclusive(&tmp)?;
@@ -59,7 +65,10 @@ pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
             if store.kind() != rerun::StoreKind::Recording {
                 continue;
             }
-            if let Ok(chunk) = Chunk::from_arrow_msg(&arrow) {
+            if let Some(chunk) = Chunk::from_arrow_msg(&arrow)
+                .ok()
+                .and_then(|c| before_step(c, end.step))
+            {
                 rec.send_chunk(chunk);
                 n += 1;
             }
@@ -93,4 +102,22 @@ pub fn write(input: &Path, out: &Path, end: &Ending) -> anyhow::Result<usize> {
             Err(e)
         }
     }
+}
+
+/// `chunk` without its rows at `step` and after on the `step` timeline
+/// (static chunks and chunks off that timeline whole); `None` if no row
+/// is left.
+fn before_step(chunk: Chunk, step: i64) -> Option<Chunk> {
+    let timeline = rerun::TimelineName::from_static_str(paths::STEP);
+    let keep: Vec<bool> = match chunk.timelines().get(&timeline) {
+        Some(col) if !chunk.is_static() => col.times_raw().iter().map(|&t| t < step).collect(),
+        _ => return Some(chunk),
+    };
+    if keep.iter().all(|&k| k) {
+        return Some(chunk);
+    }
+    if !keep.iter().any(|&k| k) {
+        return None;
+    }
+    chunk.filtered(&BooleanArray::from(keep))
 }
