@@ -1629,12 +1629,9 @@ fn mask_pixel(
 #[cfg(test)]
 fn mask_picture(land: &Grid<bool>, rgba: [u8; 4]) -> RgbaImage {
     let rows = land.rows();
-    pictures::rgba_from_fn(land.cols() as u32, rows as u32, |x, y| {
-        if *land.get(rows - 1 - y as usize, x as usize) {
-            rgba
-        } else {
-            [0, 0, 0, 0]
-        }
+    let is_land = |r: usize, c: usize| *land.get(r, c);
+    RgbaImage::from_fn(land.cols() as u32, rows as u32, |x, y| {
+        Rgba(mask_pixel(&is_land, rows, rgba, x as usize, y as usize))
     })
 }
 
@@ -1680,31 +1677,27 @@ fn level_set_pixel(
     x: usize,
     y: usize,
 ) -> [u8; 4] {
-    let cap = Q_CUT_OFF;
-    let rows = q.rows();
-    {
-        let (r, c) = (rows - 1 - y, x);
-        let val = *q.get(r, c);
-        if !water(r, c) {
-            return [0, 0, 0, 0];
-        }
-        if val >= cap {
-            return [150, 60, 60, 200]; // water cut off from the goal
-        }
-        let t = (val / qmax).clamp(0.0, 1.0);
-        let light = [255.0, 252.0, 235.0];
-        let dark = [45.0, 55.0, 100.0];
-        let mut c = [0u8, 0, 0, 255];
-        for k in 0..3 {
-            c[k] = (light[k] + (dark[k] - light[k]) * t) as u8;
-        }
-        if (val / 100.0).fract() < 0.015 {
-            for ch in c.iter_mut().take(3) {
-                *ch = (*ch as f64 * 0.75) as u8;
-            }
-        }
-        c
+    let (r, c) = (q.rows() - 1 - y, x);
+    let val = *q.get(r, c);
+    if !water(r, c) {
+        return [0, 0, 0, 0];
     }
+    if val >= Q_CUT_OFF {
+        return [150, 60, 60, 200]; // water cut off from the goal
+    }
+    let t = (val / qmax).clamp(0.0, 1.0);
+    let light = [255.0, 252.0, 235.0];
+    let dark = [45.0, 55.0, 100.0];
+    let mut c = [0u8, 0, 0, 255];
+    for k in 0..3 {
+        c[k] = (light[k] + (dark[k] - light[k]) * t) as u8;
+    }
+    if (val / 100.0).fract() < 0.015 {
+        for ch in c.iter_mut().take(3) {
+            *ch = (*ch as f64 * 0.75) as u8;
+        }
+    }
+    c
 }
 
 #[cfg(test)]

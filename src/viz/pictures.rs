@@ -198,30 +198,6 @@ pub fn png(raw: &[u8], w: u32, h: u32, color: ExtendedColorType) -> Vec<u8> {
     out
 }
 
-/// The `width` × `height` RGBA picture whose pixel at column `x`, row `y`
-/// (from the north edge) is `pixel(x, y)`: [`image::RgbaImage::from_fn`]
-/// with its rows computed in parallel (the same pixels; a 50 M-cell map's
-/// picture is 200 MB of them).
-pub fn rgba_from_fn(
-    width: u32,
-    height: u32,
-    pixel: impl Fn(u32, u32) -> [u8; 4] + Sync,
-) -> image::RgbaImage {
-    use rayon::prelude::*;
-    let row = 4 * width as usize;
-    let mut raw = vec![0u8; row * height as usize];
-    if row > 0 {
-        raw.par_chunks_exact_mut(row)
-            .enumerate()
-            .for_each(|(y, out)| {
-                for (x, px) in out.chunks_exact_mut(4).enumerate() {
-                    px.copy_from_slice(&pixel(x as u32, y as u32));
-                }
-            });
-    }
-    image::RgbaImage::from_raw(width, height, raw).expect("one RGBA pixel a cell")
-}
-
 /// One picture layer logged as tiles (and an overview) under `path`.
 #[derive(Clone, Debug)]
 pub struct Picture {
@@ -671,15 +647,6 @@ mod tests {
             0, 0, 0, 100, 100, 100, 7, 7, 7, 200, 200, 200, 100, 100, 100, 7, 7, 7,
         ];
         assert_eq!(o.downsample(&rgb, 3, 2, 3), vec![100, 100, 100, 7, 7, 7]);
-    }
-
-    #[test]
-    fn rgba_from_fn_is_image_from_fn() {
-        let f = |x: u32, y: u32| [(x % 251) as u8, (y % 13) as u8, (x ^ y) as u8, 7];
-        for (w, h) in [(0, 0), (0, 5), (5, 0), (1, 1), (37, 19), (1024, 3)] {
-            let want = image::RgbaImage::from_fn(w, h, |x, y| image::Rgba(f(x, y)));
-            assert_eq!(rgba_from_fn(w, h, f), want, "{w}×{h}");
-        }
     }
 
     #[test]
