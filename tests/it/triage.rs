@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rhplan::paths;
 
-use super::workflow::{call, rhplan, scratch, viewer_or_skip, ISLAND90, SMALL};
+use super::workflow::{call, rhplan, scratch, viewer_path_or_skip, ISLAND90, SMALL};
 
 /// island90 for 20 steps (about 0.3 s): two stall failures with their
 /// updates (steps 8 and 17), watchdog warnings, Theorem 3.2 rises.
@@ -427,14 +427,10 @@ fn snapshot_renders_a_step_in_the_real_viewer_or_says_how_to_get_one() {
     assert_eq!(margins, (0..=8).collect::<Vec<_>>());
     assert!(c.scenario_toml().is_some() && c.imagery.is_some());
 
-    let Some(bin) = viewer_or_skip("the snapshot test") else {
+    let Some(path) = viewer_path_or_skip("the snapshot test") else {
         std::fs::remove_dir_all(&dir).ok();
         return;
     };
-    let path = std::env::join_paths([bin].into_iter().chain(std::env::split_paths(
-        &std::env::var_os("PATH").unwrap_or_default(),
-    )))
-    .unwrap();
     let render = |extra: &[&str]| {
         let out = rhplan()
             .env("PATH", &path)

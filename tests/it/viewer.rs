@@ -2,7 +2,7 @@
 //! cut into many picture and value tiles opens in a headless Rerun viewer
 //! and shows the map, not the value layers over it.
 
-use super::workflow::{call, rhplan, scratch, upscale_riverine, viewer_or_skip};
+use super::workflow::{call, rhplan, scratch, upscale_riverine, viewer_path_or_skip};
 
 /// Shares of a screenshot's map view (its top half, the whole width) that
 /// are the imagery's land (green), the level set's water (cream), and the
@@ -68,14 +68,10 @@ fn a_map_of_many_tiles_shows_its_imagery_and_level_set_in_the_viewer() {
     assert_eq!(tiles(rhplan::paths::IMAGERY), 2);
     assert_eq!(tiles(rhplan::paths::VALUES_Q), 7 * 3);
 
-    let Some(bin) = viewer_or_skip("the multi-tile map test") else {
+    let Some(path) = viewer_path_or_skip("the multi-tile map test") else {
         std::fs::remove_dir_all(&dir).ok();
         return;
     };
-    let path = std::env::join_paths([bin].into_iter().chain(std::env::split_paths(
-        &std::env::var_os("PATH").unwrap_or_default(),
-    )))
-    .unwrap();
     let png = dir.join("x2.png");
     let out = rhplan()
         .env("PATH", &path)

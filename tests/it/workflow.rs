@@ -34,27 +34,29 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 /// The `rerun` viewer to render with: on PATH, or in the CI venv.
-pub fn viewer_dir() -> Option<PathBuf> {
+fn viewer_dir() -> Option<PathBuf> {
     let path = std::env::var_os("PATH").unwrap_or_default();
     std::env::split_paths(&path)
         .chain([PathBuf::from("/tmp/rhplan-ci-venv/bin")])
         .find(|d| d.join("rerun").is_file())
 }
 
-/// [`viewer_dir`] for a test that renders in the real viewer; `None` (and
-/// a note) when there is none, unless `RHPLAN_REQUIRE_VIEWER` is set (CI
-/// sets it after installing the viewer): then the test fails instead of
-/// passing without rendering.
-pub fn viewer_or_skip(test: &str) -> Option<PathBuf> {
-    let found = viewer_dir();
-    if found.is_none() {
+/// For a test that renders in the real viewer: a `PATH` with
+/// [`viewer_dir`] first, for the `rhplan` it runs; `None` (and a note)
+/// when there is no viewer, unless `RHPLAN_REQUIRE_VIEWER` is set (CI sets
+/// it after installing the viewer): then the test fails instead of passing
+/// without rendering.
+pub fn viewer_path_or_skip(test: &str) -> Option<std::ffi::OsString> {
+    let Some(dir) = viewer_dir() else {
         assert!(
             std::env::var_os("RHPLAN_REQUIRE_VIEWER").is_none(),
             "{test}: RHPLAN_REQUIRE_VIEWER is set and no `rerun` binary was found"
         );
         eprintln!("note: no `rerun` binary found; {test} does not render");
-    }
-    found
+        return None;
+    };
+    let rest = std::env::var_os("PATH").unwrap_or_default();
+    Some(std::env::join_paths([dir].into_iter().chain(std::env::split_paths(&rest))).unwrap())
 }
 
 /// Writes the built-in riverine scenario upscaled `k`× (nearest neighbour,
