@@ -510,12 +510,30 @@ impl RerunObserver {
         cell: f64,
         static_: bool,
     ) {
-        let mut pic = self
+        self.with_picture(path, [w as usize, h as usize], cell, draw, |pic, rec| {
+            pic.log(rec, raw, color, static_)
+        });
+    }
+
+    /// Logs the picture layer `path` of `[cols, rows]` cells of `cell` m
+    /// drawn at `draw` with `log` (made the first time: it remembers the
+    /// tiles it logged).
+    fn with_picture(
+        &mut self,
+        path: &'static str,
+        [cols, rows]: [usize; 2],
+        cell: f64,
+        draw: f32,
+        log: impl FnOnce(
+            &mut pictures::Picture,
+            &RecordingStream,
+        ) -> rerun::RecordingStreamResult<usize>,
+    ) {
+        let pic = self
             .pictures
-            .remove(path)
-            .unwrap_or_else(|| pictures::Picture::new(path, w as usize, h as usize, cell, draw));
-        let r = pic.log(&self.rec, raw, color, static_).map(|_| ());
-        self.pictures.insert(path, pic);
+            .entry(path)
+            .or_insert_with(|| pictures::Picture::new(path, cols, rows, cell, draw));
+        let r = log(pic, &self.rec).map(|_| ());
         self.ok(r);
     }
 
@@ -668,13 +686,9 @@ impl RerunObserver {
         let MaskPicture { rows, cols, cell } = mask;
         let pixel = |x: usize, y: usize| mask_pixel(land, rows, rgba, x, y);
         let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
-        let mut pic = self
-            .pictures
-            .remove(path)
-            .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, cell, draw));
-        let r = pic.log_tiles(&self.rec, tile, &pixel, None, true, true);
-        self.pictures.insert(path, pic);
-        self.ok(r.map(|_| ()));
+        self.with_picture(path, [cols, rows], cell, draw, |pic, rec| {
+            pic.log_tiles(rec, tile, &pixel, None, true, true)
+        });
     }
 
     /// A saved recording's flush, waited for, after the first logging of
@@ -804,24 +818,22 @@ impl RerunObserver {
         };
         // No window: nothing changed (all tiles are looked at the first time).
         let within = Some(self.belief_window.take().unwrap_or([0; 4]));
-        let path = paths::MAP_BELIEF;
-        let mut pic = self
-            .pictures
-            .remove(path)
-            .unwrap_or_else(|| pictures::Picture::new(path, cols, rows, b.cell(), order::BELIEF));
         let step = sim.steps();
         let due = force
             || self
                 .belief_overview_logged
                 .is_none_or(|last| step >= last + VALUES_EVERY);
-        let r = pic
-            .log_tiles(&self.rec, tile, &pixel, within, false, due)
-            .map(|_| ());
+        let size = [cols, rows];
+        self.with_picture(
+            paths::MAP_BELIEF,
+            size,
+            b.cell(),
+            order::BELIEF,
+            |pic, rec| pic.log_tiles(rec, tile, &pixel, within, false, due),
+        );
         if due {
             self.belief_overview_logged = Some(step);
         }
-        self.pictures.insert(path, pic);
-        self.ok(r);
     }
 
     /// Logs into the value layers, if set up.
@@ -846,14 +858,14 @@ impl RerunObserver {
         // Tile by tile, as the masks (no whole-map picture).
         let pixel = |x: usize, y: usize| level_set_pixel(q, &water, qmax, x, y);
         let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
-        let path = paths::LEVEL_SET;
-        let (rows, cols) = (q.rows(), q.cols());
-        let mut pic = self.pictures.remove(path).unwrap_or_else(|| {
-            pictures::Picture::new(path, cols, rows, q.cell(), order::LEVEL_SET)
-        });
-        let r = pic.log_tiles(&self.rec, tile, &pixel, None, false, true);
-        self.pictures.insert(path, pic);
-        self.ok(r.map(|_| ()));
+        let size = [q.cols(), q.rows()];
+        self.with_picture(
+            paths::LEVEL_SET,
+            size,
+            q.cell(),
+            order::LEVEL_SET,
+            |pic, rec| pic.log_tiles(rec, tile, &pixel, None, false, true),
+        );
         let spacing = 40.0;
         let step = (spacing / q.cell()).round().max(1.0) as usize;
         let mut origins = Vec::new();
