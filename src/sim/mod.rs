@@ -822,9 +822,10 @@ impl Simulation {
     }
 
     /// True when no water route joins the vehicle to the goal on the
-    /// current map: a flood fill from the goal through level-set water
-    /// (land inflated as for Q) reaches no water cell within `inflate + 2h`
-    /// of the vehicle (the vehicle itself may sit inside the inflation).
+    /// current map: a search from the goal through level-set water (land
+    /// inflated as for Q; [`water_joins`]) reaches no water cell within
+    /// `inflate + 2h` of the vehicle (the vehicle itself may sit inside the
+    /// inflation).
     pub fn goal_unreachable(&self) -> bool {
         let q = self.layers.q.geometry();
         let (Some(goal), Some((r0, c0))) = (
@@ -1332,13 +1333,8 @@ mod tests {
         // Random maps of water and land (a few densities, so some boxes are
         // cut off and some are not), random starts and boxes: the answer of
         // a whole flood fill from the start.
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move |n: usize| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x % n as u64) as usize
-        };
+        let mut rng = crate::rng::seeded(0x9E37_79B9_7F4A_7C15);
+        let mut next = move |n: usize| crate::rng::below(&mut rng, n);
         let (mut joined, mut apart) = (0, 0);
         for round in 0..400 {
             let (rows, cols) = (1 + next(40), 1 + next(40));
