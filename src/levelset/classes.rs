@@ -15,6 +15,18 @@ pub(super) trait Field {
     fn addr(&self, k: usize) -> *const u8;
     /// The slowness of the cells of row `i`.
     fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_;
+    /// The smallest and the largest passable slowness (`(+∞, −∞)` when no
+    /// cell is passable).
+    fn passable_range(&self) -> (f64, f64);
+}
+
+/// The smallest and the largest of the passable `values`.
+fn passable_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values
+        .filter(|&f| super::passable(f))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), f| {
+            (lo.min(f), hi.max(f))
+        })
 }
 
 impl Field for Grid<f64> {
@@ -42,6 +54,9 @@ impl Field for Grid<f64> {
     fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
         let c = Grid::cols(self);
         self.data()[i * c..(i + 1) * c].iter().copied()
+    }
+    fn passable_range(&self) -> (f64, f64) {
+        passable_range(self.data().iter().copied())
     }
 }
 
@@ -72,6 +87,10 @@ impl Field for ClassGrid {
         self.codes()[i * c..(i + 1) * c]
             .iter()
             .map(|&code| self.value(code))
+    }
+    fn passable_range(&self) -> (f64, f64) {
+        // The palette lists the map's values (and nothing else).
+        passable_range(self.values().iter().copied())
     }
 }
 

@@ -4,6 +4,7 @@ use crate::grid::Grid;
 
 use super::band::{Band, BandKey};
 use super::classes::Field;
+use super::parts::share_out;
 use super::stencil::{two_axis_update, AxisTerm, FhOver};
 use super::{passable, Order};
 
@@ -207,7 +208,7 @@ pub(super) static SPLITS: std::sync::atomic::AtomicUsize = std::sync::atomic::At
 
 /// Grids smaller than this are always marched by one thread: the split's
 /// flood fill and the threads cost more than they save there.
-const SPLIT_MIN_CELLS: usize = 1 << 20;
+pub(super) const SPLIT_MIN_CELLS: usize = 1 << 20;
 
 /// The fast-marching state, on grids padded with [`PAD`] rings of ghost
 /// cells (row stride `width = cols + 2·PAD`); ghost cells are [`BLOCKED`]
@@ -509,73 +510,18 @@ impl<S: Field + Sync> Marcher<'_, S> {
     /// The part (of at most `threads`) of each of `keys` (the live band
     /// entries, one per Trial cell), and how many parts there are: the
     /// components of the cells not accepted (joined to the cells one and
-    /// two away along each axis), found by flood fills from the entries'
-    /// cells, shared out largest first, each to the part with the fewest
-    /// cells so far. One part (nothing gained) when the largest part would
-    /// hold 7/8 of the cells or more.
+    /// two away along each axis), shared out by [`share_out`]; one part
+    /// when nothing is gained.
     fn parts(&self, keys: &[BandKey], threads: usize) -> (Vec<usize>, usize) {
         let state = &self.cells.state;
-        let open = |k: usize| state[k] & STATE_MASK < ACCEPTED;
-        let mut seen = vec![0u64; state.len().div_ceil(64)];
-        let slot: std::collections::HashMap<usize, usize> =
-            keys.iter().enumerate().map(|(i, k)| (k.idx(), i)).collect();
-        let mut comp_of = vec![usize::MAX; keys.len()];
-        let mut sizes: Vec<usize> = Vec::new();
-        let mut queue = std::collections::VecDeque::new();
         let w = self.width;
-        for (i, key) in keys.iter().enumerate() {
-            if comp_of[i] != usize::MAX {
-                continue;
-            }
-            let c = sizes.len();
-            let mut size = 0usize;
-            let start = key.idx();
-            seen[start / 64] |= 1 << (start % 64);
-            queue.push_back(start);
-            while let Some(u) = queue.pop_front() {
-                size += 1;
-                if state[u] & STATE_MASK == TRIAL {
-                    if let Some(&j) = slot.get(&u) {
-                        comp_of[j] = c;
-                    }
-                }
-                // Grid cells only: PAD = 2 rings of ghosts (Blocked) keep
-                // every step inside the arrays.
-                for v in [
-                    u - 2 * w,
-                    u - w,
-                    u - 2,
-                    u - 1,
-                    u + 1,
-                    u + 2,
-                    u + w,
-                    u + 2 * w,
-                ] {
-                    let (word, bit) = (v / 64, 1u64 << (v % 64));
-                    if seen[word] & bit == 0 && open(v) {
-                        seen[word] |= bit;
-                        queue.push_back(v);
-                    }
-                }
-            }
-            sizes.push(size);
-        }
-        let total: usize = sizes.iter().sum();
-        let mut order: Vec<usize> = (0..sizes.len()).collect();
-        order.sort_by_key(|&c| (std::cmp::Reverse(sizes[c]), c));
-        let mut load = vec![0usize; threads.min(sizes.len())];
-        let mut part_of_comp = vec![0; sizes.len()];
-        for c in order {
-            let p = (0..load.len()).min_by_key(|&p| (load[p], p)).unwrap_or(0);
-            part_of_comp[c] = p;
-            load[p] += sizes[c];
-        }
-        let largest = load.iter().copied().max().unwrap_or(0);
-        if load.len() < 2 || largest * 8 >= total * 7 {
-            return (Vec::new(), 1);
-        }
-        let part_of = comp_of.iter().map(|&c| part_of_comp[c]).collect();
-        (part_of, load.len())
+        let seeds: Vec<(usize, usize)> = keys
+            .iter()
+            .map(|k| (k.idx() / w - PAD, k.idx() % w - PAD))
+            .collect();
+        let open = |i: usize, j: usize| state[(i + PAD) * w + j + PAD] & STATE_MASK < ACCEPTED;
+        let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
+        share_out(&seeds, rows, cols, threads, open).unwrap_or((Vec::new(), 1))
     }
 }
 

@@ -27,6 +27,7 @@
 mod band;
 mod classes;
 mod march;
+mod parts;
 mod repair;
 mod sample;
 mod stencil;
@@ -443,7 +444,7 @@ impl LevelSet {
         &mut self,
         info: MarchInfo,
         old: &impl Field,
-        new: &impl Field,
+        new: &(impl Field + Sync),
         changed: &[usize],
         flags: Vec<u8>,
     ) -> Result<UpdateStats, Fallback> {

@@ -4,7 +4,8 @@ use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
 use super::classes::Field;
-use super::march::{prefetch_line, SOURCE_INIT_RADIUS};
+use super::march::{prefetch_line, SOURCE_INIT_RADIUS, SPLIT_MIN_CELLS};
+use super::parts::share_out;
 use super::stencil::{two_axis_update, FhOver};
 use super::{passable, Fallback, Order};
 use crate::grid::ClassGrid;
@@ -78,7 +79,101 @@ impl RowCol {
     }
 }
 
-/// The exact repair of a monotone march (see [`fast_marching_repair`]).
+/// The repair's three per-cell arrays (Q, the flags and the tentative
+/// values), as a repair reads and writes them: the whole grid's for the
+/// one repair, the same arrays for each of the parts that
+/// [`Repair::split`] runs in parallel.
+///
+/// A part's repair writes only cells of its part and reads only cells of
+/// its part and cells accepted before the split, which no one writes any
+/// more (see [`Repair::split`]), so no cell is written by one thread while
+/// another reads or writes it. Indices are checked against the length.
+struct Arrays<'m> {
+    q: *mut f64,
+    flags: *mut u8,
+    tent: *mut f64,
+    len: usize,
+    _arrays: std::marker::PhantomData<&'m mut [f64]>,
+}
+
+// SAFETY: see `Arrays`: the parts' repairs touch disjoint cells (and read
+// only cells that nobody writes), so moving one to another thread creates
+// no data race; the arrays outlive every view (`'m`).
+unsafe impl Send for Arrays<'_> {}
+
+impl<'m> Arrays<'m> {
+    /// The view of three arrays of the same length.
+    fn new(q: &'m mut [f64], flags: &'m mut [u8], tent: &'m mut [f64]) -> Self {
+        assert!(q.len() == flags.len() && q.len() == tent.len());
+        Arrays {
+            q: q.as_mut_ptr(),
+            flags: flags.as_mut_ptr(),
+            tent: tent.as_mut_ptr(),
+            len: q.len(),
+            _arrays: std::marker::PhantomData,
+        }
+    }
+
+    /// Q and the flags as slices, for the scan of [`Repair::split`],
+    /// which reads them from several threads before the parts start.
+    fn frozen(&self) -> (&[f64], &[u8]) {
+        // SAFETY: the arrays hold `len` initialized values and outlive
+        // `'m`; while the slices live (`&self` is borrowed) this view
+        // cannot write, and no other view exists yet: the parts' views
+        // are made after the scan.
+        unsafe {
+            (
+                std::slice::from_raw_parts(self.q, self.len),
+                std::slice::from_raw_parts(self.flags, self.len),
+            )
+        }
+    }
+
+    /// Another view of the same arrays, for the repair of one part.
+    fn share(&self) -> Arrays<'m> {
+        Arrays { ..*self }
+    }
+
+    #[inline(always)]
+    fn q(&self, k: usize) -> f64 {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.q.add(k) }
+    }
+    #[inline(always)]
+    fn set_q(&mut self, k: usize, v: f64) {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.q.add(k) = v }
+    }
+    #[inline(always)]
+    fn flags(&self, k: usize) -> u8 {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.flags.add(k) }
+    }
+    #[inline(always)]
+    fn add_flags(&mut self, k: usize, f: u8) {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.flags.add(k) |= f }
+    }
+    #[inline(always)]
+    fn tent(&self, k: usize) -> f64 {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.tent.add(k) }
+    }
+    #[inline(always)]
+    fn set_tent(&mut self, k: usize, v: f64) {
+        assert!(k < self.len);
+        // SAFETY: in bounds; see `Arrays` for the threads.
+        unsafe { *self.tent.add(k) = v }
+    }
+}
+
+/// The exact repair of a monotone march (see [`fast_marching_repair`]),
+/// or of one part of it (see [`Repair::split`]).
 struct Repair<'a, S: Field> {
     rows: usize,
     cols: usize,
@@ -89,19 +184,16 @@ struct Repair<'a, S: Field> {
     order: Order,
     /// The new slowness.
     slowness: &'a S,
-    /// Old Q outside R and at cells of R not accepted yet; new Q at
-    /// accepted cells of R.
-    q: &'a mut [f64],
-    /// Per cell: [`IN_R`], [`DONE`], [`EVENT`], [`DISC`], [`WALL`].
-    flags: Vec<u8>,
-    /// Per cell of R: the tentative value of its last relaxation (`+∞`
-    /// before the first) until it is accepted ([`DONE`]), then its old Q
-    /// (to put back if the repair fails): an accepted cell's tentative
-    /// value is never read again.
-    tent: Vec<f64>,
+    /// Per cell, Q: old Q outside R and at cells of R not accepted yet;
+    /// new Q at accepted cells of R. The flags: [`IN_R`], [`DONE`],
+    /// [`EVENT`], [`DISC`], [`WALL`]. And per cell of R, the tentative
+    /// value of its last relaxation (`+∞` before the first) until it is
+    /// accepted ([`DONE`]), then its old Q (to put back if the repair
+    /// fails): an accepted cell's tentative value is never read again.
+    cells: Arrays<'a>,
     /// How many cells R holds (its cells are the [`IN_R`] flags: a pass
     /// over the flags at the end finds them, where a list would take 4
-    /// bytes a cell of R).
+    /// bytes a cell of R); for a part, the cells it added.
     region: usize,
     /// How many cells' Q has changed so far.
     changed_q: usize,
@@ -110,22 +202,32 @@ struct Repair<'a, S: Field> {
     /// Event and sentinel entries, at old keys: a band of their own, as
     /// they follow the old front while `band` follows the new one.
     old_band: Band,
-    /// The repair gives up when R grows larger than this.
+    /// The repair gives up when R grows larger than this (for a part:
+    /// when the cells it adds do).
     limit: usize,
+    /// `F h` of the costliest passable cells when the grid has cells of
+    /// more than one step cost and is large enough, NaN otherwise: the
+    /// first entry of such a cell (on a river, the front leaving the water
+    /// for the land) is where the repair tries to split into parts
+    /// ([`Repair::split`]).
+    split_at: f64,
+    /// The time of the entry whose processing failed ([`NEVER`] until
+    /// then): of the parts' errors, the earliest is reported.
+    failed_at: u128,
 }
 
 /// True when the repair band entry `key` is still to be processed.
 #[inline]
-fn repair_live(flags: &[u8], tent: &[f64], key: BandKey) -> bool {
-    let (k, f) = (key.idx(), flags[key.idx()]);
+fn repair_live(cells: &Arrays<'_>, key: BandKey) -> bool {
+    let (k, f) = (key.idx(), cells.flags(key.idx()));
     match key.pushes() {
-        CELL_ENTRY => f & (IN_R | DONE) == IN_R && tent[k].to_bits() == key.q().to_bits(),
+        CELL_ENTRY => f & (IN_R | DONE) == IN_R && cells.tent(k).to_bits() == key.q().to_bits(),
         EVENT_ENTRY => f & IN_R == 0,
         _ => f & (IN_R | DONE) == IN_R,
     }
 }
 
-impl<'a, S: Field> Repair<'a, S> {
+impl<'a, S: Field + Sync> Repair<'a, S> {
     /// The cells at distance `d` along the axes of `k`: south, north, west,
     /// east (`None` outside the grid).
     #[inline]
@@ -145,13 +247,13 @@ impl<'a, S: Field> Repair<'a, S> {
     /// (`+∞` keys for cells never reached, which no finite time reaches).
     #[inline]
     fn time_of(&self, z: usize) -> u128 {
-        let f = self.flags[z];
+        let f = self.cells.flags(z);
         if f & (IN_R | DONE) == IN_R {
             NEVER
         } else if f & DISC != 0 {
             INIT
         } else {
-            time(self.q[z], z)
+            time(self.cells.q(z), z)
         }
     }
 
@@ -164,12 +266,12 @@ impl<'a, S: Field> Repair<'a, S> {
         let minus = pos >= 1 && acc(k - stride);
         let plus = pos + 1 < len && acc(k + stride);
         let q_minus = if minus {
-            self.q[k - stride]
+            self.cells.q(k - stride)
         } else {
             f64::INFINITY
         };
         let q_plus = if plus {
-            self.q[k + stride]
+            self.cells.q(k + stride)
         } else {
             f64::INFINITY
         };
@@ -178,7 +280,7 @@ impl<'a, S: Field> Repair<'a, S> {
             (
                 q_minus,
                 if behind {
-                    self.q[k - 2 * stride]
+                    self.cells.q(k - 2 * stride)
                 } else {
                     f64::INFINITY
                 },
@@ -188,7 +290,7 @@ impl<'a, S: Field> Repair<'a, S> {
             (
                 q_plus,
                 if behind {
-                    self.q[k + 2 * stride]
+                    self.cells.q(k + 2 * stride)
                 } else {
                     f64::INFINITY
                 },
@@ -214,7 +316,7 @@ impl<'a, S: Field> Repair<'a, S> {
     /// `now`. An error when the new march would be non-monotone there.
     fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), Fallback> {
         let c = self.candidate(k, r);
-        self.tent[k] = c;
+        self.cells.set_tent(k, c);
         if c < f64::INFINITY {
             let key = BandKey::new(c, k, CELL_ENTRY);
             if key.0 <= now {
@@ -232,7 +334,7 @@ impl<'a, S: Field> Repair<'a, S> {
     /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
     fn relax_around(&mut self, x: usize, t: u128) -> Result<(), Fallback> {
         for w in self.at(x, 1).into_iter().flatten() {
-            if self.flags[w] & (IN_R | DONE | WALL) == IN_R {
+            if self.cells.flags(w) & (IN_R | DONE | WALL) == IN_R {
                 self.relax(w, t, t)?;
             }
         }
@@ -241,8 +343,8 @@ impl<'a, S: Field> Repair<'a, S> {
 
     /// Adds `d` to R.
     fn enter(&mut self, d: usize) {
-        self.flags[d] |= IN_R;
-        self.tent[d] = f64::INFINITY;
+        self.cells.add_flags(d, IN_R);
+        self.cells.set_tent(d, f64::INFINITY);
         self.region += 1;
     }
 
@@ -257,7 +359,7 @@ impl<'a, S: Field> Repair<'a, S> {
         if self.region > self.limit {
             return Err(Fallback::Large);
         }
-        if self.flags[d] & WALL == 0 {
+        if self.cells.flags(d) & WALL == 0 {
             let nbrs = self.at(d, 1);
             if !relaxed_now {
                 let last = nbrs
@@ -274,20 +376,20 @@ impl<'a, S: Field> Repair<'a, S> {
             // is never needed: by then `d` is either accepted, or known to
             // have changed (accepted early, or not at its old key), and that
             // brings x into R.
-            let t_d = time(self.q[d], d);
+            let t_d = time(self.cells.q(d), d);
             for x in nbrs.into_iter().flatten() {
-                let qx = self.q[x];
-                if self.flags[x] & (IN_R | DISC | EVENT) == 0
+                let qx = self.cells.q(x);
+                if self.cells.flags(x) & (IN_R | DISC | EVENT) == 0
                     && qx < f64::INFINITY
                     && time(qx, x) > t
                     && time(qx, x) < t_d
                 {
-                    self.flags[x] |= EVENT;
+                    self.cells.add_flags(x, EVENT);
                     self.old_band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
                 }
             }
         }
-        let q_old = self.q[d];
+        let q_old = self.cells.q(d);
         if q_old < f64::INFINITY {
             self.old_band
                 .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
@@ -305,7 +407,7 @@ impl<'a, S: Field> Repair<'a, S> {
         let mut n = 0;
         for d in [1, 2] {
             for y in self.at(z, d).into_iter().flatten() {
-                if self.flags[y] & (IN_R | DISC | WALL) == 0 && time(self.q[y], y) > t {
+                if self.cells.flags(y) & (IN_R | DISC | WALL) == 0 && time(self.cells.q(y), y) > t {
                     self.enter(y);
                     joined[n] = (y, accepted && d == 1);
                     n += 1;
@@ -325,23 +427,29 @@ impl<'a, S: Field> Repair<'a, S> {
     #[inline(always)]
     fn prefetch(&self, k: usize) {
         let c = self.cols;
-        let q = self.q.as_ptr();
+        let (q, flags, tent) = (
+            self.cells.q.cast_const(),
+            self.cells.flags.cast_const(),
+            self.cells.tent.cast_const(),
+        );
         for d in [k.wrapping_sub(2 * c), k + 2 * c] {
             prefetch_line(q.wrapping_add(d));
         }
         for d in [k.wrapping_sub(c), k, k + c] {
             prefetch_line(q.wrapping_add(d));
-            prefetch_line(self.flags.as_ptr().wrapping_add(d));
+            prefetch_line(flags.wrapping_add(d));
             prefetch_line(self.slowness.addr(d));
-            prefetch_line(self.tent.as_ptr().wrapping_add(d));
+            prefetch_line(tent.wrapping_add(d));
         }
     }
 
-    /// Pops the repair bands, smallest entry first, until they are empty.
+    /// Pops the repair bands, smallest entry first, until they are empty;
+    /// split into parts repaired in parallel where that pays
+    /// ([`Repair::split`]).
     fn run(&mut self) -> Result<(), Fallback> {
         loop {
-            let (flags, tent) = (&self.flags, &self.tent);
-            let live = |k| repair_live(flags, tent, k);
+            let cells = &self.cells;
+            let live = |k| repair_live(cells, k);
             let next = match (self.band.peek(live), self.old_band.peek(live)) {
                 (None, None) => return Ok(()),
                 (Some(a), Some(b)) if b < a => self.old_band.pop(live),
@@ -357,23 +465,207 @@ impl<'a, S: Field> Repair<'a, S> {
                 }
             }
             let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
-            match key.pushes() {
-                CELL_ENTRY => {
-                    let q_old = self.q[k];
-                    let t_old = time(q_old, k);
-                    self.changed_q += usize::from(q_old.to_bits() != key.q().to_bits());
-                    self.tent[k] = q_old;
-                    self.q[k] = key.q();
-                    self.flags[k] |= DONE;
-                    if t < t_old {
-                        self.grow(k, t, true)?;
-                    }
-                    self.relax_around(k, t)?;
+            // A sentinel's time is the old one: a cell that has become
+            // costly (new shore) has one among the cheap cells'.
+            if !self.split_at.is_nan()
+                && key.pushes() != SENTINEL_ENTRY
+                && self.slowness.at(k) * self.h + 0.0 == self.split_at
+            {
+                // Tried once: the entry goes back, and the parts (or this
+                // repair, when there is one part) pop it next.
+                self.split_at = f64::NAN;
+                match key.pushes() {
+                    CELL_ENTRY => self.band.push(key, key.q()),
+                    _ => self.old_band.push(key, key.q()),
                 }
-                EVENT_ENTRY => self.relax_around(k, t)?,
-                _ => self.grow(k, t, false)?,
+                if self.split(t)? {
+                    return Ok(());
+                }
+                continue;
+            }
+            if let Err(why) = self.process(key, k, t) {
+                self.failed_at = t;
+                return Err(why);
             }
         }
+    }
+
+    /// Processes the entry `key` of cell `k` at time `t`.
+    fn process(&mut self, key: BandKey, k: usize, t: u128) -> Result<(), Fallback> {
+        match key.pushes() {
+            CELL_ENTRY => {
+                let q_old = self.cells.q(k);
+                let t_old = time(q_old, k);
+                self.changed_q += usize::from(q_old.to_bits() != key.q().to_bits());
+                self.cells.set_tent(k, q_old);
+                self.cells.set_q(k, key.q());
+                self.cells.add_flags(k, DONE);
+                if t < t_old {
+                    self.grow(k, t, true)?;
+                }
+                self.relax_around(k, t)
+            }
+            EVENT_ENTRY => self.relax_around(k, t),
+            _ => self.grow(k, t, false),
+        }
+    }
+
+    /// Before the entry at time `t` (the first entry of a cell of the
+    /// costliest step cost; it is in the bands): if the cells not accepted
+    /// by then make more than one part (cells two apart along an axis
+    /// joined, the stencil's reach) and the largest is below 7/8 of them,
+    /// repairs the parts in parallel to the end and returns true (or the
+    /// earliest of the parts' errors); else leaves the bands as they were
+    /// (their live entries) and returns false.
+    ///
+    /// The result is the serial repair's, bit for bit, as for the march
+    /// ([`Marcher::split`](super::march::Marcher::split)). The cells
+    /// accepted by `t` (the source disc, the accepted cells of R, and the
+    /// cells outside R whose old key is below `t`) never change again: a
+    /// cell joins R, or gets an event, only when its old key is above the
+    /// current time. Every other cell, save the obstacles of both maps,
+    /// which nothing ever touches, is in a part. Processing an entry of a
+    /// cell reads and writes cells of its stencil (accepting it, relaxing
+    /// its 4-neighbours in R, adding the dependents that are not accepted
+    /// to R, seeding them, giving events to their neighbours), which are
+    /// accepted cells or cells of the same part; and it pushes entries of
+    /// cells of that part only. So each part's entries pop in the same
+    /// order alone as interleaved with the others', and do the same.
+    ///
+    /// Whether the repair succeeds is the serial repair's too: a part's
+    /// error is one the serial repair meets at the same time unless it
+    /// fails earlier, and R passes the limit in total exactly when it does
+    /// in the serial repair (each part stops once the cells it adds pass
+    /// what is left of the limit). Only which error is reported may differ
+    /// when there are several: here the earliest of the parts' errors, or
+    /// [`Fallback::Large`] when the parts' regions pass the limit together.
+    fn split(&mut self, t: u128) -> Result<bool, Fallback> {
+        let threads = rayon::current_num_threads();
+        if threads < 2 {
+            return Ok(false);
+        }
+        let cells = &self.cells;
+        let live = |key: &BandKey| repair_live(cells, *key);
+        let band: Vec<BandKey> = std::mem::take(&mut self.band)
+            .into_keys()
+            .into_iter()
+            .filter(live)
+            .collect();
+        let old: Vec<BandKey> = std::mem::take(&mut self.old_band)
+            .into_keys()
+            .into_iter()
+            .filter(live)
+            .collect();
+        let seeds: Vec<(usize, usize)> = band
+            .iter()
+            .chain(&old)
+            .map(|k| self.div.rc(k.idx()))
+            .collect();
+        // Not accepted by `t` (as `time_of(z) >= t`; the accepted cells
+        // of R were accepted before `t`), the obstacles of both maps left
+        // out.
+        let cols = self.cols;
+        let (q, flags) = self.cells.frozen();
+        let open = |i: usize, j: usize| {
+            let z = i * cols + j;
+            let f = flags[z];
+            if f & IN_R != 0 {
+                f & DONE == 0
+            } else {
+                f & (WALL | DISC) == 0 && time(q[z], z) >= t
+            }
+        };
+        let shared = share_out(&seeds, self.rows, self.cols, threads, open);
+        #[cfg(test)]
+        REPAIR_SPLITS.fetch_add(
+            usize::from(shared.is_some()),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        let Some((part_of, parts)) = shared else {
+            for key in band {
+                self.band.push(key, key.q());
+            }
+            for key in old {
+                self.old_band.push(key, key.q());
+            }
+            return Ok(false);
+        };
+        let mut bands: Vec<(Band, Band)> = (0..parts).map(|_| Default::default()).collect();
+        let (new_parts, old_parts) = part_of.split_at(band.len());
+        for (key, &p) in band.iter().zip(new_parts) {
+            bands[p].0.push(*key, key.q());
+        }
+        for (key, &p) in old.iter().zip(old_parts) {
+            bands[p].1.push(*key, key.q());
+        }
+        let limit = self.limit.saturating_sub(self.region);
+        let repairs: Vec<Repair<'a, S>> = bands
+            .into_iter()
+            .map(|(band, old_band)| Repair {
+                rows: self.rows,
+                cols: self.cols,
+                div: self.div,
+                h: self.h,
+                order: self.order,
+                slowness: self.slowness,
+                cells: self.cells.share(),
+                region: 0,
+                changed_q: 0,
+                band,
+                old_band,
+                limit,
+                split_at: f64::NAN,
+                failed_at: NEVER,
+            })
+            .collect();
+        use rayon::prelude::*;
+        let done: Vec<(usize, usize, u128, Result<(), Fallback>)> = repairs
+            .into_par_iter()
+            .with_max_len(1)
+            .map(|mut part| {
+                let result = part.run();
+                (part.region, part.changed_q, part.failed_at, result)
+            })
+            .collect();
+        let mut first: Option<(u128, Fallback)> = None;
+        for (region, changed_q, at, result) in done {
+            self.region += region;
+            self.changed_q += changed_q;
+            if let Err(why) = result {
+                if first.is_none_or(|(t0, _)| at < t0) {
+                    first = Some((at, why));
+                }
+            }
+        }
+        if let Some((at, why)) = first {
+            self.failed_at = at;
+            return Err(why);
+        }
+        if self.region > self.limit {
+            return Err(Fallback::Large);
+        }
+        Ok(true)
+    }
+}
+
+/// How many repairs [`Repair::split`] has split into parallel parts (for
+/// the tests, which check that they exercise it).
+#[cfg(test)]
+pub(super) static REPAIR_SPLITS: std::sync::atomic::AtomicUsize =
+    std::sync::atomic::AtomicUsize::new(0);
+
+/// `F h` of the costliest passable cells of `slowness` (cell size `h`)
+/// when it has cells of more than one step cost and at least `split_min`
+/// cells, NaN otherwise ([`Repair::split_at`]).
+fn split_point(slowness: &impl Field, h: f64, split_min: usize) -> f64 {
+    if slowness.rows() * slowness.cols() < split_min {
+        return f64::NAN;
+    }
+    let (lo, hi) = slowness.passable_range();
+    if lo < hi {
+        hi * h + 0.0
+    } else {
+        f64::NAN
     }
 }
 
@@ -442,7 +734,7 @@ fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
 /// that alters the source initialization disc, a push at or below the
 /// current time (the new march would not be monotone), or R passing half
 /// of a large grid.
-pub(super) fn fast_marching_repair<S: Field>(
+pub(super) fn fast_marching_repair<S: Field + Sync>(
     q: &mut [f64],
     old_slowness: &impl Field,
     new_slowness: &S,
@@ -450,6 +742,30 @@ pub(super) fn fast_marching_repair<S: Field>(
     order: Order,
     changed: &[usize],
     flags: Vec<u8>,
+) -> Result<(usize, usize), Fallback> {
+    repair_split(
+        q,
+        old_slowness,
+        new_slowness,
+        (source, order),
+        changed,
+        flags,
+        SPLIT_MIN_CELLS,
+    )
+}
+
+/// [`fast_marching_repair`], split into parts repaired in parallel (when
+/// it can be) on grids of `split_min` cells or more: the same result
+/// whatever `split_min` (the tests split small grids to show it), save
+/// which error is reported when there are several ([`Repair::split`]).
+pub(super) fn repair_split<S: Field + Sync>(
+    q: &mut [f64],
+    old_slowness: &impl Field,
+    new_slowness: &S,
+    (source, order): ((usize, usize), Order),
+    changed: &[usize],
+    mut flags: Vec<u8>,
+    split_min: usize,
 ) -> Result<(usize, usize), Fallback> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
@@ -473,32 +789,34 @@ pub(super) fn fast_marching_repair<S: Field>(
         return Err(Fallback::SourceDisc);
     }
     let n = rows * cols;
+    for &k in &disc {
+        flags[k] |= DISC;
+    }
+    let h = new_slowness.cell() + 0.0;
+    let mut tent = vec![0.0; n];
     let mut rep = Repair {
         rows,
         cols,
         div: RowCol::new(cols, n),
-        h: new_slowness.cell() + 0.0,
+        h,
         order,
         slowness: new_slowness,
-        q,
-        flags,
-        tent: vec![0.0; n],
+        cells: Arrays::new(q, &mut flags, &mut tent),
         region: 0,
         changed_q: 0,
         band: Band::default(),
         old_band: Band::default(),
         limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
+        split_at: split_point(new_slowness, h, split_min),
+        failed_at: NEVER,
     };
-    for &k in &disc {
-        rep.flags[k] |= DISC;
-    }
     // A changed cell of the box outside the disc is marched as any other;
     // the source itself (when its change leaves the disc as it was) is set
     // at 0 in both marches.
     let changed: Vec<usize> = changed
         .iter()
         .copied()
-        .filter(|&k| rep.flags[k] & DISC == 0)
+        .filter(|&k| rep.cells.flags(k) & DISC == 0)
         .collect();
     for &k in &changed {
         rep.enter(k);
@@ -512,8 +830,10 @@ pub(super) fn fast_marching_repair<S: Field>(
     // The cells of R, from the flags (a block of 64 with none is skipped at
     // once): on a failure the accepted ones get their old Q back; else the
     // ones never accepted are cut off (+∞, as in the full march).
+    let (region, mut changed_q) = (rep.region, rep.changed_q);
+    drop(rep);
     let failed = done.is_err();
-    for (b, block) in rep.flags.chunks(64).enumerate() {
+    for (b, block) in flags.chunks(64).enumerate() {
         if block.iter().fold(0, |acc, &f| acc | f) & IN_R == 0 {
             continue;
         }
@@ -524,16 +844,16 @@ pub(super) fn fast_marching_repair<S: Field>(
             }
             if failed {
                 if f & DONE != 0 {
-                    rep.q[k] = rep.tent[k];
+                    q[k] = tent[k];
                 }
             } else if f & DONE == 0 {
-                let v = std::mem::replace(&mut rep.q[k], f64::INFINITY);
-                rep.changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
+                let v = std::mem::replace(&mut q[k], f64::INFINITY);
+                changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
             }
         }
     }
     done?;
-    Ok((rep.region, rep.changed_q))
+    Ok((region, changed_q))
 }
 
 /// The cells where the slowness `old` and `new` differ bit for bit, and

@@ -635,6 +635,97 @@ fn split_march_matches_the_serial_march_bit_for_bit() {
 }
 
 #[test]
+fn split_repair_matches_the_serial_repair_bit_for_bit() {
+    // River maps (and some random maps), both orders, 2 and 3 threads,
+    // chains of up to three edits: the repair split into parts repaired in
+    // parallel succeeds exactly when the serial repair does, with its Q,
+    // region and count of changed cells exactly; on a failure Q is left as
+    // it was. It does split on many of the river repairs.
+    use std::sync::atomic::Ordering::Relaxed;
+    let rng = &mut seeded(4343);
+    let before = repair::REPAIR_SPLITS.load(Relaxed);
+    let (mut repairs, mut repaired) = (0, 0);
+    for case in 0..240 {
+        let (rows, cols) = (8 + below(rng, 50), 8 + below(rng, 80));
+        let h = [1.0, 0.5, 0.1][below(rng, 3)];
+        let mut g = if case % 4 == 3 {
+            random_map(rng, rows, cols, h)
+        } else {
+            river_map(rng, rows, cols, h)
+        };
+        let src = (below(rng, rows), below(rng, cols));
+        let order = [Order::First, Order::Second][below(rng, 2)];
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2 + below(rng, 2))
+            .build()
+            .unwrap();
+        let (mut q, mut monotone) = march(&g, src, order);
+        for step in 0..1 + below(rng, 3) {
+            let new = if below(rng, 2) == 0 {
+                random_edit(rng, &g, src)
+            } else {
+                // The water of a few columns made slower or faster: Q
+                // changes beyond them, and so does the land of both banks.
+                let mut new = g.clone();
+                let (j0, w) = (below(rng, cols), 1 + below(rng, 4));
+                let scale = [2.0, 0.5, 1.5][below(rng, 3)];
+                for i in 0..rows {
+                    for j in j0..(j0 + w).min(cols) {
+                        let f = *g.get(i, j);
+                        if f < 1e3 {
+                            new.set(i, j, f * scale);
+                        }
+                    }
+                }
+                new
+            };
+            let changed: Vec<usize> = (0..g.len())
+                .filter(|&k| g.data()[k].to_bits() != new.data()[k].to_bits())
+                .collect();
+            let (full, full_monotone) = march(&new, src, order);
+            if monotone && !changed.is_empty() {
+                repairs += 1;
+                let run = |split_min: usize| {
+                    let mut rq = q.clone();
+                    let flags = wall_flags(new.data());
+                    let got = repair::repair_split(
+                        rq.data_mut(),
+                        &g,
+                        &new,
+                        (src, order),
+                        &changed,
+                        flags,
+                        split_min,
+                    );
+                    (rq, got)
+                };
+                let (serial_q, serial) = run(usize::MAX);
+                let (split_q, split) = pool.install(|| run(0));
+                let at = format!("case {case} step {step}: {rows}×{cols} {src:?} {order:?}");
+                assert!(same_bits(&serial_q, &split_q), "{at}");
+                match (serial, split) {
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(a, b, "{at}");
+                        assert!(same_bits(&split_q, &full), "{at}");
+                        repaired += 1;
+                    }
+                    (Err(_), Err(_)) => assert!(same_bits(&split_q, &q), "{at}: not restored"),
+                    (a, b) => panic!("{at}: serial {a:?}, split {b:?}"),
+                }
+            }
+            (g, q, monotone) = (new, full, full_monotone);
+        }
+    }
+    let splits = repair::REPAIR_SPLITS.load(Relaxed) - before;
+    println!("{repairs} repairs, {repaired} succeeded, {splits} split");
+    assert!(repaired * 2 > repairs, "{repaired} of {repairs} repaired");
+    assert!(
+        splits * 4 > repaired,
+        "{splits} splits in {repaired} repairs"
+    );
+}
+
+#[test]
 fn repair_matches_the_full_march_bit_for_bit() {
     // Both orders, random maps and edits, chains of up to three edits;
     // the repair must give the full march's Q exactly, and it must
