@@ -264,22 +264,58 @@ impl ClassGrid {
         rows: usize,
         cols: usize,
         cell: f64,
-        value: impl Fn(usize) -> f64,
+        value: impl Fn(usize) -> f64 + Sync,
     ) -> Option<ClassGrid> {
+        use rayon::prelude::*;
+        /// Cells a parallel task codes, with a palette of its own.
+        const CHUNK: usize = 1 << 18;
+        let n = rows * cols;
+        let mut codes = vec![0u8; n];
+        // Each chunk's palette lists its values in the order they first
+        // come in it; merged in chunk order they come in the order they
+        // first come in the grid, as one pass would list them.
+        let palettes: Vec<Option<ClassGrid>> = codes
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, out)| {
+                let mut palette = ClassGrid::new(0, 0, cell, f64::NAN);
+                palette.len = 0;
+                let mut last: Option<u8> = None;
+                for (i, code) in out.iter_mut().enumerate() {
+                    let f = value(c * CHUNK + i);
+                    // Runs of one value are the common case: check the
+                    // last first.
+                    *code = match last {
+                        Some(l) if palette.value(l).to_bits() == f.to_bits() => l,
+                        _ => palette.code_of(f)?,
+                    };
+                    last = Some(*code);
+                }
+                Some(palette)
+            })
+            .collect();
         let mut grid = ClassGrid::new(0, 0, cell, f64::NAN);
         grid.len = 0;
-        let mut codes = Vec::with_capacity(rows * cols);
-        let mut last: Option<u8> = None;
-        for k in 0..rows * cols {
-            let f = value(k);
-            // Runs of one value are the common case: check the last first.
-            let code = match last {
-                Some(c) if grid.value(c).to_bits() == f.to_bits() => c,
-                _ => grid.code_of(f)?,
-            };
-            last = Some(code);
-            codes.push(code);
+        let mut maps: Vec<Option<[u8; PALETTE]>> = Vec::with_capacity(palettes.len());
+        for palette in palettes {
+            let palette = palette?;
+            let mut map = [0u8; PALETTE];
+            for (c, &v) in palette.values().iter().enumerate() {
+                map[c] = grid.code_of(v)?;
+            }
+            let same = (0..palette.len).all(|c| usize::from(map[c]) == c);
+            maps.push((!same).then_some(map));
         }
+        codes
+            .par_chunks_mut(CHUNK)
+            .zip(&maps)
+            .for_each(|(out, map)| {
+                if let Some(map) = map {
+                    for code in out {
+                        *code = map[usize::from(*code)];
+                    }
+                }
+            });
         grid.codes = Grid::from_vec(rows, cols, cell, codes)?;
         Some(grid)
     }
@@ -618,6 +654,43 @@ impl Land for LandMask {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_palette_built_in_parallel_lists_values_as_one_pass_would() {
+        // 1.5 M cells (6 chunks): values that first come in later chunks,
+        // in an order that differs from chunk to chunk, and a NaN and a −0
+        // (bit for bit). The palette lists each value where it first comes
+        // in the grid; every cell reads back its value.
+        let (rows, cols) = (1000, 1500);
+        let value = |k: usize| match (k / 300_000, k % 7) {
+            (0, _) => 1.0,
+            (1, 3) => -0.0,
+            (2, r) => 2.0 + r as f64,
+            (3, 0) => f64::NAN,
+            (c, r) => (r * c) as f64,
+        };
+        let g = ClassGrid::from_fn(rows, cols, 0.5, value).unwrap();
+        let mut first: Vec<f64> = Vec::new();
+        for k in 0..rows * cols {
+            let f = value(k);
+            assert_eq!(g.get(k).to_bits(), f.to_bits(), "cell {k}");
+            if !first.iter().any(|v| v.to_bits() == f.to_bits()) {
+                first.push(f);
+            }
+        }
+        let listed: Vec<u64> = g.values().iter().map(|v| v.to_bits()).collect();
+        let want: Vec<u64> = first.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(listed, want);
+        // 257 values, the last in the last chunk: no palette.
+        let over = |k: usize| {
+            if k + 1 == rows * cols {
+                256.0
+            } else {
+                (k % 256) as f64
+            }
+        };
+        assert!(ClassGrid::from_fn(rows, cols, 0.5, over).is_none());
+    }
 
     #[test]
     fn cell_center_round_trip() {
