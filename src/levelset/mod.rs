@@ -112,7 +112,9 @@ pub enum Fallback {
     Nan,
     /// The repair region grew past half of a large grid (65,536 cells or
     /// more), where a full recompute costs less than the rest of the
-    /// repair.
+    /// repair; for a repair split into parts repaired in parallel, one part
+    /// grew past what was left of that at the split (parts that all finish
+    /// are kept, however large together).
     Large,
 }
 

@@ -532,13 +532,16 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// cells of that part only. So each part's entries pop in the same
     /// order alone as interleaved with the others', and do the same.
     ///
-    /// Whether the repair succeeds is the serial repair's too: a part's
-    /// error is one the serial repair meets at the same time unless it
-    /// fails earlier, and R passes the limit in total exactly when it does
-    /// in the serial repair (each part stops once the cells it adds pass
-    /// what is left of the limit). Only which error is reported may differ
-    /// when there are several: here the earliest of the parts' errors, or
-    /// [`Fallback::Large`] when the parts' regions pass the limit together.
+    /// A part's error is one the serial repair meets at the same time
+    /// unless it fails earlier, so the repair fails whenever the serial
+    /// one fails for any other reason than the limit; of several errors,
+    /// the earliest of the parts' is reported. The limit is per part: each
+    /// stops once the cells it adds pass what is left of it. When the parts
+    /// all finish and their regions pass the limit only together, the
+    /// serial repair would have stopped at the limit and recomputed in
+    /// full; here the work is done and exact, so it is kept (the same Q,
+    /// bit for bit: on long-river two updates of 24–27 M cells of 40 M
+    /// were each followed by a full march of 3.5 s).
     fn split(&mut self, t: u128) -> Result<bool, Fallback> {
         let threads = rayon::current_num_threads();
         if threads < 2 {
@@ -641,9 +644,6 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             self.failed_at = at;
             return Err(why);
         }
-        if self.region > self.limit {
-            return Err(Fallback::Large);
-        }
         Ok(true)
     }
 }
@@ -733,7 +733,8 @@ fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
 /// R, as the march would. Errors (the caller recomputes in full): a change
 /// that alters the source initialization disc, a push at or below the
 /// current time (the new march would not be monotone), or R passing half
-/// of a large grid.
+/// of a large grid (for a repair split into parts, one part passing what
+/// was left of that at the split: [`Repair::split`]).
 pub(super) fn fast_marching_repair<S: Field + Sync>(
     q: &mut [f64],
     old_slowness: &impl Field,

@@ -637,8 +637,9 @@ fn split_march_matches_the_serial_march_bit_for_bit() {
 #[test]
 fn split_repair_matches_the_serial_repair_bit_for_bit() {
     // River maps (and some random maps), both orders, 2 and 3 threads,
-    // chains of up to three edits: the repair split into parts repaired in
-    // parallel succeeds exactly when the serial repair does, with its Q,
+    // chains of up to three edits, all too small for the region's limit:
+    // the repair split into parts repaired in parallel succeeds exactly
+    // when the serial repair does, with its Q,
     // region and count of changed cells exactly; on a failure Q is left as
     // it was. It does split on many of the river repairs.
     use std::sync::atomic::Ordering::Relaxed;
@@ -723,6 +724,63 @@ fn split_repair_matches_the_serial_repair_bit_for_bit() {
         splits * 4 > repaired,
         "{splits} splits in {repaired} repairs"
     );
+}
+
+#[test]
+fn a_split_repair_that_finishes_past_the_limit_keeps_its_exact_work() {
+    // 300 × 300 (over the limit's 65,536 cells): a river 30 rows wide
+    // from west to east, banks of 135 rows, the goal at the east end. The
+    // water of four columns three quarters of the way east gets slower:
+    // Q changes west of them, on the water and both banks, about 3/4 of
+    // the grid. The serial repair gives up at half the grid; split, each
+    // bank stays within what is left of the limit, and the finished repair
+    // is kept: the full march's Q, bit for bit, from a region past half.
+    let (rows, cols) = (300, 300);
+    let land = 1e6 + 1.0;
+    let mut g = Grid::new(rows, cols, 1.0, land);
+    for i in 135..165 {
+        for j in 0..cols {
+            g.set(i, j, 1.0);
+        }
+    }
+    let src = (150, 298);
+    let mut new = g.clone();
+    for i in 135..165 {
+        for j in 222..226 {
+            new.set(i, j, 2.0);
+        }
+    }
+    let (q, monotone) = march(&g, src, Order::Second);
+    assert!(monotone);
+    let (full, _) = march(&new, src, Order::Second);
+    let changed: Vec<usize> = (0..g.len())
+        .filter(|&k| g.data()[k].to_bits() != new.data()[k].to_bits())
+        .collect();
+    let run = |split_min: usize| {
+        let mut rq = q.clone();
+        let got = repair::repair_split(
+            rq.data_mut(),
+            &g,
+            &new,
+            (src, Order::Second),
+            &changed,
+            wall_flags(new.data()),
+            split_min,
+        );
+        (rq, got)
+    };
+    let (serial_q, serial) = run(usize::MAX);
+    assert_eq!(serial, Err(Fallback::Large));
+    assert!(same_bits(&serial_q, &q), "restored");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (split_q, split) = pool.install(|| run(0));
+    let (region, changed_q) = split.expect("the split repair finishes");
+    assert!(region > g.len() / 2 && region < g.len(), "region {region}");
+    assert!(changed_q > g.len() / 2, "{changed_q} changed");
+    assert!(same_bits(&split_q, &full));
 }
 
 #[test]
