@@ -118,9 +118,9 @@ pub(super) fn share_out(
         }
     }
     let mut size = vec![0usize; runs.len()];
-    for r in 0..runs.len() {
+    for (r, run) in runs.iter().enumerate() {
         let top = root(&mut parent, r);
-        size[top] += runs[r].open as usize;
+        size[top] += run.open as usize;
     }
     // The component (its root run) of each seed.
     let comp: Vec<usize> = seeds
