@@ -512,11 +512,14 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
 
     /// Before the entry at time `t` (the first entry of a cell of the
     /// costliest step cost; it is in the bands): if the cells not accepted
-    /// by then make more than one part (cells two apart along an axis
+    /// by then make more than one component (cells two apart along an axis
     /// joined, the stencil's reach) and the largest is below 7/8 of them,
-    /// repairs the parts in parallel to the end and returns true (or the
-    /// earliest of the parts' errors); else leaves the bands as they were
-    /// (their live entries) and returns false.
+    /// repairs the components as parts, in parallel on the rayon pool, to
+    /// the end and returns true (or the earliest of the parts' errors);
+    /// else leaves the bands as they were (their live entries) and returns
+    /// false. Each component is a part of its own, not grouped by the
+    /// number of threads, so the parts, and what each part's limit stops,
+    /// are the same on any number of threads (on one they run in turn).
     ///
     /// The result is the serial repair's, bit for bit, as for the march
     /// ([`Marcher::split`](super::march::Marcher::split)). The cells
@@ -540,13 +543,9 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// all finish and their regions pass the limit only together, the
     /// serial repair would have stopped at the limit and recomputed in
     /// full; here the work is done and exact, so it is kept (the same Q,
-    /// bit for bit: on long-river two updates of 24–27 M cells of 40 M
+    /// bit for bit: on long-river two updates of 27 and 29 M cells of 40 M
     /// were each followed by a full march of 3.5 s).
     fn split(&mut self, t: u128) -> Result<bool, Fallback> {
-        let threads = rayon::current_num_threads();
-        if threads < 2 {
-            return Ok(false);
-        }
         let cells = &self.cells;
         let live = |key: &BandKey| repair_live(cells, *key);
         let band: Vec<BandKey> = std::mem::take(&mut self.band)
@@ -578,7 +577,8 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 f & (WALL | DISC) == 0 && time(q[z], z) >= t
             }
         };
-        let shared = share_out(&seeds, self.rows, self.cols, threads, open);
+        // As many parts as components.
+        let shared = share_out(&seeds, self.rows, self.cols, usize::MAX, open);
         #[cfg(test)]
         REPAIR_SPLITS.fetch_add(
             usize::from(shared.is_some()),

@@ -781,6 +781,17 @@ fn a_split_repair_that_finishes_past_the_limit_keeps_its_exact_work() {
     assert!(region > g.len() / 2 && region < g.len(), "region {region}");
     assert!(changed_q > g.len() / 2, "{changed_q} changed");
     assert!(same_bits(&split_q, &full));
+    // The parts are the components, whatever the number of threads: on
+    // one thread and on three the same parts finish, with the same counts.
+    for threads in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (q_t, got) = pool.install(|| run(0));
+        assert_eq!(got, Ok((region, changed_q)), "{threads} threads");
+        assert!(same_bits(&q_t, &full), "{threads} threads");
+    }
 }
 
 #[test]
