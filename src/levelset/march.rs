@@ -4,7 +4,7 @@ use crate::grid::Grid;
 
 use super::band::{Band, BandKey};
 use super::classes::Field;
-use super::parts::share_out;
+use super::parts::{share_out, Disjoint};
 use super::stencil::{two_axis_update, AxisTerm, FhOver};
 use super::{passable, Order};
 
@@ -136,7 +136,7 @@ impl Cells for Owned {
     }
 }
 
-/// A view of [`Owned`]'s arrays held by the marcher of one part of the
+/// Views of [`Owned`]'s arrays held by the marcher of one part of the
 /// grid while [`Marcher::split`] marches the parts in parallel.
 ///
 /// The parts are unions of the components that the cells not accepted at
@@ -145,44 +145,28 @@ impl Cells for Owned {
 /// accepts them, relaxes them, marks them; [`Cells::mark`] skips the
 /// accepted and blocked neighbours, whose bytes are never read) and reads
 /// only cells of its part and cells accepted before the split (which no
-/// one writes any more): no cell is written by one thread while another
-/// reads or writes it. Indices are checked against the arrays' length.
+/// one writes any more), as [`Disjoint`] asks.
 pub(super) struct Shared<'m> {
-    value: *mut f64,
-    state: *mut u8,
-    len: usize,
-    _arrays: std::marker::PhantomData<&'m mut Owned>,
+    value: Disjoint<'m, f64>,
+    state: Disjoint<'m, u8>,
 }
-
-// SAFETY: see `Shared`: the parts' marchers touch disjoint cells (and
-// read only cells that nobody writes), so moving one to another thread
-// creates no data race; the arrays outlive every view (`'m`).
-unsafe impl Send for Shared<'_> {}
 
 impl Cells for Shared<'_> {
     #[inline(always)]
     fn v(&self, k: usize) -> f64 {
-        assert!(k < self.len);
-        // SAFETY: in bounds, and no other thread writes `k` (see `Shared`).
-        unsafe { *self.value.add(k) }
+        self.value.get(k)
     }
     #[inline(always)]
     fn set_v(&mut self, k: usize, v: f64) {
-        assert!(k < self.len);
-        // SAFETY: in bounds, and `k` is a cell of this part (see `Shared`).
-        unsafe { *self.value.add(k) = v }
+        self.value.set(k, v);
     }
     #[inline(always)]
     fn s(&self, k: usize) -> u8 {
-        assert!(k < self.len);
-        // SAFETY: in bounds, and no other thread writes `k` (see `Shared`).
-        unsafe { *self.state.add(k) }
+        self.state.get(k)
     }
     #[inline(always)]
     fn set_s(&mut self, k: usize, s: u8) {
-        assert!(k < self.len);
-        // SAFETY: in bounds, and `k` is a cell of this part (see `Shared`).
-        unsafe { *self.state.add(k) = s }
+        self.state.set(k, s);
     }
     #[inline(always)]
     fn mark(&mut self, k: usize, up: u8) {
@@ -193,11 +177,11 @@ impl Cells for Shared<'_> {
     }
     #[inline(always)]
     fn value_ptr(&self) -> *const f64 {
-        self.value
+        self.value.as_ptr()
     }
     #[inline(always)]
     fn state_ptr(&self) -> *const u8 {
-        self.state
+        self.state.as_ptr()
     }
 }
 
@@ -467,9 +451,10 @@ impl<S: Field + Sync> Marcher<'_, S> {
         for (key, &p) in keys.iter().zip(&part_of) {
             bands[p].push(*key, key.q());
         }
-        let len = self.cells.value.len();
-        assert_eq!(len, self.cells.state.len());
-        let (value, state) = (self.cells.value.as_mut_ptr(), self.cells.state.as_mut_ptr());
+        let (value, state) = (
+            Disjoint::new(&mut self.cells.value),
+            Disjoint::new(&mut self.cells.state),
+        );
         let marchers: Vec<Marcher<'_, S, Shared<'_>>> = bands
             .into_iter()
             .map(|band| Marcher {
@@ -478,10 +463,8 @@ impl<S: Field + Sync> Marcher<'_, S> {
                 order: self.order,
                 width: self.width,
                 cells: Shared {
-                    value,
-                    state,
-                    len,
-                    _arrays: std::marker::PhantomData,
+                    value: value.share(),
+                    state: state.share(),
                 },
                 band,
                 passable: 0,

@@ -1,5 +1,73 @@
 //! Sharing out a march (or a repair) over parts that run in parallel.
 
+/// A view of one per-cell array that the parts of a split march or repair
+/// share, each part's marcher or repair holding a copy ([`Disjoint::share`]).
+///
+/// The callers' parts are unions of the components of the cells not
+/// accepted at the split ([`share_out`]): a part writes only cells of its
+/// own, and reads only cells of its own and cells accepted before the
+/// split, which no one writes any more (the march's and the repair's
+/// `split` say why), so no cell is written by one thread while another
+/// reads or writes it. Indices are checked against the array's length.
+pub(super) struct Disjoint<'m, T> {
+    ptr: *mut T,
+    len: usize,
+    _array: std::marker::PhantomData<&'m mut [T]>,
+}
+
+// SAFETY: see `Disjoint`: the parts touch disjoint cells (and read only
+// cells that nobody writes), so moving a view to another thread creates
+// no data race; the array outlives every view (`'m`).
+unsafe impl<T: Send> Send for Disjoint<'_, T> {}
+
+impl<'m, T: Copy> Disjoint<'m, T> {
+    /// The view of `array`, borrowed for as long as any copy lives.
+    pub(super) fn new(array: &'m mut [T]) -> Self {
+        Disjoint {
+            ptr: array.as_mut_ptr(),
+            len: array.len(),
+            _array: std::marker::PhantomData,
+        }
+    }
+
+    /// Another view of the same array, for another part.
+    pub(super) fn share(&self) -> Disjoint<'m, T> {
+        Disjoint { ..*self }
+    }
+
+    /// The value of cell `k`.
+    #[inline(always)]
+    pub(super) fn get(&self, k: usize) -> T {
+        assert!(k < self.len);
+        // SAFETY: in bounds; no other thread writes `k` (see `Disjoint`).
+        unsafe { *self.ptr.add(k) }
+    }
+
+    /// Sets cell `k`, a cell of this view's part.
+    #[inline(always)]
+    pub(super) fn set(&mut self, k: usize, v: T) {
+        assert!(k < self.len);
+        // SAFETY: in bounds; `k` is a cell of this part (see `Disjoint`).
+        unsafe { *self.ptr.add(k) = v }
+    }
+
+    /// The start of the array (for prefetch hints).
+    #[inline(always)]
+    pub(super) fn as_ptr(&self) -> *const T {
+        self.ptr.cast_const()
+    }
+
+    /// The whole array as a slice, read from several threads while no
+    /// view writes: before a split's parts start.
+    pub(super) fn frozen(&self) -> &[T] {
+        // SAFETY: the array holds `len` initialized values and outlives
+        // `'m`; while the slice lives (`&self` is borrowed) this view
+        // cannot write, and the callers make the parts' views, the only
+        // others, after their scan is done.
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
+    }
+}
+
 /// A run of open cells in one row: columns `start..=end`, `open` of them
 /// open (two open cells of a run are at most two columns apart).
 #[derive(Clone, Copy, Debug)]

@@ -5,7 +5,7 @@ use crate::grid::Grid;
 use super::band::{Band, BandKey, PUSH_BITS};
 use super::classes::Field;
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS, SPLIT_MIN_CELLS};
-use super::parts::share_out;
+use super::parts::{share_out, Disjoint};
 use super::stencil::{two_axis_update, FhOver};
 use super::{passable, Fallback, Order};
 use crate::grid::ClassGrid;
@@ -82,93 +82,39 @@ impl RowCol {
 /// The repair's three per-cell arrays (Q, the flags and the tentative
 /// values), as a repair reads and writes them: the whole grid's for the
 /// one repair, the same arrays for each of the parts that
-/// [`Repair::split`] runs in parallel.
-///
-/// A part's repair writes only cells of its part and reads only cells of
-/// its part and cells accepted before the split, which no one writes any
-/// more (see [`Repair::split`]), so no cell is written by one thread while
-/// another reads or writes it. Indices are checked against the length.
+/// [`Repair::split`] runs in parallel, which touch them as [`Disjoint`]
+/// asks (see [`Repair::split`]).
 struct Arrays<'m> {
-    q: *mut f64,
-    flags: *mut u8,
-    tent: *mut f64,
-    len: usize,
-    _arrays: std::marker::PhantomData<&'m mut [f64]>,
+    q: Disjoint<'m, f64>,
+    flags: Disjoint<'m, u8>,
+    tent: Disjoint<'m, f64>,
 }
 
-// SAFETY: see `Arrays`: the parts' repairs touch disjoint cells (and read
-// only cells that nobody writes), so moving one to another thread creates
-// no data race; the arrays outlive every view (`'m`).
-unsafe impl Send for Arrays<'_> {}
-
 impl<'m> Arrays<'m> {
-    /// The view of three arrays of the same length.
+    /// The views of three arrays of the same length.
     fn new(q: &'m mut [f64], flags: &'m mut [u8], tent: &'m mut [f64]) -> Self {
         assert!(q.len() == flags.len() && q.len() == tent.len());
         Arrays {
-            q: q.as_mut_ptr(),
-            flags: flags.as_mut_ptr(),
-            tent: tent.as_mut_ptr(),
-            len: q.len(),
-            _arrays: std::marker::PhantomData,
+            q: Disjoint::new(q),
+            flags: Disjoint::new(flags),
+            tent: Disjoint::new(tent),
         }
     }
 
-    /// Q and the flags as slices, for the scan of [`Repair::split`],
-    /// which reads them from several threads before the parts start.
-    fn frozen(&self) -> (&[f64], &[u8]) {
-        // SAFETY: the arrays hold `len` initialized values and outlive
-        // `'m`; while the slices live (`&self` is borrowed) this view
-        // cannot write, and no other view exists yet: the parts' views
-        // are made after the scan.
-        unsafe {
-            (
-                std::slice::from_raw_parts(self.q, self.len),
-                std::slice::from_raw_parts(self.flags, self.len),
-            )
-        }
-    }
-
-    /// Another view of the same arrays, for the repair of one part.
+    /// Other views of the same arrays, for the repair of one part.
     fn share(&self) -> Arrays<'m> {
-        Arrays { ..*self }
+        Arrays {
+            q: self.q.share(),
+            flags: self.flags.share(),
+            tent: self.tent.share(),
+        }
     }
 
-    #[inline(always)]
-    fn q(&self, k: usize) -> f64 {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.q.add(k) }
-    }
-    #[inline(always)]
-    fn set_q(&mut self, k: usize, v: f64) {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.q.add(k) = v }
-    }
-    #[inline(always)]
-    fn flags(&self, k: usize) -> u8 {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.flags.add(k) }
-    }
+    /// Adds the flag bits `f` to cell `k`.
     #[inline(always)]
     fn add_flags(&mut self, k: usize, f: u8) {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.flags.add(k) |= f }
-    }
-    #[inline(always)]
-    fn tent(&self, k: usize) -> f64 {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.tent.add(k) }
-    }
-    #[inline(always)]
-    fn set_tent(&mut self, k: usize, v: f64) {
-        assert!(k < self.len);
-        // SAFETY: in bounds; see `Arrays` for the threads.
-        unsafe { *self.tent.add(k) = v }
+        let old = self.flags.get(k);
+        self.flags.set(k, old | f);
     }
 }
 
@@ -219,9 +165,9 @@ struct Repair<'a, S: Field> {
 /// True when the repair band entry `key` is still to be processed.
 #[inline]
 fn repair_live(cells: &Arrays<'_>, key: BandKey) -> bool {
-    let (k, f) = (key.idx(), cells.flags(key.idx()));
+    let (k, f) = (key.idx(), cells.flags.get(key.idx()));
     match key.pushes() {
-        CELL_ENTRY => f & (IN_R | DONE) == IN_R && cells.tent(k).to_bits() == key.q().to_bits(),
+        CELL_ENTRY => f & (IN_R | DONE) == IN_R && cells.tent.get(k).to_bits() == key.q().to_bits(),
         EVENT_ENTRY => f & IN_R == 0,
         _ => f & (IN_R | DONE) == IN_R,
     }
@@ -247,13 +193,13 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// (`+∞` keys for cells never reached, which no finite time reaches).
     #[inline]
     fn time_of(&self, z: usize) -> u128 {
-        let f = self.cells.flags(z);
+        let f = self.cells.flags.get(z);
         if f & (IN_R | DONE) == IN_R {
             NEVER
         } else if f & DISC != 0 {
             INIT
         } else {
-            time(self.cells.q(z), z)
+            time(self.cells.q.get(z), z)
         }
     }
 
@@ -266,12 +212,12 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         let minus = pos >= 1 && acc(k - stride);
         let plus = pos + 1 < len && acc(k + stride);
         let q_minus = if minus {
-            self.cells.q(k - stride)
+            self.cells.q.get(k - stride)
         } else {
             f64::INFINITY
         };
         let q_plus = if plus {
-            self.cells.q(k + stride)
+            self.cells.q.get(k + stride)
         } else {
             f64::INFINITY
         };
@@ -280,7 +226,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             (
                 q_minus,
                 if behind {
-                    self.cells.q(k - 2 * stride)
+                    self.cells.q.get(k - 2 * stride)
                 } else {
                     f64::INFINITY
                 },
@@ -290,7 +236,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             (
                 q_plus,
                 if behind {
-                    self.cells.q(k + 2 * stride)
+                    self.cells.q.get(k + 2 * stride)
                 } else {
                     f64::INFINITY
                 },
@@ -316,7 +262,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// `now`. An error when the new march would be non-monotone there.
     fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), Fallback> {
         let c = self.candidate(k, r);
-        self.cells.set_tent(k, c);
+        self.cells.tent.set(k, c);
         if c < f64::INFINITY {
             let key = BandKey::new(c, k, CELL_ENTRY);
             if key.0 <= now {
@@ -334,7 +280,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// The cell `x`, accepted at time `t`, relaxes its 4-neighbours in R.
     fn relax_around(&mut self, x: usize, t: u128) -> Result<(), Fallback> {
         for w in self.at(x, 1).into_iter().flatten() {
-            if self.cells.flags(w) & (IN_R | DONE | WALL) == IN_R {
+            if self.cells.flags.get(w) & (IN_R | DONE | WALL) == IN_R {
                 self.relax(w, t, t)?;
             }
         }
@@ -344,7 +290,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// Adds `d` to R.
     fn enter(&mut self, d: usize) {
         self.cells.add_flags(d, IN_R);
-        self.cells.set_tent(d, f64::INFINITY);
+        self.cells.tent.set(d, f64::INFINITY);
         self.region += 1;
     }
 
@@ -359,7 +305,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         if self.region > self.limit {
             return Err(Fallback::Large);
         }
-        if self.cells.flags(d) & WALL == 0 {
+        if self.cells.flags.get(d) & WALL == 0 {
             let nbrs = self.at(d, 1);
             if !relaxed_now {
                 let last = nbrs
@@ -376,10 +322,10 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             // is never needed: by then `d` is either accepted, or known to
             // have changed (accepted early, or not at its old key), and that
             // brings x into R.
-            let t_d = time(self.cells.q(d), d);
+            let t_d = time(self.cells.q.get(d), d);
             for x in nbrs.into_iter().flatten() {
-                let qx = self.cells.q(x);
-                if self.cells.flags(x) & (IN_R | DISC | EVENT) == 0
+                let qx = self.cells.q.get(x);
+                if self.cells.flags.get(x) & (IN_R | DISC | EVENT) == 0
                     && qx < f64::INFINITY
                     && time(qx, x) > t
                     && time(qx, x) < t_d
@@ -389,7 +335,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 }
             }
         }
-        let q_old = self.cells.q(d);
+        let q_old = self.cells.q.get(d);
         if q_old < f64::INFINITY {
             self.old_band
                 .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
@@ -407,7 +353,9 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         let mut n = 0;
         for d in [1, 2] {
             for y in self.at(z, d).into_iter().flatten() {
-                if self.cells.flags(y) & (IN_R | DISC | WALL) == 0 && time(self.cells.q(y), y) > t {
+                if self.cells.flags.get(y) & (IN_R | DISC | WALL) == 0
+                    && time(self.cells.q.get(y), y) > t
+                {
                     self.enter(y);
                     joined[n] = (y, accepted && d == 1);
                     n += 1;
@@ -428,9 +376,9 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     fn prefetch(&self, k: usize) {
         let c = self.cols;
         let (q, flags, tent) = (
-            self.cells.q.cast_const(),
-            self.cells.flags.cast_const(),
-            self.cells.tent.cast_const(),
+            self.cells.q.as_ptr(),
+            self.cells.flags.as_ptr(),
+            self.cells.tent.as_ptr(),
         );
         for d in [k.wrapping_sub(2 * c), k + 2 * c] {
             prefetch_line(q.wrapping_add(d));
@@ -494,11 +442,11 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     fn process(&mut self, key: BandKey, k: usize, t: u128) -> Result<(), Fallback> {
         match key.pushes() {
             CELL_ENTRY => {
-                let q_old = self.cells.q(k);
+                let q_old = self.cells.q.get(k);
                 let t_old = time(q_old, k);
                 self.changed_q += usize::from(q_old.to_bits() != key.q().to_bits());
-                self.cells.set_tent(k, q_old);
-                self.cells.set_q(k, key.q());
+                self.cells.tent.set(k, q_old);
+                self.cells.q.set(k, key.q());
                 self.cells.add_flags(k, DONE);
                 if t < t_old {
                     self.grow(k, t, true)?;
@@ -567,7 +515,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         // of R were accepted before `t`), the obstacles of both maps left
         // out.
         let cols = self.cols;
-        let (q, flags) = self.cells.frozen();
+        let (q, flags) = (self.cells.q.frozen(), self.cells.flags.frozen());
         let open = |i: usize, j: usize| {
             let z = i * cols + j;
             let f = flags[z];
@@ -817,7 +765,7 @@ pub(super) fn repair_split<S: Field + Sync>(
     let changed: Vec<usize> = changed
         .iter()
         .copied()
-        .filter(|&k| rep.cells.flags(k) & DISC == 0)
+        .filter(|&k| rep.cells.flags.get(k) & DISC == 0)
         .collect();
     for &k in &changed {
         rep.enter(k);
