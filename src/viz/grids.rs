@@ -96,20 +96,32 @@ pub fn tiles(width: usize, height: usize, size: usize) -> Vec<Tile> {
 /// hash of the bytes) as the little-endian bytes of a single-channel image
 /// of the type [`Texel::encode`] picks for the tile.
 pub trait Texel: Copy + Send {
-    /// The tile's channel type and its values' bytes, row by row.
-    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>);
+    /// The tile's channel type and the bytes of its `n` values `vals`, row
+    /// by row. The values come from an iterator, not a slice, so that a
+    /// tile is encoded as it is read, with no copy of its values (a
+    /// 512² tile of Q was 4 MB of values and 2 MB of rounded values for
+    /// 1 MB sent; each fresh buffer is page faults).
+    fn encode(n: usize, vals: impl Iterator<Item = Self> + Clone) -> (ChannelDatatype, Vec<u8>);
+
+    /// [`Texel::encode`] of a slice.
+    fn encode_slice(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
+        Self::encode(vals.len(), vals.iter().copied())
+    }
 }
 
 impl Texel for f32 {
-    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
-        let b = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+    fn encode(n: usize, vals: impl Iterator<Item = Self> + Clone) -> (ChannelDatatype, Vec<u8>) {
+        let mut b = Vec::with_capacity(4 * n);
+        vals.for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
         (ChannelDatatype::F32, b)
     }
 }
 
 impl Texel for u8 {
-    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
-        (ChannelDatatype::U8, vals.to_vec())
+    fn encode(n: usize, vals: impl Iterator<Item = Self> + Clone) -> (ChannelDatatype, Vec<u8>) {
+        let mut b = Vec::with_capacity(n);
+        b.extend(vals);
+        (ChannelDatatype::U8, b)
     }
 }
 
@@ -176,17 +188,20 @@ impl QCell {
 }
 
 impl Texel for QCell {
-    fn encode(vals: &[Self]) -> (ChannelDatatype, Vec<u8>) {
-        let r: Vec<f64> = vals.iter().map(|c| c.rounded()).collect();
-        if r.iter()
-            .all(|v| !v.is_finite() || v.abs() <= f32::MAX as f64)
-        {
-            let b = r.iter().flat_map(|&v| (v as f32).to_le_bytes()).collect();
-            (ChannelDatatype::F32, b)
-        } else {
-            let b = r.iter().flat_map(|v| v.to_le_bytes()).collect();
-            (ChannelDatatype::F64, b)
+    fn encode(n: usize, vals: impl Iterator<Item = Self> + Clone) -> (ChannelDatatype, Vec<u8>) {
+        // f32 unless a rounded finite value does not fit it (then the tile
+        // is encoded again, as f64): one pass over the values, almost always.
+        let mut b = Vec::with_capacity(4 * n);
+        for c in vals.clone() {
+            let v = c.rounded();
+            if v.is_finite() && v.abs() > f32::MAX as f64 {
+                let mut b = Vec::with_capacity(8 * n);
+                vals.for_each(|c| b.extend_from_slice(&c.rounded().to_le_bytes()));
+                return (ChannelDatatype::F64, b);
+            }
+            b.extend_from_slice(&(v as f32).to_le_bytes());
         }
+        (ChannelDatatype::F32, b)
     }
 }
 
@@ -236,7 +251,7 @@ impl<T: Texel> Tracker<T> {
         &mut self,
         value: impl Fn(usize, usize) -> T + Sync,
         within: Option<[usize; 4]>,
-    ) -> Vec<Taken<T>> {
+    ) -> Vec<Taken> {
         let mut out = Vec::new();
         let none: Result<(), std::convert::Infallible> =
             self.for_each_changed(value, within, |_, t| {
@@ -257,7 +272,7 @@ impl<T: Texel> Tracker<T> {
         &mut self,
         value: impl Fn(usize, usize) -> T + Sync,
         within: Option<[usize; 4]>,
-        mut f: impl FnMut(usize, Taken<T>) -> Result<(), E>,
+        mut f: impl FnMut(usize, Taken) -> Result<(), E>,
     ) -> Result<(), E> {
         use rayon::prelude::*;
         let wanted: Vec<usize> = (0..self.tiles.len())
@@ -265,22 +280,19 @@ impl<T: Texel> Tracker<T> {
             .collect();
         let batch = 2 * rayon::current_num_threads().max(1);
         for ks in wanted.chunks(batch) {
-            let read: Vec<(Taken<T>, u64)> = ks
+            let read: Vec<(Taken, u64)> = ks
                 .par_iter()
                 .map(|&k| {
                     let tile = self.tiles[k];
-                    let mut vals = Vec::with_capacity(tile.w * tile.h);
-                    for y in tile.y0..tile.y0 + tile.h {
-                        for x in tile.x0..tile.x0 + tile.w {
-                            vals.push(value(x, y));
-                        }
-                    }
-                    let (datatype, bytes) = T::encode(&vals);
+                    let value = &value;
+                    let (x0, w) = (tile.x0, tile.w);
+                    let vals = (tile.y0..tile.y0 + tile.h)
+                        .flat_map(move |y| (x0..x0 + w).map(move |x| value(x, y)));
+                    let (datatype, bytes) = T::encode(tile.w * tile.h, vals);
                     // Seeded by the channel type: equal bytes of another type differ.
                     let hash = xxhash_rust::xxh3::xxh3_64_with_seed(&bytes, datatype as u64);
                     let taken = Taken {
                         tile,
-                        vals,
                         datatype,
                         bytes,
                     };
@@ -299,13 +311,11 @@ impl<T: Texel> Tracker<T> {
     }
 }
 
-/// A tile [`Tracker::take_changed`] took: its values and their encoding.
+/// A tile [`Tracker::take_changed`] took: its values' encoding.
 #[derive(Clone, Debug)]
-pub struct Taken<T> {
+pub struct Taken {
     /// The tile.
     pub tile: Tile,
-    /// Its values, row by row.
-    pub vals: Vec<T>,
     /// The channel type sent.
     pub datatype: ChannelDatatype,
     /// The bytes sent.
@@ -621,6 +631,13 @@ mod tests {
         tiles(5000, 10, MAX_TEXTURE_PX + 1);
     }
 
+    /// The f32 values of a tile's bytes.
+    fn f32s(bytes: &[u8]) -> Vec<f32> {
+        let four = bytes.chunks_exact(4);
+        four.map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+            .collect()
+    }
+
     fn grid(w: usize, h: usize) -> Vec<f32> {
         (0..w * h).map(|k| (k as f32).sqrt()).collect()
     }
@@ -632,7 +649,8 @@ mod tests {
         let mut t = Tracker::<f32>::new(w, h, 16);
         let first = t.take_changed(|x, y| g[y * w + x], None);
         assert_eq!(first.len(), t.tiles().len());
-        for Taken { tile, vals, .. } in &first {
+        for Taken { tile, bytes, .. } in &first {
+            let vals = f32s(bytes);
             assert_eq!(vals.len(), tile.w * tile.h);
             assert_eq!(vals[0], g[tile.y0 * w + tile.x0]);
             assert_eq!(
@@ -659,7 +677,7 @@ mod tests {
             let tile = changed[0].tile;
             assert_eq!((tile.col, tile.row), (x / 16, y / 16));
             assert_eq!(
-                changed[0].vals[(y - tile.y0) * tile.w + x - tile.x0],
+                f32s(&changed[0].bytes)[(y - tile.y0) * tile.w + x - tile.x0],
                 g[y * w + x]
             );
             assert!(t.take_changed(|x, y| g[y * w + x], None).is_empty());
@@ -698,10 +716,13 @@ mod tests {
 
     #[test]
     fn tiles_are_sent_as_little_endian_values_of_their_type() {
-        let (d, b) = f32::encode(&[1.0, -2.5]);
+        let (d, b) = f32::encode_slice(&[1.0, -2.5]);
         assert_eq!((d, b.len()), (ChannelDatatype::F32, 8));
         assert_eq!(f32::from_le_bytes(b[4..8].try_into().unwrap()), -2.5);
-        assert_eq!(u8::encode(&[3, 250]), (ChannelDatatype::U8, vec![3, 250]));
+        assert_eq!(
+            u8::encode_slice(&[3, 250]),
+            (ChannelDatatype::U8, vec![3, 250])
+        );
     }
 
     /// What the viewer shows on hover for pixel `k` of a tile sent as
@@ -736,7 +757,7 @@ mod tests {
         ];
         for fine in [true, false] {
             let cells: Vec<QCell> = qs.iter().map(|&q| QCell { q, fine }).collect();
-            let sent = QCell::encode(&cells);
+            let sent = QCell::encode_slice(&cells);
             assert_eq!(sent.0, ChannelDatatype::F32, "all fit f32");
             let bits = if fine { Q_WATER_BITS } else { Q_LAND_BITS };
             let tol = 2f64.powi(-(bits as i32 + 1));
@@ -753,7 +774,7 @@ mod tests {
         // Beyond f32's range the tile is f64, still within the tolerance.
         let big = [QCell::new(1.0, 2e6), QCell::new(7.7e120, 2e6)];
         assert_eq!((big[0].fine, big[1].fine), (true, false));
-        let sent = QCell::encode(&big);
+        let sent = QCell::encode_slice(&big);
         assert_eq!(sent.0, ChannelDatatype::F64);
         assert_eq!(shown(&sent, 0, 1.0), 1.0);
         let s = shown(&sent, 1, 1.0);

@@ -685,7 +685,7 @@ impl RerunObserver {
     ) {
         let MaskPicture { rows, cols, cell } = mask;
         let pixel = |x: usize, y: usize| mask_pixel(land, rows, rgba, x, y);
-        let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+        let tile = |t: &grids::Tile, raw: &mut Vec<u8>| tile_pixels(t, &pixel, raw);
         self.with_picture(path, [cols, rows], cell, draw, |pic, rec| {
             pic.log_tiles(rec, tile, &pixel, None, true, true)
         });
@@ -778,7 +778,7 @@ impl RerunObserver {
         let pixel = |x: usize, y: usize| colour(rows - 1 - y, x, &fresh);
         // A tile's fresh mask by a separable dilation of its new land (the
         // tile and 2 cells around it), as `fresh` reads it cell by cell.
-        let tile = |t: &grids::Tile| {
+        let tile = |t: &grids::Tile, raw: &mut Vec<u8>| {
             let (i0, i1) = (
                 (rows - t.y0 - t.h).saturating_sub(2),
                 (rows - 1 - t.y0 + 2).min(rows - 1),
@@ -808,13 +808,11 @@ impl RerunObserver {
                 }
             }
             let local = |i: usize, j: usize| mask[(i - i0) * w + (j - j0)];
-            let mut raw = Vec::with_capacity(t.w * t.h * 4);
             for y in t.y0..t.y0 + t.h {
                 for x in t.x0..t.x0 + t.w {
                     raw.extend_from_slice(&colour(rows - 1 - y, x, &local));
                 }
             }
-            raw
         };
         // No window: nothing changed (all tiles are looked at the first time).
         let within = Some(self.belief_window.take().unwrap_or([0; 4]));
@@ -857,7 +855,7 @@ impl RerunObserver {
         self.log_values(|v, rec| v.level_set(rec, sim, qmax));
         // Tile by tile, as the masks (no whole-map picture).
         let pixel = |x: usize, y: usize| level_set_pixel(q, &water, qmax, x, y);
-        let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+        let tile = |t: &grids::Tile, raw: &mut Vec<u8>| tile_pixels(t, &pixel, raw);
         let size = [q.cols(), q.rows()];
         self.with_picture(
             paths::LEVEL_SET,
@@ -1609,15 +1607,18 @@ struct MaskPicture {
 /// need a few MB per window, not two bytes a cell of the whole map).
 const UNSEEN_WINDOW: usize = 2048;
 
-/// The pixels of `t`, row by row, `pixel(x, y)` each (RGBA).
-fn tile_pixels(t: &grids::Tile, pixel: &(dyn Fn(usize, usize) -> [u8; 4] + Sync)) -> Vec<u8> {
-    let mut raw = Vec::with_capacity(t.w * t.h * 4);
+/// Appends the pixels of `t` to `raw`, row by row, `pixel(x, y)` each
+/// (RGBA).
+fn tile_pixels(
+    t: &grids::Tile,
+    pixel: &(dyn Fn(usize, usize) -> [u8; 4] + Sync),
+    raw: &mut Vec<u8>,
+) {
     for y in t.y0..t.y0 + t.h {
         for x in t.x0..t.x0 + t.w {
             raw.extend_from_slice(&pixel(x, y));
         }
     }
-    raw
 }
 
 /// Pixel `(x, y)` (from the north-west corner) of the picture of a
@@ -1767,7 +1768,7 @@ mod tests {
             a.log(&rec, whole.as_raw(), image::ExtendedColorType::Rgba8, true)
                 .unwrap();
             let mut b = pictures::Picture::new("b", cols, rows, 0.5, 0.0);
-            let tile = |t: &grids::Tile| tile_pixels(t, &pixel);
+            let tile = |t: &grids::Tile, raw: &mut Vec<u8>| tile_pixels(t, &pixel, raw);
             b.log_tiles(&rec, tile, &pixel, None, true, true).unwrap();
             assert!(a.tiles().len() > 1);
             assert_eq!(a.last_logged(), b.last_logged());

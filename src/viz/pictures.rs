@@ -178,11 +178,36 @@ impl Overview {
 /// pixels a row), row by row.
 pub fn crop(raw: &[u8], width: usize, channels: usize, tile: &Tile) -> Vec<u8> {
     let mut out = Vec::with_capacity(tile.w * tile.h * channels);
+    crop_into(raw, width, channels, tile, &mut out);
+    out
+}
+
+/// [`crop`], appended to `out`.
+fn crop_into(raw: &[u8], width: usize, channels: usize, tile: &Tile, out: &mut Vec<u8>) {
     for y in tile.y0..tile.y0 + tile.h {
         let s = (y * width + tile.x0) * channels;
         out.extend_from_slice(&raw[s..s + tile.w * channels]);
     }
-    out
+}
+
+/// `f` of an empty buffer that this thread keeps for the next call: a
+/// tile's raw pixels (16 MB for a 2048² RGBA tile) live only while the
+/// tile is encoded, and a fresh buffer each time was 4 K page faults and an
+/// `munmap` a tile (a 50 M-cell run logs hundreds). Each thread keeps the
+/// largest tile it built, at most two tiles' worth on the two cores. A
+/// nested call (none is made today) gets a buffer of its own.
+fn with_scratch<R>(f: impl FnOnce(&mut Vec<u8>) -> R) -> R {
+    use std::cell::RefCell;
+    thread_local! {
+        static SCRATCH: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
+    }
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut raw) => {
+            raw.clear();
+            f(&mut raw)
+        }
+        Err(_) => f(&mut Vec::new()),
+    })
 }
 
 /// PNG with fast compression: the maps are mostly flat colour, so this
@@ -364,12 +389,10 @@ impl Picture {
         self.place(rec)?;
         let width = self.width;
         let pngs = encode_tiles(&self.tiles, |_, t| {
-            Some(png(
-                &crop(raw, width, channels, t),
-                t.w as u32,
-                t.h as u32,
-                color,
-            ))
+            Some(with_scratch(|out| {
+                crop_into(raw, width, channels, t, out);
+                png(out, t.w as u32, t.h as u32, color)
+            }))
         });
         let mut logged = 0;
         for (k, png) in pngs.into_iter().enumerate() {
@@ -387,7 +410,8 @@ impl Picture {
 
 impl Picture {
     /// [`Picture::log`] of an RGBA picture given by its tiles, without
-    /// building it whole: `tile(t)` is tile `t`'s pixels row by row (it may
+    /// building it whole: `tile(t, raw)` appends tile `t`'s pixels to the
+    /// empty `raw`, row by row (it may
     /// prepare what its pixels share, as the belief's dilated new shore),
     /// `pixel(x, y)` the pixel at column `x`, row `y` from the north edge
     /// (for the overview's blocks; both must agree). Only the tiles never
@@ -404,7 +428,7 @@ impl Picture {
     pub fn log_tiles(
         &mut self,
         rec: &rerun::RecordingStream,
-        tile: impl Fn(&Tile) -> Vec<u8> + Sync,
+        tile: impl Fn(&Tile, &mut Vec<u8>) + Sync,
         pixel: &(impl Fn(usize, usize) -> [u8; 4] + Sync),
         within: Option<[usize; 4]>,
         static_: bool,
@@ -417,7 +441,10 @@ impl Picture {
             if last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
                 return None;
             }
-            Some(png(&tile(t), t.w as u32, t.h as u32, color))
+            Some(with_scratch(|raw| {
+                tile(t, raw);
+                png(raw, t.w as u32, t.h as u32, color)
+            }))
         });
         let mut logged = 0;
         for (k, png) in pngs.into_iter().enumerate() {

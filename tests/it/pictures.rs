@@ -114,14 +114,12 @@ fn logging_from_pixels_within_a_window_equals_logging_the_whole_picture() {
         parts.set_time_sequence(paths::STEP, step as i64);
         let n = a.log(&whole, img.as_raw(), rgba, false).unwrap();
         let pixel = |x: usize, y: usize| img.get_pixel(x as u32, y as u32).0;
-        let tile = |t: &rhplan::viz::grids::Tile| {
-            let mut raw = Vec::new();
+        let tile = |t: &rhplan::viz::grids::Tile, raw: &mut Vec<u8>| {
             for y in t.y0..t.y0 + t.h {
                 for x in t.x0..t.x0 + t.w {
                     raw.extend_from_slice(&pixel(x, y));
                 }
             }
-            raw
         };
         let m = b
             .log_tiles(&parts, tile, &pixel, *within, false, true)
