@@ -41,7 +41,7 @@ use crate::grid::{Grid, Pos};
 
 use classes::{Classes, Field};
 use march::march;
-use repair::{changed_q_cells, fast_marching_repair, scan_classes, scan_maps};
+use repair::{changed_q_cells, fast_marching_repair, scan_classes, scan_maps, Failed};
 use sample::{clamped_rc, upwind_derivative};
 
 /// Accuracy of the upwind finite differences used by [`fast_marching`].
@@ -323,16 +323,16 @@ impl LevelSet {
         new_slowness: &Grid<f64>,
     ) -> UpdateStats {
         let n = new_slowness.len();
-        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize| {
+        let full = |ls: &mut LevelSet, reason: Failed, changed: usize| {
             let new = LevelSet::compute(new_slowness, ls.goal());
             ls.replace(new, reason, changed)
         };
         if !(self.same_shape(old_slowness) && self.same_shape(new_slowness)) {
-            return full(self, Fallback::Shape, n);
+            return full(self, Fallback::Shape.into(), n);
         }
         let info = match self.repairable() {
             Ok(info) => info,
-            Err(reason) => return full(self, reason, n),
+            Err(reason) => return full(self, reason.into(), n),
         };
         let (changed, flags) = scan_maps(old_slowness.data(), new_slowness.data());
         let record = self
@@ -340,7 +340,7 @@ impl LevelSet {
             .as_ref()
             .expect("a marched level set has its record");
         if !record.matches(old_slowness.data()) {
-            return full(self, Fallback::OldMap, changed.len());
+            return full(self, Fallback::OldMap.into(), changed.len());
         }
         match self.repair(info, old_slowness, new_slowness, &changed, flags) {
             Ok(stats) => {
@@ -376,20 +376,20 @@ impl LevelSet {
     /// ```
     pub fn update_classes(&mut self, new_slowness: ClassGrid) -> UpdateStats {
         let n = new_slowness.len();
-        let full = |ls: &mut LevelSet, reason: Fallback, changed: usize, new: ClassGrid| {
+        let full = |ls: &mut LevelSet, reason: Failed, changed: usize, new: ClassGrid| {
             let fresh = LevelSet::compute_classes(new, ls.goal());
             ls.replace(fresh, reason, changed)
         };
         if !self.same_shape(&new_slowness) {
-            return full(self, Fallback::Shape, n, new_slowness);
+            return full(self, Fallback::Shape.into(), n, new_slowness);
         }
         let info = match self.repairable() {
             Ok(info) => info,
-            Err(reason) => return full(self, reason, n, new_slowness),
+            Err(reason) => return full(self, reason.into(), n, new_slowness),
         };
         // Taken out for the repair; the new map replaces it either way.
         let Some(Classes::Palette(old)) = self.slowness.take() else {
-            return full(self, Fallback::OldMap, n, new_slowness);
+            return full(self, Fallback::OldMap.into(), n, new_slowness);
         };
         let (changed, flags) = scan_classes(&old, &new_slowness);
         match self.repair(info, &old, &new_slowness, &changed, flags) {
@@ -427,13 +427,15 @@ impl LevelSet {
     }
 
     /// Replaces this level set by `new`, recomputed in full for `reason`
-    /// (`changed` cells of the map differ).
-    fn replace(&mut self, new: LevelSet, reason: Fallback, changed: usize) -> UpdateStats {
+    /// (`changed` cells of the map differ). A failed repair has already
+    /// set the cells it accepted to their new Q (`reason.changed_q` of them
+    /// changed), so Q differs from `new` only at the cells it left.
+    fn replace(&mut self, new: LevelSet, reason: Failed, changed: usize) -> UpdateStats {
         let stats = UpdateStats {
             changed_cells: changed,
             recomputed_cells: new.q.len(),
-            changed_q_cells: changed_q_cells(&self.q, &new.q),
-            full_recompute: Some(reason),
+            changed_q_cells: changed_q_cells(&self.q, &new.q) + reason.changed_q,
+            full_recompute: Some(reason.why),
         };
         *self = new;
         stats
@@ -441,7 +443,8 @@ impl LevelSet {
 
     /// Repairs Q in place from the map `old` to `new`, which differ at the
     /// cells `changed` (`flags` from the scan); the caller updates the
-    /// record when it succeeds.
+    /// record when it succeeds, and recomputes Q in full when it fails
+    /// (Q then holds the new values of the cells the repair accepted).
     fn repair(
         &mut self,
         info: MarchInfo,
@@ -449,12 +452,12 @@ impl LevelSet {
         new: &(impl Field + Sync),
         changed: &[usize],
         flags: Vec<u8>,
-    ) -> Result<UpdateStats, Fallback> {
+    ) -> Result<UpdateStats, Failed> {
         if changed.is_empty() {
             return Ok(UpdateStats::default());
         }
         if !info.monotone {
-            return Err(Fallback::OldOrder);
+            return Err(Fallback::OldOrder.into());
         }
         let (region, changed_q) = fast_marching_repair(
             self.q.data_mut(),

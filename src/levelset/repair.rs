@@ -21,8 +21,10 @@ const DISC: u8 = 8;
 /// Repair flag: the cell is an obstacle in the new map (never accepted).
 const WALL: u8 = 16;
 /// Kind of a repair band entry (in the push bits of its key): the
-/// tentative value of a cell of R. At equal (Q, index), a cell's own entry
-/// pops before its sentinel.
+/// tentative value of a cell of R, live while the cell's relaxation count
+/// (its top three flag bits, [`COUNT_SHIFT`]) is the one the entry
+/// carries: tentative values live only in the band, as in the full march.
+/// At equal (Q, index), a cell's own entry pops before its sentinel.
 const CELL_ENTRY: u8 = 0;
 /// Kind of a repair band entry: a cell outside R is accepted (at its old
 /// key), which relaxes its neighbours in R.
@@ -38,11 +40,64 @@ const AFTER_INIT: u128 = 1;
 /// Acceptance time of a cell of R not accepted yet.
 const NEVER: u128 = u128::MAX;
 
+/// Shift of a cell's relaxation count (mod 8) in its flags.
+const COUNT_SHIFT: u32 = 5;
+/// The count bits of a cell's flags.
+const COUNT_BITS: u8 = 0b111 << COUNT_SHIFT;
+/// The count a sentinel carries: above every count a cell entry can have
+/// (a cell of R is relaxed at most 5 times: when it is seeded, and once by
+/// each 4-neighbour accepted or given an event), so that at equal (Q,
+/// index) a cell's own entry pops before its sentinel.
+const SENTINEL_COUNT: usize = 7;
+/// The low bits of a repair band entry's key below the cell index: the
+/// count (3 bits, in the index field [`BandKey::new`] is given) and the
+/// kind ([`PUSH_BITS`]). A time is a key with them zero.
+const ENTRY_BITS: u32 = PUSH_BITS + 3;
+
 /// The acceptance time of the cell `idx` accepted at `q`: its band key
-/// (kind bits zero). Every such time is above [`AFTER_INIT`].
+/// with count and kind bits zero. Every such time is above [`AFTER_INIT`].
 #[inline]
 fn time(q: f64, idx: usize) -> u128 {
-    BandKey::new(q, idx, 0).0
+    BandKey::new(q, idx << 3, 0).0
+}
+
+/// The repair band entry of kind `kind` for cell `idx` at `q`, carrying the
+/// relaxation count `count` (a cell entry: the cell's count when it was
+/// pushed; it is live while the count has not moved on).
+#[inline]
+fn entry(q: f64, idx: usize, count: usize, kind: u8) -> BandKey {
+    BandKey::new(q, (idx << 3) | count, kind)
+}
+
+/// The cell of a repair band entry.
+#[inline]
+fn cell_of(key: BandKey) -> usize {
+    key.idx() >> 3
+}
+
+/// The time of a repair band entry: its key with count and kind bits zero.
+#[inline]
+fn time_of_entry(key: BandKey) -> u128 {
+    key.0 & !((1 << ENTRY_BITS) - 1)
+}
+
+/// A repair that failed: why, and how many cells' Q it had changed by
+/// then. It leaves the cells it accepted at their new Q (the full march's,
+/// bit for bit: each was accepted in the full march's order, from the same
+/// values), the other cells at their old Q; the caller recomputes in full.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Failed {
+    /// Why the repair gave up.
+    pub(super) why: Fallback,
+    /// How many of the cells it accepted got a Q other than their old one.
+    pub(super) changed_q: usize,
+}
+
+impl From<Fallback> for Failed {
+    /// A failure before any cell was accepted.
+    fn from(why: Fallback) -> Self {
+        Failed { why, changed_q: 0 }
+    }
 }
 
 /// Row and column of a cell index `k` of a grid of `cols` columns, by a
@@ -79,25 +134,22 @@ impl RowCol {
     }
 }
 
-/// The repair's three per-cell arrays (Q, the flags and the tentative
-/// values), as a repair reads and writes them: the whole grid's for the
-/// one repair, the same arrays for each of the parts that
-/// [`Repair::split`] runs in parallel, which touch them as [`Disjoint`]
-/// asks (see [`Repair::split`]).
+/// The repair's two per-cell arrays (Q and the flags), as a repair reads
+/// and writes them: the whole grid's for the one repair, the same arrays
+/// for each of the parts that [`Repair::split`] runs in parallel, which
+/// touch them as [`Disjoint`] asks (see [`Repair::split`]).
 struct Arrays<'m> {
     q: Disjoint<'m, f64>,
     flags: Disjoint<'m, u8>,
-    tent: Disjoint<'m, f64>,
 }
 
 impl<'m> Arrays<'m> {
-    /// The views of three arrays of the same length.
-    fn new(q: &'m mut [f64], flags: &'m mut [u8], tent: &'m mut [f64]) -> Self {
-        assert!(q.len() == flags.len() && q.len() == tent.len());
+    /// The views of two arrays of the same length.
+    fn new(q: &'m mut [f64], flags: &'m mut [u8]) -> Self {
+        assert!(q.len() == flags.len());
         Arrays {
             q: Disjoint::new(q),
             flags: Disjoint::new(flags),
-            tent: Disjoint::new(tent),
         }
     }
 
@@ -106,7 +158,6 @@ impl<'m> Arrays<'m> {
         Arrays {
             q: self.q.share(),
             flags: self.flags.share(),
-            tent: self.tent.share(),
         }
     }
 
@@ -132,10 +183,8 @@ struct Repair<'a, S: Field> {
     slowness: &'a S,
     /// Per cell, Q: old Q outside R and at cells of R not accepted yet;
     /// new Q at accepted cells of R. The flags: [`IN_R`], [`DONE`],
-    /// [`EVENT`], [`DISC`], [`WALL`]. And per cell of R, the tentative
-    /// value of its last relaxation (`+∞` before the first) until it is
-    /// accepted ([`DONE`]), then its old Q (to put back if the repair
-    /// fails): an accepted cell's tentative value is never read again.
+    /// [`EVENT`], [`DISC`], [`WALL`], and a cell of R's relaxation count
+    /// (mod 8) above them.
     cells: Arrays<'a>,
     /// How many cells R holds (its cells are the [`IN_R`] flags: a pass
     /// over the flags at the end finds them, where a list would take 4
@@ -165,9 +214,11 @@ struct Repair<'a, S: Field> {
 /// True when the repair band entry `key` is still to be processed.
 #[inline]
 fn repair_live(cells: &Arrays<'_>, key: BandKey) -> bool {
-    let (k, f) = (key.idx(), cells.flags.get(key.idx()));
+    let f = cells.flags.get(cell_of(key));
     match key.pushes() {
-        CELL_ENTRY => f & (IN_R | DONE) == IN_R && cells.tent.get(k).to_bits() == key.q().to_bits(),
+        CELL_ENTRY => {
+            f & (IN_R | DONE) == IN_R && usize::from(f >> COUNT_SHIFT) == key.idx() & 0b111
+        }
         EVENT_ENTRY => f & IN_R == 0,
         _ => f & (IN_R | DONE) == IN_R,
     }
@@ -262,10 +313,17 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// `now`. An error when the new march would be non-monotone there.
     fn relax(&mut self, k: usize, r: u128, now: u128) -> Result<(), Fallback> {
         let c = self.candidate(k, r);
-        self.cells.tent.set(k, c);
+        // The count moves on at every relaxation, pushed or not (a value
+        // of +∞ is not): the cell's older entries are stale.
+        let f = self.cells.flags.get(k);
+        let count = ((f >> COUNT_SHIFT) + 1) & 0b111;
+        debug_assert!(usize::from(count) < SENTINEL_COUNT);
+        self.cells
+            .flags
+            .set(k, (f & !COUNT_BITS) | (count << COUNT_SHIFT));
         if c < f64::INFINITY {
-            let key = BandKey::new(c, k, CELL_ENTRY);
-            if key.0 <= now {
+            let key = entry(c, k, usize::from(count), CELL_ENTRY);
+            if time_of_entry(key) <= now {
                 return Err(Fallback::NewOrder);
             }
             self.band.push(key, c);
@@ -290,7 +348,6 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     /// Adds `d` to R.
     fn enter(&mut self, d: usize) {
         self.cells.add_flags(d, IN_R);
-        self.cells.tent.set(d, f64::INFINITY);
         self.region += 1;
     }
 
@@ -331,14 +388,14 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                     && time(qx, x) < t_d
                 {
                     self.cells.add_flags(x, EVENT);
-                    self.old_band.push(BandKey::new(qx, x, EVENT_ENTRY), qx);
+                    self.old_band.push(entry(qx, x, 0, EVENT_ENTRY), qx);
                 }
             }
         }
         let q_old = self.cells.q.get(d);
         if q_old < f64::INFINITY {
             self.old_band
-                .push(BandKey::new(q_old, d, SENTINEL_ENTRY), q_old);
+                .push(entry(q_old, d, SENTINEL_COUNT, SENTINEL_ENTRY), q_old);
         }
         Ok(())
     }
@@ -370,16 +427,12 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
 
     /// Asks the processor to bring in the cache lines that processing an
     /// entry of cell `k` touches: its row and the rows one and two away in
-    /// `q`, and the rows one away in the flags, slowness and tentative
-    /// values (as [`Marcher::prefetch`](super::march::Marcher::prefetch)).
+    /// `q`, and the rows one away in the flags and the slowness (as
+    /// [`Marcher::prefetch`](super::march::Marcher::prefetch)).
     #[inline(always)]
     fn prefetch(&self, k: usize) {
         let c = self.cols;
-        let (q, flags, tent) = (
-            self.cells.q.as_ptr(),
-            self.cells.flags.as_ptr(),
-            self.cells.tent.as_ptr(),
-        );
+        let (q, flags) = (self.cells.q.as_ptr(), self.cells.flags.as_ptr());
         for d in [k.wrapping_sub(2 * c), k + 2 * c] {
             prefetch_line(q.wrapping_add(d));
         }
@@ -387,7 +440,6 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             prefetch_line(q.wrapping_add(d));
             prefetch_line(flags.wrapping_add(d));
             prefetch_line(self.slowness.addr(d));
-            prefetch_line(tent.wrapping_add(d));
         }
     }
 
@@ -409,10 +461,10 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             };
             for band in [&self.band, &self.old_band] {
                 if let Some(ahead) = band.ahead(PREFETCH_AHEAD) {
-                    self.prefetch(ahead.idx());
+                    self.prefetch(cell_of(ahead));
                 }
             }
-            let (k, t) = (key.idx(), key.0 & !((1 << PUSH_BITS) - 1));
+            let (k, t) = (cell_of(key), time_of_entry(key));
             // A sentinel's time is the old one: a cell that has become
             // costly (new shore) has one among the cheap cells'.
             if !self.split_at.is_nan()
@@ -445,7 +497,6 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 let q_old = self.cells.q.get(k);
                 let t_old = time(q_old, k);
                 self.changed_q += usize::from(q_old.to_bits() != key.q().to_bits());
-                self.cells.tent.set(k, q_old);
                 self.cells.q.set(k, key.q());
                 self.cells.add_flags(k, DONE);
                 if t < t_old {
@@ -509,7 +560,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         let seeds: Vec<(usize, usize)> = band
             .iter()
             .chain(&old)
-            .map(|k| self.div.rc(k.idx()))
+            .map(|&k| self.div.rc(cell_of(k)))
             .collect();
         // Not accepted by `t` (as `time_of(z) >= t`; the accepted cells
         // of R were accepted before `t`), the obstacles of both maps left
@@ -647,7 +698,10 @@ fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
 /// obstacles of the new map and nothing else): `q` becomes
 /// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
 /// size of the repair region R (the cells whose Q was recomputed) and the
-/// number of cells whose Q changed; on an error `q` is left as it was.
+/// number of cells whose Q changed. On an error ([`Failed`]) the cells it
+/// accepted hold their new Q and the others their old one: the caller
+/// recomputes in full (restoring the old values would take a copy of
+/// them, 8 bytes a cell of R read and written at each acceptance).
 ///
 /// Preconditions: the grids have the same shape, a valid cell size and at
 /// least one cell, and the old march was monotone ([`Marcher::monotone`](super::march::Marcher::monotone)),
@@ -691,7 +745,7 @@ pub(super) fn fast_marching_repair<S: Field + Sync>(
     order: Order,
     changed: &[usize],
     flags: Vec<u8>,
-) -> Result<(usize, usize), Fallback> {
+) -> Result<(usize, usize), Failed> {
     repair_split(
         q,
         old_slowness,
@@ -715,7 +769,7 @@ pub(super) fn repair_split<S: Field + Sync>(
     changed: &[usize],
     mut flags: Vec<u8>,
     split_min: usize,
-) -> Result<(usize, usize), Fallback> {
+) -> Result<(usize, usize), Failed> {
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     let r = SOURCE_INIT_RADIUS as usize;
@@ -735,14 +789,13 @@ pub(super) fn repair_split<S: Field + Sync>(
     if changed.iter().any(|&k| in_box(k))
         && (disc != source_disc(old_slowness, source) || (disc.len() > 1 && !same_source))
     {
-        return Err(Fallback::SourceDisc);
+        return Err(Fallback::SourceDisc.into());
     }
     let n = rows * cols;
     for &k in &disc {
         flags[k] |= DISC;
     }
     let h = new_slowness.cell() + 0.0;
-    let mut tent = vec![0.0; n];
     let mut rep = Repair {
         rows,
         cols,
@@ -750,7 +803,7 @@ pub(super) fn repair_split<S: Field + Sync>(
         h,
         order,
         slowness: new_slowness,
-        cells: Arrays::new(q, &mut flags, &mut tent),
+        cells: Arrays::new(q, &mut flags),
         region: 0,
         changed_q: 0,
         band: Band::default(),
@@ -776,32 +829,26 @@ pub(super) fn repair_split<S: Field + Sync>(
     if done.is_ok() {
         done = rep.run();
     }
-    // The cells of R, from the flags (a block of 64 with none is skipped at
-    // once): on a failure the accepted ones get their old Q back; else the
-    // ones never accepted are cut off (+∞, as in the full march).
     let (region, mut changed_q) = (rep.region, rep.changed_q);
     drop(rep);
-    let failed = done.is_err();
+    if let Err(why) = done {
+        return Err(Failed { why, changed_q });
+    }
+    // The cells of R never accepted are cut off (+∞, as in the full
+    // march); found from the flags (a block of 64 with none is skipped at
+    // once).
     for (b, block) in flags.chunks(64).enumerate() {
         if block.iter().fold(0, |acc, &f| acc | f) & IN_R == 0 {
             continue;
         }
         for (i, &f) in block.iter().enumerate() {
             let k = b * 64 + i;
-            if f & IN_R == 0 {
-                continue;
-            }
-            if failed {
-                if f & DONE != 0 {
-                    q[k] = tent[k];
-                }
-            } else if f & DONE == 0 {
+            if f & (IN_R | DONE) == IN_R {
                 let v = std::mem::replace(&mut q[k], f64::INFINITY);
                 changed_q += usize::from(v.to_bits() != f64::INFINITY.to_bits());
             }
         }
     }
-    done?;
     Ok((region, changed_q))
 }
 

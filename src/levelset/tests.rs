@@ -532,6 +532,26 @@ fn same_bits(a: &Grid<f64>, b: &Grid<f64>) -> bool {
         .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
+/// What a failed repair must leave: every cell at its old Q (`old`) or at
+/// the full march's (`full`), and `failed.changed_q` the number of cells
+/// moved from the one to the other, so that the level set's count of
+/// changed cells (those left that differ from `full`, plus these) is the
+/// count from `old` to `full`. `at` names the case.
+fn check_failed(got: &Grid<f64>, old: &Grid<f64>, full: &Grid<f64>, failed: Failed, at: &str) {
+    let (mut moved, mut left) = (0, 0);
+    for ((g, o), f) in got.data().iter().zip(old.data()).zip(full.data()) {
+        let (g, o, f) = (g.to_bits(), o.to_bits(), f.to_bits());
+        assert!(g == o || g == f, "{at}: a cell neither old nor new");
+        moved += usize::from(g != o);
+        left += usize::from(g != f);
+    }
+    assert_eq!(moved, failed.changed_q, "{at}: {failed:?}");
+    let differ = (0..old.len())
+        .filter(|&k| old.data()[k].to_bits() != full.data()[k].to_bits())
+        .count();
+    assert_eq!(left + failed.changed_q, differ, "{at}: {failed:?}");
+}
+
 /// A river map for the split tests: a band of water (slowness 1, with
 /// near-shore levels) across the grid from west to east, land above and
 /// below (`1e6 + 1`), and random islands, lakes, obstacles and bridges,
@@ -710,7 +730,10 @@ fn split_repair_matches_the_serial_repair_bit_for_bit() {
                         assert!(same_bits(&split_q, &full), "{at}");
                         repaired += 1;
                     }
-                    (Err(_), Err(_)) => assert!(same_bits(&split_q, &q), "{at}: not restored"),
+                    (Err(a), Err(b)) => {
+                        check_failed(&serial_q, &q, &full, a, &at);
+                        check_failed(&split_q, &q, &full, b, &at);
+                    }
                     (a, b) => panic!("{at}: serial {a:?}, split {b:?}"),
                 }
             }
@@ -770,8 +793,9 @@ fn a_split_repair_that_finishes_past_the_limit_keeps_its_exact_work() {
         (rq, got)
     };
     let (serial_q, serial) = run(usize::MAX);
-    assert_eq!(serial, Err(Fallback::Large));
-    assert!(same_bits(&serial_q, &q), "restored");
+    let failed = serial.expect_err("the serial repair stops at the limit");
+    assert_eq!(failed.why, Fallback::Large);
+    check_failed(&serial_q, &q, &full, failed, "serial");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
@@ -800,7 +824,7 @@ fn repair_matches_the_full_march_bit_for_bit() {
     // the repair must give the full march's Q exactly, and it must
     // actually repair (not fall back) most of the time.
     let rng = &mut seeded(2024);
-    let (mut repaired, mut fell_back, mut smaller) = (0, 0, 0);
+    let (mut repaired, mut fell_back, mut smaller, mut partial) = (0, 0, 0, 0);
     let mut reasons = std::collections::BTreeMap::new();
     for case in 0..600 {
         let rows = 1 + below(rng, if case % 10 == 0 { 4 } else { 40 });
@@ -840,21 +864,24 @@ fn repair_matches_the_full_march_bit_for_bit() {
                         repaired += 1;
                         smaller += usize::from(region < g.len());
                     }
-                    Err(why) => {
-                        assert!(same_bits(&rq, &q), "case {case}: not restored");
+                    Err(failed) => {
+                        check_failed(&rq, &q, &full, failed, &format!("case {case}"));
+                        partial += usize::from(failed.changed_q > 0);
                         fell_back += 1;
-                        *reasons.entry(why).or_insert(0) += 1;
+                        *reasons.entry(failed.why).or_insert(0) += 1;
                     }
                 }
             }
             (g, q, monotone) = (new, full, full_monotone);
         }
     }
-    println!("repaired {repaired}, fell back {fell_back} {reasons:?}, region smaller than the grid {smaller}");
+    println!("repaired {repaired}, fell back {fell_back} {reasons:?} ({partial} after changing Q), region smaller than the grid {smaller}");
     // Measured: 534 repaired, 391 fallbacks for the source disc (edits
     // at the source or of the whole grid), 42 for the order (zeros).
     assert!(repaired >= 450, "{repaired} {fell_back}");
     assert!(smaller > repaired / 2, "{smaller} of {repaired}");
+    // Failures after the repair had set some cells are checked too.
+    assert!(partial > 0, "{partial}");
 }
 
 #[test]
@@ -895,6 +922,13 @@ fn check_update(ls: &LevelSet, old: &Grid<f64>, new: &Grid<f64>, goal: Pos) -> U
     assert!(same_bits(&ue, &fe), "{stats:?}");
     assert_eq!(up.slowness, full.slowness);
     assert_eq!(up.source, full.source);
+    // The cells whose Q changed, also after a failed repair (which had
+    // already set some of them).
+    assert_eq!(
+        stats.changed_q_cells,
+        changed_q_cells(ls.q(), full.q()),
+        "{stats:?}"
+    );
     stats
 }
 
