@@ -161,7 +161,10 @@ impl Rung {
 /// finest rung's next non-empty bucket moves in — or, if it holds more than
 /// [`SPLIT`] entries of different values, becomes a finer rung over its own
 /// range (as do `near` and `below` when that many entries are pushed below
-/// the cursor); a used-up rung is dropped. When rung 0 is used up it is
+/// the cursor); a used-up rung is dropped, and a rung whose last bucket
+/// becomes a finer rung is replaced by it (it takes nothing any more:
+/// kept, a chain of such spreads stacked a level each, and every push
+/// below rung 0 went through them all). When rung 0 is used up it is
 /// rebuilt over `overflow` (or, when that is empty too, over the lowest
 /// group of `far`, `t_far` then that group's top): origin at the smallest
 /// live entry, [`BUCKETS`] buckets up to about the 7/8 quantile of the
@@ -219,6 +222,12 @@ impl Band {
         keys.extend(self.overflow);
         keys.extend(self.far.into_values().flatten());
         keys
+    }
+
+    /// How many rungs are in use (for the tests).
+    #[cfg(test)]
+    pub(super) fn depth(&self) -> usize {
+        self.depth
     }
 
     /// Inserts `key`, of value `q`, where its value belongs.
@@ -344,10 +353,17 @@ impl Band {
         }
         if let Some(bucket) = rung.buckets.get_mut(rung.cursor as usize) {
             rung.cursor += 1;
+            let last = rung.cursor as usize == n;
             bucket.retain(|&k| live(k));
             if bucket.len() > SPLIT && spans_values(bucket) {
-                // Too coarse a rung: a finer one over this bucket.
+                // Too coarse a rung: a finer one over this bucket. When it
+                // is the rung's last bucket, the rung is used up (it takes
+                // nothing any more) and the finer one takes its place
+                // (rung 0 stays: it is rebuilt over `overflow`).
                 let items = std::mem::take(bucket);
+                if last && self.depth > 1 {
+                    self.depth -= 1;
+                }
                 self.spawn(items);
             } else {
                 self.near.append(bucket);

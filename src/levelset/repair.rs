@@ -456,6 +456,11 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 (Some(_), _) => self.band.pop(live),
                 (None, Some(_)) => self.old_band.pop(live),
             };
+            #[cfg(test)]
+            DEEPEST.fetch_max(
+                self.band.depth().max(self.old_band.depth()),
+                std::sync::atomic::Ordering::Relaxed,
+            );
             let Some(key) = next.filter(|&k| live(k)) else {
                 continue;
             };
@@ -646,6 +651,12 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         Ok(true)
     }
 }
+
+/// The most rungs either band of a repair has had in use (for the tests,
+/// which check that the ladders stay shallow); only the largest value
+/// matters, so tests running at the same time may share it.
+#[cfg(test)]
+pub(super) static DEEPEST: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 /// How many repairs [`Repair::split`] has split into parallel parts (for
 /// the tests, which check that they exercise it).

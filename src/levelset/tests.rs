@@ -1067,3 +1067,35 @@ fn q_scales_exactly_across_the_step_cost_range() {
         None
     );
 }
+
+#[test]
+fn a_repair_behind_a_new_island_keeps_its_bands_ladders_shallow() {
+    // The benchmark's island (`incr_island_1024`, a 15 m disc of land 250
+    // m from the goal on open water): the repair band's first window is
+    // built when it holds one island cell (Q ≈ 6.7·10⁵), and the whole
+    // water front is then pushed below it. Before a rung whose last bucket
+    // is spread gave its place to the finer rung, those spreads stacked:
+    // 330 rungs at most, each push through 180 of them on average (a
+    // fifth of the repair's time); now 21 at most.
+    use std::sync::atomic::Ordering::Relaxed;
+    let n = 1024;
+    let old = Grid::new(n, n, 1.0, 1.0);
+    let goal = Pos::new(400.5, 500.5);
+    let mut new = old.clone();
+    let center = Pos::new(650.5, 500.5);
+    for i in 0..n {
+        for j in 0..n {
+            if (new.center(i, j) - center).norm() <= 7.5 {
+                new.set(i, j, 1e6);
+            }
+        }
+    }
+    let mut ls = LevelSet::compute(&old, goal);
+    repair::DEEPEST.store(0, Relaxed);
+    let stats = ls.update_in_place(&old, &new);
+    assert_eq!(stats.full_recompute, None);
+    assert!(stats.recomputed_cells > 90_000, "{stats:?}");
+    let deepest = repair::DEEPEST.load(Relaxed);
+    println!("deepest ladder {deepest}");
+    assert!(deepest <= 32, "a ladder of {deepest} rungs");
+}
