@@ -876,8 +876,9 @@ fn repair_matches_the_full_march_bit_for_bit() {
         }
     }
     println!("repaired {repaired}, fell back {fell_back} {reasons:?} ({partial} after changing Q), region smaller than the grid {smaller}");
-    // Measured: 534 repaired, 391 fallbacks for the source disc (edits
-    // at the source or of the whole grid), 42 for the order (zeros).
+    // Measured: 513 repaired, 442 fallbacks for the source disc (edits
+    // at the source or of the whole grid), 35 for the order (zeros), 28 of
+    // the fallbacks after the repair had changed some Q.
     assert!(repaired >= 450, "{repaired} {fell_back}");
     assert!(smaller > repaired / 2, "{smaller} of {repaired}");
     // Failures after the repair had set some cells are checked too.
