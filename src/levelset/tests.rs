@@ -659,9 +659,10 @@ fn split_repair_matches_the_serial_repair_bit_for_bit() {
     // River maps (and some random maps), both orders, 2 and 3 threads,
     // chains of up to three edits, all too small for the region's limit:
     // the repair split into parts repaired in parallel succeeds exactly
-    // when the serial repair does, with its Q,
-    // region and count of changed cells exactly; on a failure Q is left as
-    // it was. It does split on many of the river repairs.
+    // when the serial repair does, with its Q, region and count of changed
+    // cells exactly; on a failure both leave the same Q, each cell old or
+    // new, with exact counts (`check_failed`). It does split on many of the
+    // river repairs.
     use std::sync::atomic::Ordering::Relaxed;
     let rng = &mut seeded(4343);
     let before = repair::REPAIR_SPLITS.load(Relaxed);
