@@ -388,11 +388,9 @@ impl Picture {
         );
         self.place(rec)?;
         let width = self.width;
-        let pngs = encode_tiles(&self.tiles, |_, t| {
-            Some(with_scratch(|out| {
-                crop_into(raw, width, channels, t, out);
-                png(out, t.w as u32, t.h as u32, color)
-            }))
+        let pngs = encode_tiles(&self.tiles, color, |_, t, out| {
+            crop_into(raw, width, channels, t, out);
+            true
         });
         let mut logged = 0;
         for (k, png) in pngs.into_iter().enumerate() {
@@ -437,14 +435,12 @@ impl Picture {
         self.place(rec)?;
         let color = ExtendedColorType::Rgba8;
         let last = &self.last;
-        let pngs = encode_tiles(&self.tiles, |k, t| {
+        let pngs = encode_tiles(&self.tiles, color, |k, t, raw| {
             if last[k].is_some() && within.is_some_and(|r| !t.overlaps(r)) {
-                return None;
+                return false;
             }
-            Some(with_scratch(|raw| {
-                tile(t, raw);
-                png(raw, t.w as u32, t.h as u32, color)
-            }))
+            tile(t, raw);
+            true
         });
         let mut logged = 0;
         for (k, png) in pngs.into_iter().enumerate() {
@@ -492,24 +488,28 @@ impl Picture {
     }
 }
 
-/// `encode(k, tile)` for every tile `k` (the PNG to compare and log, or
-/// `None` to skip it), the tiles shared out over the rayon pool: building
-/// and encoding a tile is the whole cost of logging a picture, and each
-/// tile is independent. The results come back in tile order, so what is
-/// logged (and its order) is what a serial loop logs.
+/// For every tile `k`, the PNG (of `color` pixels) of what `fill(k, tile,
+/// raw)` appends to the empty `raw` (the pixels to compare and log), or
+/// `None` when it returns false (skip the tile); the tiles shared out over
+/// the rayon pool: building and encoding a tile is the whole cost of
+/// logging a picture, and each tile is independent. The results come back
+/// in tile order, so what is logged (and its order) is what a serial loop
+/// logs.
 fn encode_tiles(
     tiles: &[Tile],
-    encode: impl Fn(usize, &Tile) -> Option<Vec<u8>> + Sync,
+    color: ExtendedColorType,
+    fill: impl Fn(usize, &Tile, &mut Vec<u8>) -> bool + Sync,
 ) -> Vec<Option<Vec<u8>>> {
     use rayon::prelude::*;
     // One tile a task: a tile is 0.25–4 M pixels, far above rayon's
-    // per-task cost, and at most a few raw tiles are in flight at once
-    // (one per thread), each dropped once encoded.
+    // per-task cost; each thread builds its tiles in the buffer it keeps.
     tiles
         .par_iter()
         .enumerate()
         .with_max_len(1)
-        .map(|(k, t)| encode(k, t))
+        .map(|(k, t)| {
+            with_scratch(|raw| fill(k, t, raw).then(|| png(raw, t.w as u32, t.h as u32, color)))
+        })
         .collect()
 }
 
