@@ -43,22 +43,24 @@ const NEVER: u128 = u128::MAX;
 /// Shift of a cell's relaxation count (mod 8) in its flags.
 const COUNT_SHIFT: u32 = 5;
 /// The count bits of a cell's flags.
-const COUNT_BITS: u8 = 0b111 << COUNT_SHIFT;
+const COUNT_BITS: u8 = ((1 << COUNT_WIDTH) - 1) << COUNT_SHIFT;
 /// The count a sentinel carries: above every count a cell entry can have
 /// (a cell of R is relaxed at most 5 times: when it is seeded, and once by
 /// each 4-neighbour accepted or given an event), so that at equal (Q,
 /// index) a cell's own entry pops before its sentinel.
 const SENTINEL_COUNT: usize = 7;
+/// Bits of the count in a repair band entry: the low bits of the index
+/// field [`BandKey::new`] is given, below the cell index.
+const COUNT_WIDTH: u32 = 3;
 /// The low bits of a repair band entry's key below the cell index: the
-/// count (3 bits, in the index field [`BandKey::new`] is given) and the
-/// kind ([`PUSH_BITS`]). A time is a key with them zero.
-const ENTRY_BITS: u32 = PUSH_BITS + 3;
+/// count and the kind ([`PUSH_BITS`]). A time is a key with them zero.
+const ENTRY_BITS: u32 = PUSH_BITS + COUNT_WIDTH;
 
 /// The acceptance time of the cell `idx` accepted at `q`: its band key
 /// with count and kind bits zero. Every such time is above [`AFTER_INIT`].
 #[inline]
 fn time(q: f64, idx: usize) -> u128 {
-    BandKey::new(q, idx << 3, 0).0
+    entry(q, idx, 0, 0).0
 }
 
 /// The repair band entry of kind `kind` for cell `idx` at `q`, carrying the
@@ -66,13 +68,19 @@ fn time(q: f64, idx: usize) -> u128 {
 /// pushed; it is live while the count has not moved on).
 #[inline]
 fn entry(q: f64, idx: usize, count: usize, kind: u8) -> BandKey {
-    BandKey::new(q, (idx << 3) | count, kind)
+    BandKey::new(q, (idx << COUNT_WIDTH) | count, kind)
 }
 
 /// The cell of a repair band entry.
 #[inline]
 fn cell_of(key: BandKey) -> usize {
-    key.idx() >> 3
+    key.idx() >> COUNT_WIDTH
+}
+
+/// The relaxation count a repair band entry carries.
+#[inline]
+fn count_of(key: BandKey) -> usize {
+    key.idx() & ((1 << COUNT_WIDTH) - 1)
 }
 
 /// The time of a repair band entry: its key with count and kind bits zero.
@@ -216,9 +224,7 @@ struct Repair<'a, S: Field> {
 fn repair_live(cells: &Arrays<'_>, key: BandKey) -> bool {
     let f = cells.flags.get(cell_of(key));
     match key.pushes() {
-        CELL_ENTRY => {
-            f & (IN_R | DONE) == IN_R && usize::from(f >> COUNT_SHIFT) == key.idx() & 0b111
-        }
+        CELL_ENTRY => f & (IN_R | DONE) == IN_R && usize::from(f >> COUNT_SHIFT) == count_of(key),
         EVENT_ENTRY => f & IN_R == 0,
         _ => f & (IN_R | DONE) == IN_R,
     }
@@ -316,7 +322,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         // The count moves on at every relaxation, pushed or not (a value
         // of +∞ is not): the cell's older entries are stale.
         let f = self.cells.flags.get(k);
-        let count = ((f >> COUNT_SHIFT) + 1) & 0b111;
+        let count = ((f >> COUNT_SHIFT) + 1) & ((1 << COUNT_WIDTH) - 1);
         debug_assert!(usize::from(count) < SENTINEL_COUNT);
         self.cells
             .flags
