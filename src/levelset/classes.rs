@@ -133,21 +133,36 @@ impl Classes {
 
     /// True when `slowness` is the recorded map (exactly; as f32 for the
     /// fallback).
+    #[cfg(test)]
     pub(super) fn matches(&self, slowness: &[f64]) -> bool {
+        self.len() == slowness.len() && self.matches_from(0, slowness)
+    }
+
+    /// How many cells the record holds.
+    pub(super) fn len(&self) -> usize {
         match self {
-            Classes::Palette(c) => {
-                c.len() == slowness.len()
-                    && c.codes()
-                        .iter()
-                        .zip(slowness)
-                        .all(|(&code, f)| c.value(code).to_bits() == f.to_bits())
-            }
-            Classes::F32(v) => {
-                v.len() == slowness.len()
-                    && v.iter()
-                        .zip(slowness)
-                        .all(|(a, &f)| a.to_bits() == (f as f32).to_bits())
-            }
+            Classes::Palette(c) => c.len(),
+            Classes::F32(v) => v.len(),
+        }
+    }
+
+    /// True when `slowness` is the recorded map's cells from `start` on
+    /// (exactly; as f32 for the fallback; false when the record ends before
+    /// them).
+    pub(super) fn matches_from(&self, start: usize, slowness: &[f64]) -> bool {
+        let end = start + slowness.len();
+        match self {
+            // Folded, not `all`: no branch a cell, which vectorizes.
+            Classes::Palette(c) => c.codes().get(start..end).is_some_and(|codes| {
+                codes.iter().zip(slowness).fold(true, |same, (&code, f)| {
+                    same & (c.value(code).to_bits() == f.to_bits())
+                })
+            }),
+            Classes::F32(v) => v.get(start..end).is_some_and(|v| {
+                v.iter().zip(slowness).fold(true, |same, (a, &f)| {
+                    same & (a.to_bits() == (f as f32).to_bits())
+                })
+            }),
         }
     }
 

@@ -41,7 +41,9 @@ use crate::grid::{Grid, Pos};
 
 use classes::{Classes, Field};
 use march::march;
-use repair::{changed_q_cells, fast_marching_repair, scan_classes, scan_maps, Failed};
+use repair::{
+    changed_q_cells, fast_marching_repair, scan_classes, scan_maps, Failed, NewMap, Scan,
+};
 use sample::{clamped_rc, upwind_derivative};
 
 /// Accuracy of the upwind finite differences used by [`fast_marching`].
@@ -334,15 +336,16 @@ impl LevelSet {
             Ok(info) => info,
             Err(reason) => return full(self, reason.into(), n),
         };
-        let (changed, flags) = scan_maps(old_slowness.data(), new_slowness.data());
         let record = self
             .slowness
             .as_ref()
             .expect("a marched level set has its record");
-        if !record.matches(old_slowness.data()) {
+        let (Scan { changed, new_map }, same) =
+            scan_maps(old_slowness.data(), new_slowness.data(), record);
+        if !same {
             return full(self, Fallback::OldMap.into(), changed.len());
         }
-        match self.repair(info, old_slowness, new_slowness, &changed, flags) {
+        match self.repair(info, old_slowness, new_slowness, &changed, new_map) {
             Ok(stats) => {
                 if let Some(copy) = &mut self.slowness {
                     if !copy.set_all(&changed, new_slowness.data()) {
@@ -391,8 +394,8 @@ impl LevelSet {
         let Some(Classes::Palette(old)) = self.slowness.take() else {
             return full(self, Fallback::OldMap.into(), n, new_slowness);
         };
-        let (changed, flags) = scan_classes(&old, &new_slowness);
-        match self.repair(info, &old, &new_slowness, &changed, flags) {
+        let Scan { changed, new_map } = scan_classes(&old, &new_slowness);
+        match self.repair(info, &old, &new_slowness, &changed, new_map) {
             Ok(stats) => {
                 self.slowness = Some(Classes::Palette(new_slowness));
                 stats
@@ -451,7 +454,7 @@ impl LevelSet {
         old: &impl Field,
         new: &(impl Field + Sync),
         changed: &[usize],
-        flags: Vec<u8>,
+        new_map: NewMap,
     ) -> Result<UpdateStats, Failed> {
         if changed.is_empty() {
             return Ok(UpdateStats::default());
@@ -466,7 +469,7 @@ impl LevelSet {
             info.cell,
             Order::Second,
             changed,
-            flags,
+            new_map,
         )?;
         // The repair checked that the new march is monotone.
         self.march = Some(MarchInfo {

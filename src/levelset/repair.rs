@@ -3,6 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
+use super::classes::Classes;
 use super::classes::Field;
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS, SPLIT_MIN_CELLS};
 use super::parts::{share_out, Disjoint};
@@ -670,14 +671,14 @@ pub(super) static DEEPEST: std::sync::atomic::AtomicUsize = std::sync::atomic::A
 pub(super) static REPAIR_SPLITS: std::sync::atomic::AtomicUsize =
     std::sync::atomic::AtomicUsize::new(0);
 
-/// `F h` of the costliest passable cells of `slowness` (cell size `h`)
-/// when it has cells of more than one step cost and at least `split_min`
-/// cells, NaN otherwise ([`Repair::split_at`]).
-fn split_point(slowness: &impl Field, h: f64, split_min: usize) -> f64 {
-    if slowness.rows() * slowness.cols() < split_min {
+/// `F h` of the costliest passable cells of a map of `cells` cells of
+/// size `h` whose passable slowness spans `(lo, hi)` when it has cells of
+/// more than one step cost and at least `split_min` cells, NaN otherwise
+/// ([`Repair::split_at`]).
+fn split_point(cells: usize, (lo, hi): (f64, f64), h: f64, split_min: usize) -> f64 {
+    if cells < split_min {
         return f64::NAN;
     }
-    let (lo, hi) = slowness.passable_range();
     if lo < hi {
         hi * h + 0.0
     } else {
@@ -711,8 +712,8 @@ fn source_disc(slowness: &impl Field, (si, sj): (usize, usize)) -> Vec<usize> {
 
 /// Repairs `q = fast_marching(old_slowness, source, order)` (row-major)
 /// in place for a new slowness that differs from the old one at the cells
-/// `changed` (sorted or not, no duplicates; `flags` has [`WALL`] on the
-/// obstacles of the new map and nothing else): `q` becomes
+/// `changed` (sorted or not, no duplicates; `new_map` from the scan of the
+/// maps, [`scan_maps`] or [`scan_classes`]): `q` becomes
 /// `fast_marching(new_slowness, source, order)`, bit for bit. Returns the
 /// size of the repair region R (the cells whose Q was recomputed) and the
 /// number of cells whose Q changed. On an error ([`Failed`]) the cells it
@@ -761,7 +762,7 @@ pub(super) fn fast_marching_repair<S: Field + Sync>(
     source: (usize, usize),
     order: Order,
     changed: &[usize],
-    flags: Vec<u8>,
+    new_map: NewMap,
 ) -> Result<(usize, usize), Failed> {
     repair_split(
         q,
@@ -769,7 +770,7 @@ pub(super) fn fast_marching_repair<S: Field + Sync>(
         new_slowness,
         (source, order),
         changed,
-        flags,
+        new_map,
         SPLIT_MIN_CELLS,
     )
 }
@@ -784,9 +785,10 @@ pub(super) fn repair_split<S: Field + Sync>(
     new_slowness: &S,
     (source, order): ((usize, usize), Order),
     changed: &[usize],
-    mut flags: Vec<u8>,
+    new_map: NewMap,
     split_min: usize,
 ) -> Result<(usize, usize), Failed> {
+    let mut flags = new_map.flags;
     let (rows, cols) = (new_slowness.rows(), new_slowness.cols());
     let source = (source.0.min(rows - 1), source.1.min(cols - 1));
     let r = SOURCE_INIT_RADIUS as usize;
@@ -826,7 +828,7 @@ pub(super) fn repair_split<S: Field + Sync>(
         band: Band::default(),
         old_band: Band::default(),
         limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
-        split_at: split_point(new_slowness, h, split_min),
+        split_at: split_point(n, new_map.passable, h, split_min),
         failed_at: NEVER,
     };
     // A changed cell of the box outside the disc is marched as any other;
@@ -869,17 +871,41 @@ pub(super) fn repair_split<S: Field + Sync>(
     Ok((region, changed_q))
 }
 
+/// What the repair needs to know of the new map besides its values, found
+/// by the scan that compares it with the old one ([`scan_maps`],
+/// [`scan_classes`]).
+pub(super) struct NewMap {
+    /// The repair's initial flags: [`WALL`] on the obstacles, nothing else.
+    pub(super) flags: Vec<u8>,
+    /// The smallest and the largest passable slowness
+    /// ([`Field::passable_range`]), for the split point.
+    pub(super) passable: (f64, f64),
+}
+
+/// The scan of an update's two maps: the cells whose slowness differs, in
+/// increasing order, and what the repair needs of the new map.
+pub(super) struct Scan {
+    pub(super) changed: Vec<usize>,
+    pub(super) new_map: NewMap,
+}
+
 /// The cells where the slowness `old` and `new` differ bit for bit, and
-/// the repair's initial flags ([`WALL`] on the obstacles of `new`).
-/// Compared by blocks, which vectorizes; only the blocks that differ are
-/// searched cell by cell.
-pub(super) fn scan_maps(old: &[f64], new: &[f64]) -> (Vec<usize>, Vec<u8>) {
+/// the new map's flags and passable range, in one pass over the maps that
+/// also checks `old` against the level set's `record` of its map (false
+/// when it is not that map, [`Classes::matches_from`]). Compared by blocks,
+/// which vectorizes; only the blocks that differ are searched cell by
+/// cell.
+pub(super) fn scan_maps(old: &[f64], new: &[f64], record: &Classes) -> (Scan, bool) {
     const BLOCK: usize = 256;
     let mut changed = Vec::new();
     let mut flags = Vec::with_capacity(new.len());
+    let mut range = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut same = record.len() == old.len() && old.len() == new.len();
     let blocks = old.chunks(BLOCK).zip(new.chunks(BLOCK));
     for (b, (o, n)) in blocks.enumerate() {
         flags.extend(n.iter().map(|&f| if passable(f) { 0 } else { WALL }));
+        range = passable_span(n, range);
+        same = same && record.matches_from(b * BLOCK, o);
         let differ = o
             .iter()
             .zip(n)
@@ -893,14 +919,18 @@ pub(super) fn scan_maps(old: &[f64], new: &[f64]) -> (Vec<usize>, Vec<u8>) {
             );
         }
     }
-    (changed, flags)
+    let new_map = NewMap {
+        flags,
+        passable: range,
+    };
+    (Scan { changed, new_map }, same)
 }
 
 /// [`scan_maps`] for two palette maps of the same shape: the cells whose
 /// values differ bit for bit, and the repair's initial flags for `new`.
 /// Where both palettes list their values in the same order (a map rebuilt
 /// from the same classes), it compares the code bytes alone.
-pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> (Vec<usize>, Vec<u8>) {
+pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> Scan {
     const NONE: u16 = u16::MAX;
     // The old code of each new code's value (palette values are distinct).
     let mut to_old = [NONE; crate::grid::PALETTE];
@@ -935,16 +965,61 @@ pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> (Vec<usize>, Vec
             );
         }
     }
-    (changed, flags)
+    let new_map = NewMap {
+        flags,
+        passable: new.passable_range(),
+    };
+    Scan { changed, new_map }
 }
 
-/// The repair's initial flags for the new slowness `new` (see
-/// [`scan_maps`]).
+/// The smallest and the largest passable value of `values` and `(lo,
+/// hi)`, in lanes that vectorize (a comparison, not [`f64::min`]: no
+/// operand is NaN).
+#[inline]
+fn passable_span(values: &[f64], (lo, hi): (f64, f64)) -> (f64, f64) {
+    const LANES: usize = 8;
+    let (mut los, mut his) = ([lo; LANES], [hi; LANES]);
+    let mut lane = |l: usize, f: f64| {
+        let ok = passable(f);
+        let (a, z) = if ok {
+            (f, f)
+        } else {
+            (f64::INFINITY, f64::NEG_INFINITY)
+        };
+        los[l] = if a < los[l] { a } else { los[l] };
+        his[l] = if z > his[l] { z } else { his[l] };
+    };
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (l, &f) in c.iter().enumerate() {
+            lane(l, f);
+        }
+    }
+    for (l, &f) in rest.iter().enumerate() {
+        lane(l, f);
+    }
+    let lo = los
+        .iter()
+        .fold(f64::INFINITY, |a, &b| if b < a { b } else { a });
+    let hi = his
+        .iter()
+        .fold(f64::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+    (lo, hi)
+}
+
+/// What the repair needs of the new slowness `new` (see [`scan_maps`]).
 #[cfg(test)]
-pub(super) fn wall_flags(new: &[f64]) -> Vec<u8> {
-    new.iter()
+pub(super) fn wall_flags(new: &Grid<f64>) -> NewMap {
+    let flags = new
+        .data()
+        .iter()
         .map(|&f| if passable(f) { 0 } else { WALL })
-        .collect()
+        .collect();
+    NewMap {
+        flags,
+        passable: new.passable_range(),
+    }
 }
 
 /// Number of cells where `a` and `b` differ bit for bit (all of them when
