@@ -325,22 +325,6 @@ impl Band {
         }
     }
 
-    /// The smallest entry, left in the band: the next [`Band::pop`] returns
-    /// it, unless a smaller one is pushed first. Like `pop`, it drops stale
-    /// entries on the way but may return one.
-    pub(super) fn peek(&mut self, live: impl Fn(BandKey) -> bool) -> Option<BandKey> {
-        loop {
-            match (self.near.last(), self.below.peek()) {
-                (Some(&a), Some(&Reverse(b))) => return Some(a.min(b)),
-                (Some(&a), None) | (None, Some(&Reverse(a))) => return Some(a),
-                (None, None) => {}
-            }
-            if !self.advance(&live) {
-                return None;
-            }
-        }
-    }
-
     /// With `near` and `below` empty: moves the finest rung's next bucket
     /// into `near` or into a finer rung, drops a used-up rung, or rebuilds
     /// rung 0 when that is used up; false when no live entry is left.

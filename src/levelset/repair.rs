@@ -201,11 +201,10 @@ struct Repair<'a, S: Field> {
     region: usize,
     /// How many cells' Q has changed so far.
     changed_q: usize,
-    /// The tentative values of the cells of R ([`CELL_ENTRY`]).
+    /// Every entry to process, in the order of their keys: the tentative
+    /// values of the cells of R ([`CELL_ENTRY`]), and the events and
+    /// sentinels at old keys ([`EVENT_ENTRY`], [`SENTINEL_ENTRY`]).
     band: Band,
-    /// Event and sentinel entries, at old keys: a band of their own, as
-    /// they follow the old front while `band` follows the new one.
-    old_band: Band,
     /// The repair gives up when R grows larger than this (for a part:
     /// when the cells it adds do).
     limit: usize,
@@ -395,13 +394,13 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                     && time(qx, x) < t_d
                 {
                     self.cells.add_flags(x, EVENT);
-                    self.old_band.push(entry(qx, x, 0, EVENT_ENTRY), qx);
+                    self.band.push(entry(qx, x, 0, EVENT_ENTRY), qx);
                 }
             }
         }
         let q_old = self.cells.q.get(d);
         if q_old < f64::INFINITY {
-            self.old_band
+            self.band
                 .push(entry(q_old, d, SENTINEL_COUNT, SENTINEL_ENTRY), q_old);
         }
         Ok(())
@@ -450,31 +449,23 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         }
     }
 
-    /// Pops the repair bands, smallest entry first, until they are empty;
+    /// Pops the repair band, smallest entry first, until it is empty;
     /// split into parts repaired in parallel where that pays
     /// ([`Repair::split`]).
     fn run(&mut self) -> Result<(), Fallback> {
         loop {
             let cells = &self.cells;
             let live = |k| repair_live(cells, k);
-            let next = match (self.band.peek(live), self.old_band.peek(live)) {
-                (None, None) => return Ok(()),
-                (Some(a), Some(b)) if b < a => self.old_band.pop(live),
-                (Some(_), _) => self.band.pop(live),
-                (None, Some(_)) => self.old_band.pop(live),
+            let Some(next) = self.band.pop(live) else {
+                return Ok(());
             };
             #[cfg(test)]
-            DEEPEST.fetch_max(
-                self.band.depth().max(self.old_band.depth()),
-                std::sync::atomic::Ordering::Relaxed,
-            );
-            let Some(key) = next.filter(|&k| live(k)) else {
+            DEEPEST.fetch_max(self.band.depth(), std::sync::atomic::Ordering::Relaxed);
+            let Some(key) = Some(next).filter(|&k| live(k)) else {
                 continue;
             };
-            for band in [&self.band, &self.old_band] {
-                if let Some(ahead) = band.ahead(PREFETCH_AHEAD) {
-                    self.prefetch(cell_of(ahead));
-                }
+            if let Some(ahead) = self.band.ahead(PREFETCH_AHEAD) {
+                self.prefetch(cell_of(ahead));
             }
             let (k, t) = (cell_of(key), time_of_entry(key));
             // A sentinel's time is the old one: a cell that has become
@@ -486,10 +477,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 // Tried once: the entry goes back, and the parts (or this
                 // repair, when there is one part) pop it next.
                 self.split_at = f64::NAN;
-                match key.pushes() {
-                    CELL_ENTRY => self.band.push(key, key.q()),
-                    _ => self.old_band.push(key, key.q()),
-                }
+                self.band.push(key, key.q());
                 if self.split(t)? {
                     return Ok(());
                 }
@@ -522,12 +510,12 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     }
 
     /// Before the entry at time `t` (the first entry of a cell of the
-    /// costliest step cost; it is in the bands): if the cells not accepted
+    /// costliest step cost; it is in the band): if the cells not accepted
     /// by then make more than one component (cells two apart along an axis
     /// joined, the stencil's reach) and the largest is below 7/8 of them,
     /// repairs the components as parts, in parallel on the rayon pool, to
     /// the end and returns true (or the earliest of the parts' errors);
-    /// else leaves the bands as they were (their live entries) and returns
+    /// else leaves the band as it was (its live entries) and returns
     /// false. Each component is a part of its own, not grouped by the
     /// number of threads, so the parts, and what each part's limit stops,
     /// are the same on any number of threads (on one they run in turn).
@@ -564,16 +552,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             .into_iter()
             .filter(live)
             .collect();
-        let old: Vec<BandKey> = std::mem::take(&mut self.old_band)
-            .into_keys()
-            .into_iter()
-            .filter(live)
-            .collect();
-        let seeds: Vec<(usize, usize)> = band
-            .iter()
-            .chain(&old)
-            .map(|&k| self.div.rc(cell_of(k)))
-            .collect();
+        let seeds: Vec<(usize, usize)> = band.iter().map(|&k| self.div.rc(cell_of(k))).collect();
         // Not accepted by `t` (as `time_of(z) >= t`; the accepted cells
         // of R were accepted before `t`), the obstacles of both maps left
         // out.
@@ -599,23 +578,16 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
             for key in band {
                 self.band.push(key, key.q());
             }
-            for key in old {
-                self.old_band.push(key, key.q());
-            }
             return Ok(false);
         };
-        let mut bands: Vec<(Band, Band)> = (0..parts).map(|_| Default::default()).collect();
-        let (new_parts, old_parts) = part_of.split_at(band.len());
-        for (key, &p) in band.iter().zip(new_parts) {
-            bands[p].0.push(*key, key.q());
-        }
-        for (key, &p) in old.iter().zip(old_parts) {
-            bands[p].1.push(*key, key.q());
+        let mut bands: Vec<Band> = (0..parts).map(|_| Band::default()).collect();
+        for (key, &p) in band.iter().zip(&part_of) {
+            bands[p].push(*key, key.q());
         }
         let limit = self.limit.saturating_sub(self.region);
         let repairs: Vec<Repair<'a, S>> = bands
             .into_iter()
-            .map(|(band, old_band)| Repair {
+            .map(|band| Repair {
                 rows: self.rows,
                 cols: self.cols,
                 div: self.div,
@@ -626,7 +598,6 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
                 region: 0,
                 changed_q: 0,
                 band,
-                old_band,
                 limit,
                 split_at: f64::NAN,
                 failed_at: NEVER,
@@ -826,7 +797,6 @@ pub(super) fn repair_split<S: Field + Sync>(
         region: 0,
         changed_q: 0,
         band: Band::default(),
-        old_band: Band::default(),
         limit: if n >= 1 << 16 { n / 2 } else { usize::MAX },
         split_at: split_point(n, new_map.passable, h, split_min),
         failed_at: NEVER,

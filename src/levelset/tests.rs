@@ -1073,12 +1073,14 @@ fn q_scales_exactly_across_the_step_cost_range() {
 #[test]
 fn a_repair_behind_a_new_island_keeps_its_bands_ladders_shallow() {
     // The benchmark's island (`incr_island_1024`, a 15 m disc of land 250
-    // m from the goal on open water): the repair band's first window is
-    // built when it holds one island cell (Q ≈ 6.7·10⁵), and the whole
-    // water front is then pushed below it. Before a rung whose last bucket
-    // is spread gave its place to the finer rung, those spreads stacked:
-    // 330 rungs at most, each push through 180 of them on average (a
-    // fifth of the repair's time); now 21 at most.
+    // m from the goal on open water). When the cells' entries had a band
+    // of their own, its first window was built when it held one island
+    // cell (Q ≈ 6.7·10⁵), and the whole water front was then pushed below
+    // it: before a rung whose last bucket is spread gave its place to the
+    // finer rung, those spreads stacked up to 330 rungs, each push going
+    // through 180 of them on average (a fifth of the repair's time), and
+    // 20 after. With the sentinels and events in the same band, its first
+    // window spans their old keys too, and the ladder is 1 rung deep.
     use std::sync::atomic::Ordering::Relaxed;
     let n = 1024;
     let old = Grid::new(n, n, 1.0, 1.0);
