@@ -12,7 +12,11 @@
 //! - `incr_riverine_truth`: the same, prior → whole truth.
 //!
 //! Each prints its repair statistics (changed, recomputed and changed-Q
-//! cells) once. Run with `cargo bench --bench levelset`;
+//! cells) once, and also times the same pair on the palette maps the
+//! planner marches (`{name}/full_classes`: [`LevelSet::compute_classes`];
+//! `{name}/update_classes`: [`LevelSet::update_classes`], whose scan reads
+//! one byte a cell of each map where the f64 update reads eight). Run with
+//! `cargo bench --bench levelset`;
 //! `benches/compare_fmm.py` times the solver against scikit-fmm and eikonalfm.
 //!
 //! Measured 2026-12-12 (2 shared cores, medians; update / in place as a
@@ -98,7 +102,9 @@ fn river_center_col(g: &Grid<f64>, i: usize) -> usize {
 /// `ls.update_in_place(old, new)` (with `ls` computed on `old`; the clone
 /// it works on is made outside the timing) as `{name}/full`,
 /// `{name}/update` and `{name}/update_in_place`, after printing what the
-/// update does.
+/// update does; then, on the same maps as palettes (when they are),
+/// `compute_classes` and `update_classes` as `{name}/full_classes` and
+/// `{name}/update_classes`.
 fn full_vs_update(c: &mut Criterion, name: &str, old: &Grid<f64>, new: &Grid<f64>, goal: Pos) {
     let ls = LevelSet::compute(old, goal);
     let (up, stats) = ls.update(old, new);
@@ -138,6 +144,35 @@ fn full_vs_update(c: &mut Criterion, name: &str, old: &Grid<f64>, new: &Grid<f64
             BatchSize::LargeInput,
         )
     });
+    if let (Some(old_c), Some(new_c)) = (ClassGrid::of(old), ClassGrid::of(new)) {
+        let ls_c = LevelSet::compute_classes(old_c, goal);
+        let mut check = ls_c.clone();
+        check.update_classes(new_c.clone());
+        let same = check
+            .q()
+            .data()
+            .iter()
+            .zip(up.q().data())
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "{name}: the palette update differs from the f64 one");
+        group.bench_function("full_classes", |b| {
+            b.iter_batched(
+                || new_c.clone(),
+                |c| LevelSet::compute_classes(c, goal),
+                BatchSize::LargeInput,
+            )
+        });
+        group.bench_function("update_classes", |b| {
+            b.iter_batched(
+                || (ls_c.clone(), new_c.clone()),
+                |(mut l, c)| {
+                    l.update_classes(c);
+                    l
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
     group.finish();
 }
 
