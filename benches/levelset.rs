@@ -19,12 +19,13 @@
 //! `cargo bench --bench levelset`;
 //! `benches/compare_fmm.py` times the solver against scikit-fmm and eikonalfm.
 //!
-//! Measured 2026-12-12 (2 shared cores, medians; update / in place as a
-//! fraction of full): island 8.9% of the cells recomputed, 0.48 / 0.31;
-//! junction 34.0%, 0.99 / 0.77; truth 94% change Q, so the repair gives up
-//! at half the grid and recomputes: 2.49 / 2.34. An exact repair costs
-//! about 2.5–3× a full march per recomputed cell, and Q changes (in its
-//! last bits at least) on every cell downstream of an edit.
+//! Measured 2026-12-15 (2 shared cores, medians; in place as a fraction
+//! of full, f64 maps / palette maps): island 8.9% of the cells
+//! recomputed, 0.29 / 0.25; junction 35.0%, 0.84 / 0.80. An exact repair
+//! costs 2.3–3.3× a full march per recomputed cell (BENCHMARKS.md, seventh
+//! session), and Q changes (in its last bits at least) on every cell
+//! downstream of an edit. On 2026-12-12 the truth case changed Q on 94%
+//! of the cells, so the repair gave up at half the grid and recomputed.
 use std::f64::consts::PI;
 use std::hint::black_box;
 
