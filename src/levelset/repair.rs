@@ -3,8 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
-use super::classes::Classes;
-use super::classes::Field;
+use super::classes::{Classes, Field};
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS, SPLIT_MIN_CELLS};
 use super::parts::{share_out, Disjoint};
 use super::stencil::{two_axis_update, FhOver};
@@ -456,14 +455,15 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         loop {
             let cells = &self.cells;
             let live = |k| repair_live(cells, k);
-            let Some(next) = self.band.pop(live) else {
+            let Some(key) = self.band.pop(live) else {
                 return Ok(());
             };
             #[cfg(test)]
             DEEPEST.fetch_max(self.band.depth(), std::sync::atomic::Ordering::Relaxed);
-            let Some(key) = Some(next).filter(|&k| live(k)) else {
+            // (`pop` returns the entries of `near` untested.)
+            if !live(key) {
                 continue;
-            };
+            }
             if let Some(ahead) = self.band.ahead(PREFETCH_AHEAD) {
                 self.prefetch(cell_of(ahead));
             }
@@ -855,7 +855,9 @@ pub(super) struct NewMap {
 /// The scan of an update's two maps: the cells whose slowness differs, in
 /// increasing order, and what the repair needs of the new map.
 pub(super) struct Scan {
+    /// The cells whose slowness differs, bit for bit.
     pub(super) changed: Vec<usize>,
+    /// The new map's flags and passable range.
     pub(super) new_map: NewMap,
 }
 
@@ -980,7 +982,7 @@ fn passable_span(values: &[f64], (lo, hi): (f64, f64)) -> (f64, f64) {
 
 /// What the repair needs of the new slowness `new` (see [`scan_maps`]).
 #[cfg(test)]
-pub(super) fn wall_flags(new: &Grid<f64>) -> NewMap {
+pub(super) fn new_map_of(new: &Grid<f64>) -> NewMap {
     let flags = new
         .data()
         .iter()

@@ -1,7 +1,7 @@
 use nalgebra::Vector2;
 
 use super::band::{Band, BandKey};
-use super::repair::wall_flags;
+use super::repair::new_map_of;
 use super::*;
 use crate::rng::{below, seeded, unit, Rng};
 
@@ -709,14 +709,14 @@ fn split_repair_matches_the_serial_repair_bit_for_bit() {
                 repairs += 1;
                 let run = |split_min: usize| {
                     let mut rq = q.clone();
-                    let flags = wall_flags(&new);
+                    let new_map = new_map_of(&new);
                     let got = repair::repair_split(
                         rq.data_mut(),
                         &g,
                         &new,
                         (src, order),
                         &changed,
-                        flags,
+                        new_map,
                         split_min,
                     );
                     (rq, got)
@@ -788,7 +788,7 @@ fn a_split_repair_that_finishes_past_the_limit_keeps_its_exact_work() {
             &new,
             (src, Order::Second),
             &changed,
-            wall_flags(&new),
+            new_map_of(&new),
             split_min,
         );
         (rq, got)
@@ -850,7 +850,7 @@ fn repair_matches_the_full_march_bit_for_bit() {
                     src,
                     order,
                     &changed,
-                    wall_flags(&new),
+                    new_map_of(&new),
                 ) {
                     Ok((region, changed_q)) => {
                         assert!(
