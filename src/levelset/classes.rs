@@ -20,13 +20,40 @@ pub(super) trait Field {
     fn passable_range(&self) -> (f64, f64);
 }
 
-/// The smallest and the largest of the passable `values`.
-fn passable_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    values
-        .filter(|&f| super::passable(f))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), f| {
-            (lo.min(f), hi.max(f))
-        })
+/// The smallest and the largest of the passable `values` (`(+∞, −∞)`
+/// when none is), in lanes that vectorize: a comparison, not
+/// [`f64::min`] (no operand is NaN), and no filter. In the update's scan
+/// of the maps, a filter and a fold over one accumulator made the island
+/// benchmark's update 7–11 % slower (criterion medians, alternated runs).
+pub(super) fn passable_range(values: &[f64]) -> (f64, f64) {
+    const LANES: usize = 8;
+    let (mut los, mut his) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
+    let mut lane = |l: usize, f: f64| {
+        let (a, z) = if super::passable(f) {
+            (f, f)
+        } else {
+            (f64::INFINITY, f64::NEG_INFINITY)
+        };
+        los[l] = if a < los[l] { a } else { los[l] };
+        his[l] = if z > his[l] { z } else { his[l] };
+    };
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (l, &f) in c.iter().enumerate() {
+            lane(l, f);
+        }
+    }
+    for (l, &f) in rest.iter().enumerate() {
+        lane(l, f);
+    }
+    let lo = los
+        .iter()
+        .fold(f64::INFINITY, |a, &b| if b < a { b } else { a });
+    let hi = his
+        .iter()
+        .fold(f64::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+    (lo, hi)
 }
 
 impl Field for Grid<f64> {
@@ -56,7 +83,7 @@ impl Field for Grid<f64> {
         self.data()[i * c..(i + 1) * c].iter().copied()
     }
     fn passable_range(&self) -> (f64, f64) {
-        passable_range(self.data().iter().copied())
+        passable_range(self.data())
     }
 }
 
@@ -90,7 +117,7 @@ impl Field for ClassGrid {
     }
     fn passable_range(&self) -> (f64, f64) {
         // The palette lists the map's values (and nothing else).
-        passable_range(self.values().iter().copied())
+        passable_range(self.values())
     }
 }
 

@@ -3,7 +3,7 @@
 use crate::grid::Grid;
 
 use super::band::{Band, BandKey, PUSH_BITS};
-use super::classes::{Classes, Field};
+use super::classes::{passable_range, Classes, Field};
 use super::march::{prefetch_line, SOURCE_INIT_RADIUS, SPLIT_MIN_CELLS};
 use super::parts::{share_out, Disjoint};
 use super::stencil::{two_axis_update, FhOver};
@@ -42,8 +42,10 @@ const NEVER: u128 = u128::MAX;
 
 /// Shift of a cell's relaxation count (mod 8) in its flags.
 const COUNT_SHIFT: u32 = 5;
+/// A relaxation count's bits (mod 8), unshifted.
+const COUNT_MASK: u8 = (1 << COUNT_WIDTH) - 1;
 /// The count bits of a cell's flags.
-const COUNT_BITS: u8 = ((1 << COUNT_WIDTH) - 1) << COUNT_SHIFT;
+const COUNT_BITS: u8 = COUNT_MASK << COUNT_SHIFT;
 /// The count a sentinel carries: above every count a cell entry can have
 /// (a cell of R is relaxed at most 5 times: when it is seeded, and once by
 /// each 4-neighbour accepted or given an event), so that at equal (Q,
@@ -80,7 +82,7 @@ fn cell_of(key: BandKey) -> usize {
 /// The relaxation count a repair band entry carries.
 #[inline]
 fn count_of(key: BandKey) -> usize {
-    key.idx() & ((1 << COUNT_WIDTH) - 1)
+    key.idx() & usize::from(COUNT_MASK)
 }
 
 /// The time of a repair band entry: its key with count and kind bits zero.
@@ -321,7 +323,7 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
         // The count moves on at every relaxation, pushed or not (a value
         // of +∞ is not): the cell's older entries are stale.
         let f = self.cells.flags.get(k);
-        let count = ((f >> COUNT_SHIFT) + 1) & ((1 << COUNT_WIDTH) - 1);
+        let count = ((f >> COUNT_SHIFT) + 1) & COUNT_MASK;
         debug_assert!(usize::from(count) < SENTINEL_COUNT);
         self.cells
             .flags
@@ -630,8 +632,8 @@ impl<'a, S: Field + Sync> Repair<'a, S> {
     }
 }
 
-/// The most rungs either band of a repair has had in use (for the tests,
-/// which check that the ladders stay shallow); only the largest value
+/// The most rungs the band of a repair has had in use (for the tests,
+/// which check that its ladder stays shallow); only the largest value
 /// matters, so tests running at the same time may share it.
 #[cfg(test)]
 pub(super) static DEEPEST: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
@@ -876,7 +878,8 @@ pub(super) fn scan_maps(old: &[f64], new: &[f64], record: &Classes) -> (Scan, bo
     let blocks = old.chunks(BLOCK).zip(new.chunks(BLOCK));
     for (b, (o, n)) in blocks.enumerate() {
         flags.extend(n.iter().map(|&f| if passable(f) { 0 } else { WALL }));
-        range = passable_span(n, range);
+        let (lo, hi) = passable_range(n);
+        range = (range.0.min(lo), range.1.max(hi));
         same = same && record.matches_from(b * BLOCK, o);
         let differ = o
             .iter()
@@ -942,42 +945,6 @@ pub(super) fn scan_classes(old: &ClassGrid, new: &ClassGrid) -> Scan {
         passable: new.passable_range(),
     };
     Scan { changed, new_map }
-}
-
-/// The smallest and the largest passable value of `values` and `(lo,
-/// hi)`, in lanes that vectorize (a comparison, not [`f64::min`]: no
-/// operand is NaN).
-#[inline]
-fn passable_span(values: &[f64], (lo, hi): (f64, f64)) -> (f64, f64) {
-    const LANES: usize = 8;
-    let (mut los, mut his) = ([lo; LANES], [hi; LANES]);
-    let mut lane = |l: usize, f: f64| {
-        let ok = passable(f);
-        let (a, z) = if ok {
-            (f, f)
-        } else {
-            (f64::INFINITY, f64::NEG_INFINITY)
-        };
-        los[l] = if a < los[l] { a } else { los[l] };
-        his[l] = if z > his[l] { z } else { his[l] };
-    };
-    let chunks = values.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for (l, &f) in c.iter().enumerate() {
-            lane(l, f);
-        }
-    }
-    for (l, &f) in rest.iter().enumerate() {
-        lane(l, f);
-    }
-    let lo = los
-        .iter()
-        .fold(f64::INFINITY, |a, &b| if b < a { b } else { a });
-    let hi = his
-        .iter()
-        .fold(f64::NEG_INFINITY, |a, &b| if b > a { b } else { a });
-    (lo, hi)
 }
 
 /// What the repair needs of the new slowness `new` (see [`scan_maps`]).
