@@ -99,6 +99,12 @@ fn river_center_col(g: &Grid<f64>, i: usize) -> usize {
     water.get(water.len() / 2).copied().unwrap_or(g.cols() / 2)
 }
 
+/// True when `a` and `b` have the same Q, bit for bit.
+fn same_q(a: &LevelSet, b: &LevelSet) -> bool {
+    let (a, b) = (a.q().data(), b.q().data());
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// Benches `LevelSet::compute(new)`, `ls.update(old, new)` and
 /// `ls.update_in_place(old, new)` (with `ls` computed on `old`; the clone
 /// it works on is made outside the timing) as `{name}/full`,
@@ -110,13 +116,10 @@ fn full_vs_update(c: &mut Criterion, name: &str, old: &Grid<f64>, new: &Grid<f64
     let ls = LevelSet::compute(old, goal);
     let (up, stats) = ls.update(old, new);
     let full = LevelSet::compute(new, goal);
-    let same = up
-        .q()
-        .data()
-        .iter()
-        .zip(full.q().data())
-        .all(|(a, b)| a.to_bits() == b.to_bits());
-    assert!(same, "{name}: the update differs from the full compute");
+    assert!(
+        same_q(&up, &full),
+        "{name}: the update differs from the full compute"
+    );
     let n = new.len() as f64;
     println!(
         "{name}: {} cells, {} changed, {} recomputed ({:.2}%), {} changed Q ({:.2}%), fallback {:?}",
@@ -149,13 +152,10 @@ fn full_vs_update(c: &mut Criterion, name: &str, old: &Grid<f64>, new: &Grid<f64
         let ls_c = LevelSet::compute_classes(old_c, goal);
         let mut check = ls_c.clone();
         check.update_classes(new_c.clone());
-        let same = check
-            .q()
-            .data()
-            .iter()
-            .zip(up.q().data())
-            .all(|(a, b)| a.to_bits() == b.to_bits());
-        assert!(same, "{name}: the palette update differs from the f64 one");
+        assert!(
+            same_q(&check, &up),
+            "{name}: the palette update differs from the f64 one"
+        );
         group.bench_function("full_classes", |b| {
             b.iter_batched(
                 || new_c.clone(),
