@@ -120,8 +120,13 @@ fn render(
     let log = dir.join("viewer.log");
     let log_file =
         std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+    // `--port auto`: a viewer already listening on the default port
+    // (another snapshot, the user's own viewer) would otherwise be handed
+    // the recording, and this one would exit with no screenshot.
     let mut child = Command::new(viewer)
         .arg("--headless")
+        .arg("--port")
+        .arg("auto")
         .arg("--window-size")
         .arg(format!("{}x{}", c.size.0, c.size.1))
         .arg("--screenshot-to")
