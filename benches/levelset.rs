@@ -11,7 +11,12 @@
 //!   prior's shortcut;
 //! - `incr_riverine_truth`: the same, prior → whole truth.
 //!
-//! Each prints its repair statistics (changed, recomputed and changed-Q
+//! `march_anatomy/{uniform_2048,uniform_4096}/{full,oracle_prefetch,floor}`
+//! split a one-thread march's time: the march, the march with perfect
+//! prefetch hints, and its arithmetic and memory traffic alone, with no
+//! band (see [`MarchAnatomy`]).
+//!
+//! Each incremental case prints its repair statistics (changed, recomputed and changed-Q
 //! cells) once, and also times the same pair on the palette maps the
 //! planner marches (`{name}/full_classes`: [`LevelSet::compute_classes`];
 //! `{name}/update_classes`: [`LevelSet::update_classes`], whose scan reads
@@ -32,7 +37,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use rhplan::config::Scenario;
 use rhplan::grid::{Grid, Pos};
-use rhplan::levelset::{fast_marching, ClassGrid, LevelSet, Order};
+use rhplan::levelset::{fast_marching, ClassGrid, LevelSet, MarchAnatomy, MarchPart, Order};
 use rhplan::map::Layers;
 
 /// Slowness of water (cost per meter).
@@ -76,6 +81,34 @@ fn uniform(c: &mut Criterion) {
         c.bench_function(&format!("fmm_uniform_{n}_order2"), |b| {
             b.iter(|| fast_marching(black_box(&slow), (n / 2, n / 2), Order::Second))
         });
+    }
+}
+
+/// The parts of a one-thread march's time ([`MarchAnatomy`]):
+/// `march_anatomy/{name}/full` is the march, `oracle_prefetch` the march
+/// prefetching from a record of its own pops, `floor` the record's
+/// acceptances and relaxations with no band. Each times the march's loop
+/// only (not the set-up); all three give the march's bits.
+fn anatomy(c: &mut Criterion, name: &str, slow: &Grid<f64>, goal: (usize, usize)) {
+    let a = MarchAnatomy::new(slow, goal).unwrap();
+    println!("march_anatomy/{name}: {} cells accepted", a.accepted());
+    let mut group = c.benchmark_group(format!("march_anatomy/{name}"));
+    for (id, part) in [
+        ("full", MarchPart::Full),
+        ("oracle_prefetch", MarchPart::OraclePrefetch),
+        ("floor", MarchPart::Floor),
+    ] {
+        group.bench_function(id, |b| {
+            b.iter_custom(|iters| (0..iters).map(|_| a.run(part).1).sum())
+        });
+    }
+    group.finish();
+}
+
+fn anatomies(c: &mut Criterion) {
+    for n in [2048usize, 4096] {
+        let slow = Grid::new(n, n, 1.0, WATER);
+        anatomy(c, &format!("uniform_{n}"), &slow, (n / 2, n / 2));
     }
 }
 
@@ -230,7 +263,8 @@ fn incremental(c: &mut Criterion) {
 
 /// `RHPLAN_FMM_SCENARIOS=a/scenario.toml,b/scenario.toml`: the second-order
 /// solve on each scenario's true map, with the planner's slowness (land
-/// passable at `1 + g`), as `fmm_scenario/{name}` — for the large upscaled
+/// passable at `1 + g`), as `fmm_scenario/{name}` (and its anatomy,
+/// `march_anatomy/{name}/…`) — for the large upscaled
 /// riverine maps (`RHPLAN_UPSCALE_DIR=… RHPLAN_UPSCALE=5,7 cargo test
 /// --release --test it upscaled_riverine -- --ignored`). With
 /// `RHPLAN_FMM_NPY_DIR` set, each slowness is also written there as
@@ -267,6 +301,7 @@ fn scenarios(c: &mut Criterion) {
         c.bench_function(&format!("fmm_scenario/{}", s.name), |b| {
             b.iter(|| fast_marching(black_box(&slow), goal, Order::Second))
         });
+        anatomy(c, &s.name, &slow, goal);
         // The same march on the one-byte palette a run marches on.
         let classes = ClassGrid::of(&slow).unwrap();
         c.bench_function(&format!("fmm_scenario_classes/{}", s.name), |b| {
@@ -278,6 +313,6 @@ fn scenarios(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = uniform, river_map, incremental, scenarios
+    targets = uniform, anatomies, river_map, incremental, scenarios
 }
 criterion_main!(benches);

@@ -190,6 +190,14 @@ impl Cells for Shared<'_> {
 #[cfg(test)]
 pub(super) static SPLITS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
+#[cfg(test)]
+thread_local! {
+    /// This thread's relaxations so far, and a checksum of their candidates
+    /// in order (for the tests, which check that a replay does the march's
+    /// work).
+    pub(super) static RELAXED: std::cell::Cell<(u64, u64)> = const { std::cell::Cell::new((0, 0)) };
+}
+
 /// Grids smaller than this are always marched by one thread: the split's
 /// flood fill and the threads cost more than they save there.
 pub(super) const SPLIT_MIN_CELLS: usize = 1 << 20;
@@ -514,6 +522,13 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
     /// (`−F h`: the first cell of that step cost; NaN: never), which is
     /// then left in the band; true when stopped there.
     fn run_until(&mut self, stop: f64) -> bool {
+        self.run_tapped(stop, &mut ())
+    }
+
+    /// [`Marcher::run_until`], telling `tap` each entry accepted and asking
+    /// it first which cell to prefetch.
+    #[inline(always)]
+    fn run_tapped(&mut self, stop: f64, tap: &mut impl Tap) -> bool {
         loop {
             // Lazy deletion: an entry is stale when its cell has been
             // accepted or pushed again since (the state byte has moved on).
@@ -532,13 +547,36 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
                 self.band.push(key, key.q());
                 return true;
             }
-            if let Some(next) = self.band.ahead(PREFETCH_AHEAD) {
+            if let Some(next) = tap
+                .ahead(PREFETCH_AHEAD)
+                .or_else(|| self.band.ahead(PREFETCH_AHEAD))
+            {
                 self.prefetch(next.idx());
             }
             self.monotone &= self.last < key;
             self.last = key;
+            tap.accepted(key);
             self.accept(k, key.q());
             self.relax_neighbours(k);
+        }
+    }
+
+    /// The floor of [`Marcher::run`]: accepts `keys` (a march's accepted
+    /// entries, in its order) and relaxes their neighbours as the march
+    /// does, prefetching [`PREFETCH_AHEAD`] keys ahead, but with no band:
+    /// the candidates go nowhere. What is left of the march's time is its
+    /// arithmetic and its memory traffic on the cells.
+    fn replay(&mut self, keys: &[BandKey]) {
+        for (i, key) in keys.iter().enumerate() {
+            // As the band's hint: that many places after the next key.
+            if let Some(next) = keys.get(i + 1 + PREFETCH_AHEAD) {
+                self.prefetch(next.idx());
+            }
+            let k = key.idx();
+            // The loads the march makes of a popped cell.
+            std::hint::black_box((self.cells.s(k), self.cells.v(k)));
+            self.accept(k, key.q());
+            self.relax_neighbours_to::<false>(k);
         }
     }
 
@@ -563,11 +601,18 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
     /// tentative values (ghost cells included: they are Blocked and ignored).
     #[inline]
     fn relax_neighbours(&mut self, k: usize) {
+        self.relax_neighbours_to::<true>(k);
+    }
+
+    /// [`Marcher::relax_neighbours`], pushing the candidates into the band
+    /// when `PUSH`, else dropping them ([`Marcher::replay`]).
+    #[inline]
+    fn relax_neighbours_to<const PUSH: bool>(&mut self, k: usize) {
         let w = self.width;
-        self.relax(k - w, UP_N);
-        self.relax(k + w, UP_S);
-        self.relax(k - 1, UP_E);
-        self.relax(k + 1, UP_W);
+        self.relax::<PUSH>(k - w, UP_N);
+        self.relax::<PUSH>(k + w, UP_S);
+        self.relax::<PUSH>(k - 1, UP_E);
+        self.relax::<PUSH>(k + 1, UP_W);
     }
 
     /// Recomputes the tentative value of a Far or Trial cell from its
@@ -578,7 +623,7 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
     /// the first-order one computed before. A Far cell whose value stays
     /// `+∞` (or NaN) is left Far, as it can never be accepted.
     #[inline]
-    fn relax(&mut self, k: usize, up: u8) {
+    fn relax<const PUSH: bool>(&mut self, k: usize, up: u8) {
         let s = self.cells.s(k) | up;
         let st = s & STATE_MASK;
         if st >= ACCEPTED {
@@ -586,13 +631,22 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
         }
         self.cells.set_s(k, s);
         let c = self.candidate(k, s);
+        #[cfg(test)]
+        RELAXED.with(|r| {
+            let (n, sum) = r.get();
+            r.set((n + 1, sum.wrapping_add(c.to_bits().rotate_left(n as u32))));
+        });
         if st == FAR && (c.is_nan() || c == f64::INFINITY) {
             return;
         }
         let pushes = ((s >> PUSH_SHIFT) + 1) & 0b11;
         self.cells
             .set_s(k, (s & !ENTRY_MASK) | TRIAL | (pushes << PUSH_SHIFT));
-        self.band.push(BandKey::new(c, k, pushes), c);
+        if PUSH {
+            self.band.push(BandKey::new(c, k, pushes), c);
+        } else {
+            std::hint::black_box(c);
+        }
     }
 
     /// Upwind data of cell `k` along the axis of flat step `stride`: the
@@ -740,4 +794,177 @@ pub(super) fn march_split<S: Field + Sync>(
     let q = Grid::from_vec(rows, cols, h, marcher.into_values())
         .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
     (q, monotone)
+}
+
+/// What [`Marcher::run_tapped`] tells and asks besides the march.
+trait Tap {
+    /// The entry `d` places after the next one to pop, to prefetch, when
+    /// the tap knows it (else the band's guess is used).
+    fn ahead(&self, d: usize) -> Option<BandKey>;
+    /// The entry just popped, about to be accepted.
+    fn accepted(&mut self, key: BandKey);
+}
+
+/// No tap: the march itself.
+impl Tap for () {
+    #[inline(always)]
+    fn ahead(&self, _: usize) -> Option<BandKey> {
+        None
+    }
+    #[inline(always)]
+    fn accepted(&mut self, _: BandKey) {}
+}
+
+/// Records the accepted entries, in order.
+struct Record(Vec<BandKey>);
+
+impl Tap for Record {
+    fn ahead(&self, _: usize) -> Option<BandKey> {
+        None
+    }
+    fn accepted(&mut self, key: BandKey) {
+        self.0.push(key);
+    }
+}
+
+/// Perfect prefetch hints, from a [`Record`] of the same march.
+struct Oracle<'k> {
+    /// The march's accepted entries.
+    keys: &'k [BandKey],
+    /// How many of them are accepted so far.
+    done: usize,
+}
+
+impl Tap for Oracle<'_> {
+    #[inline(always)]
+    fn ahead(&self, d: usize) -> Option<BandKey> {
+        // The current entry is `keys[done]`; the next pop is one after it.
+        self.keys.get(self.done + 1 + d).copied()
+    }
+    #[inline(always)]
+    fn accepted(&mut self, _: BandKey) {
+        self.done += 1;
+    }
+}
+
+/// The parts of a full march's time, for the `march_anatomy` benchmark
+/// (BENCHMARKS.md): not a stable API.
+///
+/// A second-order march on one thread (never split), recorded once. Then
+/// [`MarchAnatomy::run`] times, after the same set-up, the march itself
+/// ([`MarchPart::Full`]); the march with perfect prefetch hints, the
+/// recorded entries in place of the band's guess
+/// ([`MarchPart::OraclePrefetch`]); and the floor, the recorded
+/// acceptances and their relaxations with no band at all
+/// ([`MarchPart::Floor`]). All three give the march's bits.
+///
+/// It marches an [`Anatomised`] grid, a type of its own, so that its
+/// extra callers of the march's code (the taps, the replay) leave the
+/// inlining of the march on `Grid<f64>` as it is.
+#[doc(hidden)]
+pub struct MarchAnatomy<'a> {
+    slowness: Anatomised<'a>,
+    source: (usize, usize),
+    keys: Vec<BandKey>,
+}
+
+/// One part of [`MarchAnatomy`].
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MarchPart {
+    /// The march.
+    Full,
+    /// The march, prefetching from the record.
+    OraclePrefetch,
+    /// The record's acceptances and relaxations, with no band.
+    Floor,
+}
+
+impl<'a> MarchAnatomy<'a> {
+    /// Records a march of `slowness` from `source` (clamped into the grid);
+    /// `None` for the grids [`fast_marching`] does not march (empty, or a
+    /// cell size that is not a finite non-negative number).
+    pub fn new(slowness: &'a Grid<f64>, source: (usize, usize)) -> Option<Self> {
+        let (rows, cols, h) = (slowness.rows(), slowness.cols(), slowness.cell());
+        if rows == 0 || cols == 0 || !(h.is_finite() && h >= 0.0) {
+            return None;
+        }
+        let source = (source.0.min(rows - 1), source.1.min(cols - 1));
+        let slowness = Anatomised(slowness);
+        let mut record = Record(Vec::new());
+        let mut marcher = Marcher::new(&slowness, Order::Second, usize::MAX);
+        marcher.init_source(source);
+        marcher.run_tapped(f64::NAN, &mut record);
+        Some(MarchAnatomy {
+            slowness,
+            source,
+            keys: record.0,
+        })
+    }
+
+    /// Number of cells the march accepted after the source's disc.
+    pub fn accepted(&self) -> usize {
+        self.keys.len()
+    }
+
+    /// Q from `part`, and the time of its loop (the marcher's set-up and
+    /// the source's disc left out).
+    pub fn run(&self, part: MarchPart) -> (Grid<f64>, std::time::Duration) {
+        let s = &self.slowness;
+        let mut marcher = Marcher::new(s, Order::Second, usize::MAX);
+        marcher.init_source(self.source);
+        let t0 = std::time::Instant::now();
+        match part {
+            MarchPart::Full => {
+                marcher.run_until(f64::NAN);
+            }
+            MarchPart::OraclePrefetch => {
+                let mut oracle = Oracle {
+                    keys: &self.keys,
+                    done: 0,
+                };
+                marcher.run_tapped(f64::NAN, &mut oracle);
+            }
+            MarchPart::Floor => marcher.replay(&self.keys),
+        }
+        let took = t0.elapsed();
+        let (rows, cols, h) = (s.rows(), s.cols(), s.cell());
+        let q = Grid::from_vec(rows, cols, h, marcher.into_values())
+            .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
+        (q, took)
+    }
+}
+
+/// The grid [`MarchAnatomy`] marches: a `Grid<f64>` under a type of its own.
+struct Anatomised<'a>(&'a Grid<f64>);
+
+impl Field for Anatomised<'_> {
+    #[inline(always)]
+    fn rows(&self) -> usize {
+        self.0.rows()
+    }
+    #[inline(always)]
+    fn cols(&self) -> usize {
+        self.0.cols()
+    }
+    #[inline(always)]
+    fn cell(&self) -> f64 {
+        self.0.cell()
+    }
+    #[inline(always)]
+    fn at(&self, k: usize) -> f64 {
+        self.0.at(k)
+    }
+    #[inline(always)]
+    fn addr(&self, k: usize) -> *const u8 {
+        self.0.addr(k)
+    }
+    #[inline(always)]
+    fn row(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
+        self.0.row(i)
+    }
+    #[inline(always)]
+    fn passable_range(&self) -> (f64, f64) {
+        self.0.passable_range()
+    }
 }

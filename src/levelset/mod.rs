@@ -36,6 +36,8 @@ mod tests;
 
 pub use crate::grid::ClassGrid;
 pub use march::fast_marching;
+#[doc(hidden)]
+pub use march::{MarchAnatomy, MarchPart};
 
 use crate::grid::{Grid, Pos};
 

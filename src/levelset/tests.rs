@@ -608,6 +608,18 @@ fn river_map(rng: &mut Rng, rows: usize, cols: usize, h: f64) -> Grid<f64> {
     g
 }
 
+/// A map of 6 + up to `extra` rows and columns and a random cell size: a
+/// [`random_map`] when `random`, else a [`river_map`].
+fn sized_map(rng: &mut Rng, extra: (usize, usize), random: bool) -> Grid<f64> {
+    let (rows, cols) = (6 + below(rng, extra.0), 6 + below(rng, extra.1));
+    let h = [1.0, 0.5, 0.1][below(rng, 3)];
+    if random {
+        random_map(rng, rows, cols, h)
+    } else {
+        river_map(rng, rows, cols, h)
+    }
+}
+
 #[test]
 fn split_march_matches_the_serial_march_bit_for_bit() {
     // River maps and the random maps of the other tests, both orders, 2
@@ -619,14 +631,10 @@ fn split_march_matches_the_serial_march_bit_for_bit() {
     let before = march::SPLITS.load(Relaxed);
     let mut rivers = 0;
     for case in 0..240 {
-        let (rows, cols) = (6 + below(rng, 60), 6 + below(rng, 90));
-        let h = [1.0, 0.5, 0.1][below(rng, 3)];
-        let g = if case % 4 == 3 {
-            random_map(rng, rows, cols, h)
-        } else {
-            rivers += 1;
-            river_map(rng, rows, cols, h)
-        };
+        let random = case % 4 == 3;
+        rivers += usize::from(!random);
+        let g = sized_map(rng, (60, 90), random);
+        let (rows, cols) = (g.rows(), g.cols());
         let src = (below(rng, rows), below(rng, cols));
         let order = [Order::First, Order::Second][below(rng, 2)];
         let threads = 2 + below(rng, 2);
@@ -652,6 +660,43 @@ fn split_march_matches_the_serial_march_bit_for_bit() {
         splits * 2 > rivers,
         "{splits} splits in {rivers} river maps"
     );
+}
+
+#[test]
+fn the_march_anatomys_parts_give_the_marchs_bits() {
+    // The floor replays the recorded acceptances with no band, the oracle
+    // prefetches from the record: both must do the march's work exactly
+    // (its values, its relaxations and their candidates in order), or
+    // their times bound nothing. River and random maps, obstacles and
+    // cut-off cells included.
+    let rng = &mut seeded(777);
+    for case in 0..60 {
+        let g = sized_map(rng, (50, 70), case % 3 == 2);
+        let (rows, cols) = (g.rows(), g.cols());
+        let src = (below(rng, rows), below(rng, cols));
+        let q = fast_marching(&g, src, Order::Second);
+        let anatomy = MarchAnatomy::new(&g, src).unwrap();
+        let finite = q.data().iter().filter(|v| v.is_finite()).count();
+        // Every reached cell but those of the source's exact disc is
+        // accepted once, by a pop.
+        assert!(anatomy.accepted() < finite, "case {case}");
+        assert!(anatomy.accepted() + 81 >= finite, "case {case}");
+        let mut relaxed = Vec::new();
+        for part in [MarchPart::Full, MarchPart::OraclePrefetch, MarchPart::Floor] {
+            march::RELAXED.with(|r| r.set((0, 0)));
+            let (got, _) = anatomy.run(part);
+            relaxed.push(march::RELAXED.with(|r| r.get()));
+            assert!(same_bits(&q, &got), "case {case}: {part:?}");
+        }
+        // The same relaxations, in the same order, with the same candidates.
+        assert!(relaxed[0].0 > 0, "case {case}");
+        assert!(
+            relaxed.iter().all(|&r| r == relaxed[0]),
+            "case {case}: {relaxed:?}"
+        );
+    }
+    assert!(MarchAnatomy::new(&uniform(0, 4, 1.0, 1.0), (0, 0)).is_none());
+    assert!(MarchAnatomy::new(&uniform(3, 4, f64::NAN, 1.0), (0, 0)).is_none());
 }
 
 #[test]
