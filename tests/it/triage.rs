@@ -458,6 +458,16 @@ fn snapshot_renders_a_step_in_the_real_viewer_or_says_how_to_get_one() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read(&png).unwrap(), bytes);
+    // With the viewer's default port taken (by the user's viewer, or by
+    // another render at the same time), the snapshot's viewer takes a free
+    // one: it used to hand the recording to whatever listened there and
+    // exit with no screenshot. (Skipped if the port is already in use.)
+    if let Ok(_taken) = std::net::TcpListener::bind(("127.0.0.1", 9876)) {
+        std::fs::remove_file(&png).unwrap();
+        let (code, out, err) = render(&[]);
+        assert_eq!(code, Some(0), "{out}{err}");
+        assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 
