@@ -16,9 +16,10 @@
 //! prefetch hints, and its arithmetic and memory traffic alone, with no
 //! band (see [`MarchAnatomy`]).
 //!
-//! Each incremental case prints its repair statistics (changed, recomputed and changed-Q
-//! cells) once, and also times the same pair on the palette maps the
-//! planner marches (`{name}/full_classes`: [`LevelSet::compute_classes`];
+//! Each incremental case prints its repair statistics (changed,
+//! recomputed and changed-Q cells) once, and also times the same pair on
+//! the palette maps the planner marches (`{name}/full_classes`:
+//! [`LevelSet::compute_classes`];
 //! `{name}/update_classes`: [`LevelSet::update_classes`], whose scan reads
 //! one byte a cell of each map where the f64 update reads eight). Run with
 //! `cargo bench --bench levelset`;

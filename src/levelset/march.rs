@@ -700,12 +700,16 @@ impl<S: Field, C: Cells> Marcher<'_, S, C> {
 }
 
 impl<S: Field + Sync> Marcher<'_, S> {
-    /// The values of the grid cells, row-major: Q where accepted, `+∞`
+    /// Q on the grid: the values of the cells where accepted, `+∞`
     /// elsewhere. The padded `value` array is compacted in place (every
     /// cell moves to a lower index, read before anything is written over it)
     /// and reused, so no second grid is allocated.
-    fn into_values(self) -> Vec<f64> {
-        let (rows, cols) = (self.slowness.rows(), self.slowness.cols());
+    fn into_q(self) -> Grid<f64> {
+        let (rows, cols, h) = (
+            self.slowness.rows(),
+            self.slowness.cols(),
+            self.slowness.cell(),
+        );
         let Owned { mut value, state } = self.cells;
         if self.reached < self.passable {
             // Cells cut off by obstacles still hold −F h.
@@ -720,7 +724,8 @@ impl<S: Field + Sync> Marcher<'_, S> {
             value.copy_within(src..src + cols, i * cols);
         }
         value.truncate(rows * cols);
-        value
+        Grid::from_vec(rows, cols, h, value)
+            .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY))
     }
 }
 
@@ -791,9 +796,7 @@ pub(super) fn march_split<S: Field + Sync>(
     marcher.init_source(source);
     marcher.run();
     let monotone = marcher.monotone;
-    let q = Grid::from_vec(rows, cols, h, marcher.into_values())
-        .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
-    (q, monotone)
+    (marcher.into_q(), monotone)
 }
 
 /// What [`Marcher::run_tapped`] tells and asks besides the march.
@@ -928,10 +931,7 @@ impl<'a> MarchAnatomy<'a> {
             MarchPart::Floor => marcher.replay(&self.keys),
         }
         let took = t0.elapsed();
-        let (rows, cols, h) = (s.rows(), s.cols(), s.cell());
-        let q = Grid::from_vec(rows, cols, h, marcher.into_values())
-            .unwrap_or_else(|| Grid::new(rows, cols, h, f64::INFINITY));
-        (q, took)
+        (marcher.into_q(), took)
     }
 }
 
